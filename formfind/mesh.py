@@ -1,0 +1,481 @@
+"""Polygon meshes: faces of any degree, edges, boundary loops, components, validation.
+
+Conventions (used across formfind):
+
+* vertices: ``(n, 3)`` float64 array, SI units (m), z up;
+* faces: offsets + indices (``face_offsets`` ``(f + 1,)`` int64 and ``face_indices`` ``(k,)`` int64), so face ``t``
+  is ``face_indices[face_offsets[t]:face_offsets[t + 1]]``; faces are never triangulated;
+* edges: canonical ``(i, j)`` with ``i < j``, sorted lexicographically, ``(m, 2)`` int64; every per-edge array in
+  formfind uses this order;
+* lines: extra edges without faces (arches, cable nets), ``(l, 2)`` int64.
+
+Validation lives here (:meth:`PolygonMesh.validate`) and raises :class:`~formfind.errors.MeshError` naming the
+offending vertex, face or edge.
+"""
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass, field
+from functools import cached_property
+from typing import Iterable, Sequence
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.sparse.csgraph import connected_components
+
+from .errors import FormfindWarning, MeshError
+
+__all__ = ["PolygonMesh", "faces_to_offsets"]
+
+
+def faces_to_offsets(faces) -> tuple[np.ndarray, np.ndarray]:
+    """Convert faces given as a list of index sequences or an ``(f, d)`` array to offsets + indices.
+
+    Returns
+    -------
+    offsets : (f + 1,) int64
+    indices : (k,) int64
+    """
+    if isinstance(faces, np.ndarray) and faces.ndim == 2:
+        f, d = faces.shape
+        return np.arange(0, f * d + 1, d, dtype=np.int64), faces.astype(np.int64).ravel()
+    faces = list(faces)
+    degrees = np.fromiter((len(face) for face in faces), dtype=np.int64, count=len(faces))
+    offsets = np.zeros(len(faces) + 1, dtype=np.int64)
+    np.cumsum(degrees, out=offsets[1:])
+    if len(faces) == 0:
+        return offsets, np.zeros(0, dtype=np.int64)
+    try:
+        indices = np.concatenate([np.asarray(face, dtype=np.int64).ravel() for face in faces])
+    except (TypeError, ValueError) as exc:
+        raise MeshError(f"faces must be sequences of integer vertex indices ({exc}); fix the face list") from None
+    return offsets, indices
+
+
+@dataclass(frozen=True, eq=False)
+class PolygonMesh:
+    """A polygon mesh (faces of any degree) with optional face-less line edges.
+
+    Parameters
+    ----------
+    vertices : (n, 3) float64
+        Vertex positions (m). 2D input ``(n, 2)`` is padded with z = 0.
+    face_offsets, face_indices : int64 arrays
+        Faces as offsets + indices (see module docstring). Use :meth:`from_faces` to build from lists.
+    lines : (l, 2) int64, optional
+        Extra edges that belong to no face (edge-only networks such as arches and cable nets).
+
+    Derived properties (computed once, cached): ``edges`` ``(m, 2)``, ``halfedge_edge``, ``edge_faces`` ``(m, 2)``,
+    ``boundary_loops``, ``component_labels`` and more. Instances are immutable: arrays are read-only.
+    """
+
+    vertices: np.ndarray
+    face_offsets: np.ndarray
+    face_indices: np.ndarray
+    lines: np.ndarray = field(default_factory=lambda: np.zeros((0, 2), dtype=np.int64))
+
+    def __post_init__(self):
+        v = np.asarray(self.vertices, dtype=np.float64)
+        if v.ndim != 2 or v.shape[1] not in (2, 3):
+            raise MeshError(f"vertices must be an (n, 3) array, got shape {v.shape}; pass x, y, z per vertex")
+        if v.shape[1] == 2:
+            v = np.column_stack([v, np.zeros(len(v))])
+        v = np.array(v, dtype=np.float64, copy=True)
+        off = np.array(self.face_offsets, dtype=np.int64, copy=True).ravel()
+        idx = np.array(self.face_indices, dtype=np.int64, copy=True).ravel()
+        lines = np.array(self.lines, dtype=np.int64, copy=True).reshape(-1, 2)
+        for a in (v, off, idx, lines):
+            a.setflags(write=False)
+        object.__setattr__(self, "vertices", v)
+        object.__setattr__(self, "face_offsets", off)
+        object.__setattr__(self, "face_indices", idx)
+        object.__setattr__(self, "lines", lines)
+
+    # ------------------------------------------------------------------ construction
+    @classmethod
+    def from_faces(cls, vertices, faces: Iterable[Sequence[int]] | np.ndarray = (), lines=None,
+                   validate: bool = True, fix_orientation: bool = True) -> "PolygonMesh":
+        """Build a mesh from vertex positions and a list of faces (each a sequence of 0-based indices).
+
+        Parameters
+        ----------
+        vertices : (n, 3) array_like
+        faces : list of int sequences or (f, d) int array
+        lines : (l, 2) array_like, optional
+            Face-less edges.
+        validate : bool
+            Run :meth:`validate` (raises :class:`MeshError` on bad input).
+        fix_orientation : bool
+            Re-orient faces consistently (with a warning) when their orientation disagrees.
+
+        Examples
+        --------
+        >>> m = PolygonMesh.from_faces([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]], [[0, 1, 2, 3]])
+        >>> m.edges.tolist()
+        [[0, 1], [0, 3], [1, 2], [2, 3]]
+        """
+        off, idx = faces_to_offsets(faces)
+        mesh = cls(np.asarray(vertices, dtype=np.float64) if not isinstance(vertices, np.ndarray) else vertices,
+                   off, idx, np.zeros((0, 2), dtype=np.int64) if lines is None else lines)
+        if validate:
+            mesh = mesh.validate(fix_orientation=fix_orientation)
+        return mesh
+
+    def with_vertices(self, vertices) -> "PolygonMesh":
+        """The same combinatorics with new positions ``(n, 3)``."""
+        v = np.asarray(vertices, dtype=np.float64)
+        if v.shape != self.vertices.shape:
+            raise MeshError(f"new vertices have shape {v.shape}, expected {self.vertices.shape}")
+        return PolygonMesh(v, self.face_offsets, self.face_indices, self.lines)
+
+    # ------------------------------------------------------------------ basic sizes
+    @property
+    def n_vertices(self) -> int:
+        return int(self.vertices.shape[0])
+
+    @property
+    def n_faces(self) -> int:
+        return int(self.face_offsets.shape[0] - 1)
+
+    @property
+    def n_edges(self) -> int:
+        return int(self.edges.shape[0])
+
+    @cached_property
+    def face_degrees(self) -> np.ndarray:
+        """(f,) int64 number of vertices of each face."""
+        return np.diff(self.face_offsets)
+
+    @cached_property
+    def faces(self) -> list[np.ndarray]:
+        """Faces as a list of int64 arrays (convenience; not for hot paths)."""
+        return np.split(self.face_indices, self.face_offsets[1:-1]) if self.n_faces else []
+
+    @cached_property
+    def halfedge_face(self) -> np.ndarray:
+        """(k,) int64 face of each face corner / half-edge."""
+        return np.repeat(np.arange(self.n_faces, dtype=np.int64), self.face_degrees)
+
+    @cached_property
+    def halfedges(self) -> np.ndarray:
+        """(k, 2) int64 directed half-edges ``(a, b)``: corner ``a`` of a face to the next corner ``b``."""
+        idx = self.face_indices
+        nxt = np.arange(1, idx.size + 1, dtype=np.int64)
+        ends = self.face_offsets[1:] - 1
+        nxt[ends] = self.face_offsets[:-1]
+        return np.column_stack([idx, idx[nxt] if idx.size else idx])
+
+    # ------------------------------------------------------------------ edges
+    @cached_property
+    def _edge_table(self):
+        he = self.halfedges
+        und = np.sort(he, axis=1) if he.size else he.reshape(0, 2)
+        lines = np.sort(self.lines, axis=1)
+        allpairs = np.vstack([und, lines])
+        if allpairs.size == 0:
+            return np.zeros((0, 2), dtype=np.int64), np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
+        edges, inverse = np.unique(allpairs, axis=0, return_inverse=True)
+        inverse = inverse.ravel()
+        return edges.astype(np.int64), inverse[: len(und)], inverse[len(und):]
+
+    @cached_property
+    def edges(self) -> np.ndarray:
+        """(m, 2) int64 canonical undirected edges ``i < j``, sorted lexicographically."""
+        e = self._edge_table[0]
+        e.setflags(write=False)
+        return e
+
+    @cached_property
+    def halfedge_edge(self) -> np.ndarray:
+        """(k,) int64 edge index of each half-edge."""
+        return self._edge_table[1]
+
+    @cached_property
+    def line_edge(self) -> np.ndarray:
+        """(l,) int64 edge index of each face-less line."""
+        return self._edge_table[2]
+
+    @cached_property
+    def edge_face_count(self) -> np.ndarray:
+        """(m,) int64 number of faces incident to each edge."""
+        return np.bincount(self.halfedge_edge, minlength=self.n_edges).astype(np.int64)
+
+    @cached_property
+    def edge_faces(self) -> np.ndarray:
+        """(m, 2) int64: the face holding half-edge ``i -> j`` and the face holding ``j -> i`` (-1 where none).
+
+        For counter-clockwise faces seen from above, column 0 is the face on the left of ``i -> j``.
+        """
+        out = -np.ones((self.n_edges, 2), dtype=np.int64)
+        he = self.halfedges
+        if he.size:
+            col = (he[:, 0] > he[:, 1]).astype(np.int64)  # 0 if half-edge runs i -> j (i < j)
+            out[self.halfedge_edge, col] = self.halfedge_face
+        return out
+
+    @cached_property
+    def face_edge_matrix(self) -> sp.csr_matrix:
+        """(f, m) sparse incidence: +1 where the face runs the edge ``i -> j``, -1 where it runs ``j -> i``."""
+        he = self.halfedges
+        sign = np.where(he[:, 0] < he[:, 1], 1.0, -1.0) if he.size else np.zeros(0)
+        return sp.csr_matrix((sign, (self.halfedge_face, self.halfedge_edge)), shape=(self.n_faces, self.n_edges))
+
+    @cached_property
+    def boundary_edge_mask(self) -> np.ndarray:
+        """(m,) bool: edges with exactly one incident face."""
+        return self.edge_face_count == 1
+
+    @cached_property
+    def vertex_degree(self) -> np.ndarray:
+        """(n,) int64 number of edges at each vertex."""
+        return np.bincount(self.edges.ravel(), minlength=self.n_vertices).astype(np.int64)
+
+    @cached_property
+    def referenced(self) -> np.ndarray:
+        """(n,) bool: vertices used by at least one edge."""
+        return self.vertex_degree > 0
+
+    @cached_property
+    def boundary_vertex_mask(self) -> np.ndarray:
+        """(n,) bool: vertices on a boundary edge (and ends of face-less line chains: degree-1 vertices)."""
+        mask = np.zeros(self.n_vertices, dtype=bool)
+        mask[self.edges[self.boundary_edge_mask].ravel()] = True
+        line_only = self.edge_face_count == 0
+        if line_only.any():
+            deg_lines = np.bincount(self.edges[line_only].ravel(), minlength=self.n_vertices)
+            mask |= (deg_lines == 1) & (self.vertex_degree == 1)
+        return mask
+
+    @cached_property
+    def boundary_loops(self) -> list[np.ndarray]:
+        """Boundary loops as int64 vertex arrays, each following the faces' orientation (several: holes).
+
+        Walks the boundary half-edges (those whose twin is missing). Loops are ordered by decreasing plan
+        (x, y) area, so ``boundary_loops[0]`` is the outer loop of a disc-like mesh.
+        """
+        he = self.halfedges
+        if he.size == 0:
+            return []
+        bmask = self.boundary_edge_mask[self.halfedge_edge]
+        bhe = he[bmask]
+        if bhe.size == 0:
+            return []
+        nxt: dict[int, list[int]] = {}
+        for a, b in bhe.tolist():
+            nxt.setdefault(a, []).append(b)
+        loops = []
+        used: set[tuple[int, int]] = set()
+        for a0, b0 in bhe.tolist():
+            if (a0, b0) in used:
+                continue
+            loop = [a0]
+            a, b = a0, b0
+            used.add((a, b))
+            while b != a0:
+                loop.append(b)
+                cands = [c for c in nxt.get(b, []) if (b, c) not in used]
+                if not cands:
+                    break
+                a, b = b, cands[0]
+                used.add((a, b))
+            loops.append(np.asarray(loop, dtype=np.int64))
+        areas = [abs(_shoelace(self.vertices[lp, :2])) for lp in loops]
+        order = np.argsort(-np.asarray(areas), kind="stable")
+        return [loops[i] for i in order]
+
+    @cached_property
+    def component_labels(self) -> tuple[int, np.ndarray]:
+        """(number of components, (n,) int labels) over the edge graph; unreferenced vertices are their own."""
+        n = self.n_vertices
+        e = self.edges
+        adj = sp.csr_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(n, n))
+        return connected_components(adj, directed=False)
+
+    def face_plan_areas(self, vertices=None) -> np.ndarray:
+        """(f,) signed shoelace areas of the faces projected to the xy plane (m²)."""
+        v = self.vertices if vertices is None else np.asarray(vertices)
+        he = self.halfedges
+        a, b = v[he[:, 0]], v[he[:, 1]]
+        cross = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+        return 0.5 * np.bincount(self.halfedge_face, weights=cross, minlength=self.n_faces)
+
+    def face_vector_areas(self, vertices=None) -> np.ndarray:
+        """(f, 3) vector areas ``1/2 sum x_a x x_b`` of the faces (norm = area of a planar face, m²)."""
+        v = self.vertices if vertices is None else np.asarray(vertices)
+        he = self.halfedges
+        c = np.cross(v[he[:, 0]], v[he[:, 1]])
+        out = np.zeros((self.n_faces, 3))
+        for k in range(3):
+            out[:, k] = 0.5 * np.bincount(self.halfedge_face, weights=c[:, k], minlength=self.n_faces)
+        return out
+
+    def edge_lengths(self, vertices=None) -> np.ndarray:
+        """(m,) edge lengths (m)."""
+        v = self.vertices if vertices is None else np.asarray(vertices)
+        return np.linalg.norm(v[self.edges[:, 1]] - v[self.edges[:, 0]], axis=1)
+
+    @property
+    def bbox_diagonal(self) -> float:
+        """Length of the bounding-box diagonal of the referenced vertices (m)."""
+        v = self.vertices[self.referenced] if self.referenced.any() else self.vertices
+        return float(np.linalg.norm(v.max(axis=0) - v.min(axis=0))) if len(v) else 0.0
+
+    # ------------------------------------------------------------------ validation
+    def validate(self, fix_orientation: bool = True) -> "PolygonMesh":
+        """Check the mesh; return it (re-oriented if needed) or raise :class:`MeshError` naming the offender.
+
+        Errors: empty mesh, NaN/inf coordinates, indices out of range, faces with fewer than three or repeated
+        vertices, duplicate faces, duplicate or degenerate line edges, zero-length edges, non-manifold edges
+        (more than two faces), non-orientable meshes. Warnings (:class:`FormfindWarning`): unreferenced vertices
+        (kept, inert) and inconsistent face orientation (re-oriented when ``fix_orientation``).
+        """
+        n = self.n_vertices
+        if n == 0:
+            raise MeshError("the mesh is empty (no vertices); give a mesh with vertices and faces or lines")
+        if self.n_faces == 0 and len(self.lines) == 0:
+            raise MeshError("the mesh has no faces and no edges; give faces (or lines for an edge-only network)")
+        bad = ~np.isfinite(self.vertices).all(axis=1)
+        if bad.any():
+            i = int(np.flatnonzero(bad)[0])
+            raise MeshError(f"vertex {i} has a non-finite coordinate {self.vertices[i].tolist()}; "
+                            f"fix or remove it ({int(bad.sum())} such vertices)")
+        if self.face_offsets.size == 0 or self.face_offsets[0] != 0 or np.any(np.diff(self.face_offsets) < 0) \
+                or self.face_offsets[-1] != self.face_indices.size:
+            raise MeshError("face offsets are inconsistent with face indices; build the mesh with from_faces")
+        idx = self.face_indices
+        if idx.size:
+            out = (idx < 0) | (idx >= n)
+            if out.any():
+                k = int(np.flatnonzero(out)[0])
+                t = int(np.searchsorted(self.face_offsets, k, side="right") - 1)
+                raise MeshError(f"face {t} refers to vertex {int(idx[k])}, out of range 0..{n - 1}; "
+                                f"fix the face's indices (OBJ indices are 1-based, formfind's 0-based)")
+        if self.lines.size:
+            out = (self.lines < 0) | (self.lines >= n)
+            if out.any():
+                r = int(np.flatnonzero(out.any(axis=1))[0])
+                raise MeshError(f"line edge {r} {self.lines[r].tolist()} refers to a vertex out of range "
+                                f"0..{n - 1}; fix its indices")
+            same = self.lines[:, 0] == self.lines[:, 1]
+            if same.any():
+                r = int(np.flatnonzero(same)[0])
+                raise MeshError(f"line edge {r} joins vertex {int(self.lines[r, 0])} to itself; remove it")
+        deg = self.face_degrees
+        if np.any(deg < 3):
+            t = int(np.flatnonzero(deg < 3)[0])
+            raise MeshError(f"face {t} has {int(deg[t])} vertices; a face needs at least three distinct "
+                            f"vertices: remove it or use a line edge")
+        if idx.size:
+            # repeated vertex inside a face
+            fid = self.halfedge_face
+            pairs = np.column_stack([fid, idx])
+            order = np.lexsort((pairs[:, 1], pairs[:, 0]))
+            sp_ = pairs[order]
+            dup = np.all(sp_[1:] == sp_[:-1], axis=1)
+            if dup.any():
+                k = int(np.flatnonzero(dup)[0])
+                t, vtx = int(sp_[k, 0]), int(sp_[k, 1])
+                raise MeshError(f"face {t} visits vertex {vtx} more than once; a face needs distinct vertices "
+                                f"(split it into simple polygons)")
+            # duplicate faces (same vertex set)
+            maxdeg = int(deg.max())
+            keyed = np.full((self.n_faces, maxdeg), -1, dtype=np.int64)
+            col = np.arange(idx.size) - np.repeat(self.face_offsets[:-1], deg)
+            keyed[fid, col] = idx
+            keyed = np.sort(keyed, axis=1)
+            _, first, counts = np.unique(keyed, axis=0, return_index=True, return_counts=True)
+            if np.any(counts > 1):
+                dups = np.flatnonzero(counts > 1)
+                row = keyed[first[dups[0]]]
+                same = np.flatnonzero(np.all(keyed == row, axis=1))
+                raise MeshError(f"faces {int(same[0])} and {int(same[1])} are duplicates (same vertices); "
+                                f"remove one of them")
+        # line edges duplicating each other or a face edge
+        if self.lines.size:
+            le = self.line_edge
+            face_edge_used = np.zeros(self.n_edges, dtype=bool)
+            face_edge_used[self.halfedge_edge] = True
+            counts = np.bincount(le, minlength=self.n_edges)
+            bad_lines = np.flatnonzero((counts[le] > 1) | face_edge_used[le])
+            if bad_lines.size:
+                r = int(bad_lines[0])
+                raise MeshError(f"line edge {r} {sorted(self.lines[r].tolist())} is a duplicate edge "
+                                f"(given twice, or also a face edge); remove it")
+        # zero-length edges
+        lengths = self.edge_lengths()
+        zero = lengths <= 1e-14 * max(1.0, float(np.abs(self.vertices).max()))
+        if zero.any():
+            k = int(np.flatnonzero(zero)[0])
+            i, j = self.edges[k].tolist()
+            raise MeshError(f"edge ({i}, {j}) has zero length (vertices {i} and {j} coincide); merge the two "
+                            f"vertices or move one ({int(zero.sum())} such edges)")
+        # non-manifold edges
+        cnt = self.edge_face_count
+        if np.any(cnt > 2):
+            k = int(np.flatnonzero(cnt > 2)[0])
+            i, j = self.edges[k].tolist()
+            faces = np.unique(self.halfedge_face[self.halfedge_edge == k]).tolist()
+            raise MeshError(f"edge ({i}, {j}) is non-manifold: it is shared by {int(cnt[k])} faces {faces}; "
+                            f"an edge may border at most two faces")
+        mesh = self
+        # orientation
+        if idx.size:
+            he = self.halfedges
+            directed = np.unique(np.column_stack([self.halfedge_edge, he[:, 0] < he[:, 1]]), axis=0,
+                                 return_counts=True)[1]
+            if np.any(directed > 1):
+                if not fix_orientation:
+                    raise MeshError("faces are inconsistently oriented; re-orient them or pass fix_orientation")
+                mesh = self._reoriented()
+        unref = ~mesh.referenced
+        if unref.any():
+            warnings.warn(f"{int(unref.sum())} unreferenced vertices (first: {int(np.flatnonzero(unref)[0])}) "
+                          f"are kept as inert vertices", FormfindWarning, stacklevel=3)
+        return mesh
+
+    def _reoriented(self) -> "PolygonMesh":
+        """Flip faces so that neighbouring faces run every shared edge in opposite directions."""
+        nf = self.n_faces
+        ef = [[] for _ in range(self.n_edges)]
+        he = self.halfedges
+        fwd = he[:, 0] < he[:, 1]
+        for k, (e, f, d) in enumerate(zip(self.halfedge_edge.tolist(), self.halfedge_face.tolist(), fwd.tolist())):
+            ef[e].append((f, d))
+        face_he = [[] for _ in range(nf)]
+        for e, lst in enumerate(ef):
+            for f, d in lst:
+                face_he[f].append((e, d))
+        flip = np.zeros(nf, dtype=bool)
+        seen = np.zeros(nf, dtype=bool)
+        for start in range(nf):
+            if seen[start]:
+                continue
+            seen[start] = True
+            stack = [start]
+            while stack:
+                f = stack.pop()
+                for e, d in face_he[f]:
+                    d_eff = d ^ flip[f]
+                    for g, dg in ef[e]:
+                        if g == f:
+                            continue
+                        want_flip = (dg == d_eff)  # same direction -> g must flip
+                        if not seen[g]:
+                            seen[g] = True
+                            flip[g] = want_flip
+                            stack.append(g)
+                        elif (dg ^ flip[g]) == d_eff:
+                            raise MeshError(f"the mesh is not orientable (faces {f} and {g} cannot be oriented "
+                                            f"consistently across edge {self.edges[e].tolist()})")
+        if not flip.any():
+            return self
+        warnings.warn(f"faces were inconsistently oriented; {int(flip.sum())} faces re-oriented "
+                      f"(first: face {int(np.flatnonzero(flip)[0])})", FormfindWarning, stacklevel=4)
+        faces = [f[::-1] if fl else f for f, fl in zip(self.faces, flip.tolist())]
+        off, idx = faces_to_offsets(faces)
+        return PolygonMesh(self.vertices, off, idx, self.lines)
+
+
+def _shoelace(p: np.ndarray) -> float:
+    x, y = p[:, 0], p[:, 1]
+    return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y))
