@@ -1,0 +1,242 @@
+"""The multiplicative update (eq. 8) as a fixed-point iteration on log-weights, plain or accelerated.
+
+Let ``u = log w`` on the active edges. One *evaluation* solves the weighted Laplace system for ``w = exp(u)``
+(eq. 4 / eq. 12) and returns the exact pair ``(x, w_used)`` — ``w_used`` may differ from ``exp(u)`` by the
+uniform scale of Algorithm 1, line 5, or the thrust scale — plus the log length ratios
+``f = log(|e(x)| / |ê|)``. The update of eq. 8 is the map
+
+    G(u) = max(log w_used + f, u_floor),    u_floor = log(max w_used) + log(weight_floor)
+
+The floor keeps vanishing weights (Section 3.3: the coarsening) from underflowing or making the system singular:
+an edge at the floor whose length still asks for a smaller weight is at a bound, and its residual is 0.
+
+Acceleration: Anderson (type II, memory ``m``) on ``G``, safeguarded — a step is accepted only if its fixed-point
+residual ``|G(u) - u|`` is below the previous one; otherwise the memory is cleared and the plain step is taken
+(one extra solve). Candidate steps are clipped to ``max_log_step`` per edge so no weight jumps by more than a
+factor ``exp(max_log_step)``. Every accepted iterate is an exact equilibrium (it came out of a solve).
+
+Stopping rule (CONTRACT.md): the remaining distance to the fixed point is estimated from the observed
+contraction ``rho`` of the position changes, ``d_k rho / (1 - rho)`` (max-norm, relative to the input diagonal),
+with ``rho`` the largest of the last few step ratios; the run converges when that estimate is ``<= tol``.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from .errors import NumericalBreakdown, OptionError
+
+__all__ = ["IterationOptions", "Evaluation", "IterationOutcome", "iterate_weights", "ACCEL_METHODS"]
+
+ACCEL_METHODS = ("anderson", "none")
+
+
+@dataclass(frozen=True)
+class IterationOptions:
+    """Options of the weight iteration (one default each).
+
+    Parameters
+    ----------
+    tol : estimated remaining distance to the fixed point (relative to the bbox diagonal), default 1e-6.
+    max_iters : cap on accepted iterations.
+    accel : "anderson" (safeguarded Anderson acceleration on log-weights) or "none" (the plain eq. 8 update).
+    memory : Anderson memory (number of previous steps).
+    weight_floor : weights are kept >= weight_floor * max(w) (no underflow; such edges are vanishing).
+    max_log_step : largest change of a log-weight in one accelerated step.
+    time_limit : seconds, or None.
+    record_iterates : keep the positions of every accepted iterate (for figures and the viewer).
+    """
+
+    tol: float = 1e-6
+    max_iters: int = 5000
+    accel: str = "anderson"
+    memory: int = 6
+    weight_floor: float = 1e-15
+    max_log_step: float = 4.0
+    time_limit: float | None = None
+    record_iterates: bool = False
+
+    def __post_init__(self):
+        if not (np.isfinite(self.tol) and self.tol > 0):
+            raise OptionError(f"tol must be a positive number, got {self.tol}")
+        if int(self.max_iters) < 1:
+            raise OptionError(f"max_iters must be >= 1, got {self.max_iters}")
+        if self.accel not in ACCEL_METHODS:
+            raise OptionError(f"unknown accel {self.accel!r}; choose one of {', '.join(ACCEL_METHODS)}")
+        if int(self.memory) < 1:
+            raise OptionError(f"memory must be >= 1, got {self.memory}")
+        if not (0 < self.weight_floor < 1e-6):
+            raise OptionError(f"weight_floor must be in (0, 1e-6), got {self.weight_floor}")
+
+
+@dataclass
+class Evaluation:
+    """One exact solve: positions ``x`` (n, 3), the weights ``w`` (m_active,) they solved with, log ratios ``f``."""
+
+    x: np.ndarray
+    w: np.ndarray
+    f: np.ndarray
+    residual: float
+    extra: dict = field(default_factory=dict)
+
+
+@dataclass
+class IterationOutcome:
+    """Final evaluation and history of :func:`iterate_weights`."""
+
+    evaluation: Evaluation
+    converged: bool
+    status: str
+    message: str
+    iterations: int
+    evaluations: int
+    rejected_steps: int
+    history: dict
+    iterates: list | None
+    distance_estimate: float
+
+
+def _fixed_point_map(ev: Evaluation, floor: float):
+    lw = np.log(ev.w)
+    lfloor = float(lw.max()) + np.log(floor)
+    return np.maximum(lw + ev.f, lfloor)
+
+
+def iterate_weights(evaluate: Callable[[np.ndarray], Evaluation], u0: np.ndarray, diagonal: float,
+                    options: IterationOptions, callback: Callable | None = None,
+                    deviation: Callable[[np.ndarray], float] | None = None) -> IterationOutcome:
+    """Run the (accelerated) multiplicative update from log-weights ``u0`` until the stopping rule holds.
+
+    Parameters
+    ----------
+    evaluate : u (m_active,) -> :class:`Evaluation` (one factorisation and solve); may raise NumericalBreakdown.
+    u0 : (m_active,) initial log-weights (``0`` for ``w = 1``).
+    diagonal : input bounding-box diagonal (m), for the relative distances.
+    options : :class:`IterationOptions`.
+    callback : called as ``callback(info)`` after every accepted iterate with a dict (iteration, x, w,
+        residual, change, distance); returning True stops the run (status "stopped").
+    deviation : optional x -> relative deviation from the input, recorded in the history.
+    """
+    t_start = time.perf_counter()
+    diag = diagonal if diagonal > 0 else 1.0
+    hist = {k: [] for k in ("change", "distance", "residual", "fixed_point_residual", "min_weight",
+                            "max_weight", "deviation", "time", "accelerated")}
+    iterates = [] if options.record_iterates else None
+    n_eval = 0
+    rejected = 0
+
+    def run(u):
+        nonlocal n_eval
+        n_eval += 1
+        return evaluate(u)
+
+    u = np.asarray(u0, dtype=np.float64).copy()
+    try:
+        ev = run(u)
+    except NumericalBreakdown as exc:
+        raise NumericalBreakdown(f"the first solve failed: {exc}", iteration=0) from None
+    g = _fixed_point_map(ev, options.weight_floor)
+    r = g - u
+    rnorm = float(np.linalg.norm(r))
+    mem_u, mem_g = [u.copy()], [g.copy()]
+    ratios: list[float] = []
+    prev_change = None
+    status, message = "max_iters", ""
+    converged = False
+    dist = np.inf
+    k = 0
+
+    def record(ev, change, dist, rn, accelerated):
+        hist["change"].append(change)
+        hist["distance"].append(dist)
+        hist["residual"].append(ev.residual)
+        hist["fixed_point_residual"].append(rn)
+        hist["min_weight"].append(float(ev.w.min()) if ev.w.size else 0.0)
+        hist["max_weight"].append(float(ev.w.max()) if ev.w.size else 0.0)
+        hist["deviation"].append(float(deviation(ev.x)) if deviation is not None else np.nan)
+        hist["time"].append(time.perf_counter() - t_start)
+        hist["accelerated"].append(bool(accelerated))
+        if iterates is not None:
+            iterates.append(ev.x.copy())
+
+    record(ev, np.nan, np.inf, rnorm, False)
+    if iterates is not None:
+        pass
+    while k < options.max_iters:
+        if options.time_limit is not None and time.perf_counter() - t_start > options.time_limit:
+            status, message = "time_limit", f"stopped at the time limit of {options.time_limit} s"
+            break
+        candidate, accelerated = g, False
+        if options.accel == "anderson" and len(mem_u) >= 2:
+            dR = np.column_stack([(mem_g[i + 1] - mem_u[i + 1]) - (mem_g[i] - mem_u[i])
+                                  for i in range(len(mem_u) - 1)])
+            dG = np.column_stack([mem_g[i + 1] - mem_g[i] for i in range(len(mem_u) - 1)])
+            gamma, *_ = np.linalg.lstsq(dR, r, rcond=1e-12)
+            cand = g - dG @ gamma
+            if np.isfinite(cand).all():
+                step = np.clip(cand - u, -options.max_log_step, options.max_log_step)
+                cand = u + step
+                lfloor = float(cand.max()) + np.log(options.weight_floor)
+                candidate, accelerated = np.maximum(cand, lfloor), True
+        try:
+            ev_new = run(candidate)
+            g_new = _fixed_point_map(ev_new, options.weight_floor)
+            r_new = g_new - candidate
+            rn_new = float(np.linalg.norm(r_new))
+            ok = (not accelerated) or rn_new < rnorm
+        except NumericalBreakdown as exc:
+            if not accelerated:
+                status, message = "breakdown", f"numerical breakdown at iteration {k + 1}: {exc}"
+                break
+            ok = False
+        if not ok:
+            rejected += 1
+            mem_u, mem_g = [u.copy()], [g.copy()]
+            candidate = g
+            try:
+                ev_new = run(candidate)
+            except NumericalBreakdown as exc:
+                status, message = "breakdown", f"numerical breakdown at iteration {k + 1}: {exc}"
+                break
+            g_new = _fixed_point_map(ev_new, options.weight_floor)
+            r_new = g_new - candidate
+            rn_new = float(np.linalg.norm(r_new))
+            accelerated = False
+        k += 1
+        change = float(np.abs(ev_new.x - ev.x).max() / diag)
+        if prev_change is not None and prev_change > 0:
+            ratios.append(change / prev_change)
+        prev_change = change
+        u, g, r, rnorm, ev = candidate, g_new, r_new, rn_new, ev_new
+        mem_u.append(u.copy())
+        mem_g.append(g.copy())
+        if len(mem_u) > options.memory + 1:
+            mem_u.pop(0)
+            mem_g.pop(0)
+        if change == 0.0:
+            dist = 0.0
+        elif len(ratios) >= 2:
+            rho = max(ratios[-3:])
+            dist = change * rho / (1.0 - rho) if rho < 1.0 else np.inf
+        else:
+            dist = np.inf
+        record(ev, change, dist, rnorm, accelerated)
+        if callback is not None:
+            stop = callback({"iteration": k, "x": ev.x, "w": ev.w, "residual": ev.residual, "change": change,
+                             "distance": dist})
+            if stop:
+                status, message = "stopped", f"stopped by the callback at iteration {k}"
+                break
+        if dist <= options.tol and k >= 2:
+            converged, status = True, "converged"
+            message = (f"converged in {k} iterations: estimated distance to the fixed point {dist:.3g} "
+                       f"<= tol {options.tol:g}")
+            break
+    if status == "max_iters":
+        message = (f"did not converge in {k} iterations: estimated distance to the fixed point {dist:.3g} > tol "
+                   f"{options.tol:g}; raise --max-iters or loosen --tol")
+    history = {key: np.asarray(val) for key, val in hist.items()}
+    return IterationOutcome(ev, converged, status, message, k, n_eval, rejected, history, iterates, float(dist))

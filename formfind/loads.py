@@ -1,0 +1,139 @@
+"""Vertical loads on thrust networks (kN, positive downward, CONTRACT.md).
+
+* self-weight: each face's 3D area split equally among its vertices, times thickness (m, uniform or per vertex)
+  times unit weight (kN/m³);
+* area loads per plan area (snow, live; kN/m²): each face's plan area split equally among its vertices;
+* line loads for edge-only networks (kN/m, per edge length or per plan length): half to each end;
+* point loads (kN) per vertex.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .errors import LoadError
+from .mesh import PolygonMesh
+
+__all__ = ["LoadCase", "self_weight", "plan_area_load", "line_load", "vertex_loads", "check_loads"]
+
+
+def _split_face_values(mesh: PolygonMesh, per_face: np.ndarray) -> np.ndarray:
+    """(n,) each face's value split equally among its vertices."""
+    share = np.repeat(per_face / mesh.face_degrees, mesh.face_degrees)
+    return np.bincount(mesh.face_indices, weights=share, minlength=mesh.n_vertices)
+
+
+def self_weight(mesh: PolygonMesh, vertices: np.ndarray | None, thickness, unit_weight: float) -> np.ndarray:
+    """(n,) self-weight per vertex (kN): tributary 3D area x thickness x unit weight.
+
+    ``thickness`` is a scalar (m) or an ``(n,)`` array per vertex (each vertex's share of a face is multiplied
+    by its own thickness). Faces of any degree: the area is the norm of the vector area (exact for planar faces).
+    """
+    area = np.linalg.norm(mesh.face_vector_areas(vertices), axis=1)
+    t = np.asarray(thickness, dtype=np.float64)
+    tributary = _split_face_values(mesh, area)
+    return tributary * (t if t.ndim else float(t)) * float(unit_weight)
+
+
+def plan_area_load(mesh: PolygonMesh, vertices: np.ndarray | None, q: float) -> np.ndarray:
+    """(n,) load per vertex (kN) of an area load ``q`` (kN/m² per plan area)."""
+    area = np.abs(mesh.face_plan_areas(vertices))
+    return _split_face_values(mesh, area) * float(q)
+
+
+def line_load(mesh: PolygonMesh, vertices: np.ndarray | None, q: float, per: str = "length") -> np.ndarray:
+    """(n,) load per vertex (kN) of a load ``q`` (kN/m) on the face-less line edges, half to each end.
+
+    ``per="length"`` uses the 3D edge length, ``per="plan"`` the plan length (a load uniform in plan, whose
+    funicular is a parabola).
+    """
+    v = mesh.vertices if vertices is None else np.asarray(vertices)
+    e = mesh.edges[mesh.edge_face_count == 0]
+    d = v[e[:, 1]] - v[e[:, 0]]
+    length = np.linalg.norm(d[:, :2] if per == "plan" else d, axis=1)
+    half = 0.5 * length * float(q)
+    return (np.bincount(e[:, 0], weights=half, minlength=mesh.n_vertices)
+            + np.bincount(e[:, 1], weights=half, minlength=mesh.n_vertices))
+
+
+@dataclass(frozen=True)
+class LoadCase:
+    """Loads and material of a thrust network.
+
+    Parameters
+    ----------
+    thickness : float or (n,) array, m (default 0.1).
+    unit_weight : kN/m³ (default 20).
+    live_load : kN/m² per plan area (snow, live), default 0.
+    line_load : kN/m on face-less edges (arches, cable nets), default 0.
+    line_load_per : "length" or "plan".
+    point_loads : (n,) kN or None.
+    self_weight : include the self-weight of faces (default True).
+    """
+
+    thickness: float | np.ndarray = 0.1
+    unit_weight: float = 20.0
+    live_load: float = 0.0
+    line_load: float = 0.0
+    line_load_per: str = "length"
+    point_loads: np.ndarray | None = None
+    self_weight: bool = True
+    given: np.ndarray | None = field(default=None)  # (n,) explicit per-vertex loads (NaN = compute)
+
+    def vertex_loads(self, mesh: PolygonMesh, vertices: np.ndarray | None = None) -> np.ndarray:
+        """(n,) total downward load per vertex (kN) at the given geometry (default: the mesh's)."""
+        return vertex_loads(mesh, self, vertices)
+
+    def to_dict(self) -> dict:
+        t = np.asarray(self.thickness)
+        return {"thickness": float(t) if t.ndim == 0 else "per-vertex",
+                "unit_weight": float(self.unit_weight), "live_load": float(self.live_load),
+                "line_load": float(self.line_load), "line_load_per": self.line_load_per,
+                "point_loads_total": float(np.sum(self.point_loads)) if self.point_loads is not None else 0.0,
+                "self_weight": bool(self.self_weight)}
+
+
+def check_loads(case: LoadCase, n: int) -> None:
+    """Raise :class:`LoadError` for negative or non-finite thickness, unit weight or loads."""
+    t = np.asarray(case.thickness, dtype=np.float64)
+    if t.ndim and t.shape != (n,):
+        raise LoadError(f"thickness has shape {t.shape}; give a number or one value per vertex ({n})")
+    bad = ~np.isfinite(t) | (t < 0)
+    if bad.any():
+        where = "" if t.ndim == 0 else f" at vertex {int(np.flatnonzero(bad)[0])}"
+        raise LoadError(f"thickness must be a finite number >= 0 (m){where}, got {t.ravel()[np.flatnonzero(bad.ravel())[0]]}")
+    for name, val in (("unit_weight", case.unit_weight), ("live_load", case.live_load),
+                      ("line_load", case.line_load)):
+        if not np.isfinite(val) or val < 0:
+            raise LoadError(f"{name} must be a finite number >= 0, got {val}; loads act downward as positive numbers")
+    for name, arr in (("point_loads", case.point_loads), ("given loads", case.given)):
+        if arr is None:
+            continue
+        a = np.asarray(arr, dtype=np.float64)
+        if a.shape != (n,):
+            raise LoadError(f"{name} has shape {a.shape}; give one value per vertex ({n})")
+        bad = (a < 0) | np.isinf(a) | (np.isnan(a) if name == "point_loads" else np.zeros(n, dtype=bool))
+        if bad.any():
+            i = int(np.flatnonzero(bad)[0])
+            raise LoadError(f"{name} at vertex {i} is {a[i]}; loads must be finite and >= 0 (downward positive)")
+    if case.line_load_per not in ("length", "plan"):
+        raise LoadError(f"line_load_per must be 'length' or 'plan', got {case.line_load_per!r}")
+
+
+def vertex_loads(mesh: PolygonMesh, case: LoadCase, vertices: np.ndarray | None = None) -> np.ndarray:
+    """(n,) downward load per vertex (kN) of a :class:`LoadCase` at the given geometry."""
+    check_loads(case, mesh.n_vertices)
+    f = np.zeros(mesh.n_vertices)
+    if case.self_weight and mesh.n_faces:
+        f += self_weight(mesh, vertices, case.thickness, case.unit_weight)
+    if case.live_load:
+        f += plan_area_load(mesh, vertices, case.live_load)
+    if case.line_load:
+        f += line_load(mesh, vertices, case.line_load, case.line_load_per)
+    if case.point_loads is not None:
+        f += np.asarray(case.point_loads, dtype=np.float64)
+    if case.given is not None:
+        g = np.asarray(case.given, dtype=np.float64)
+        f = np.where(np.isnan(g), f, g)
+    return f

@@ -1,0 +1,370 @@
+"""The perfect Laplacian of a polygon mesh (Herholz et al., Algorithm 1, Sections 3.1-3.3 and 4).
+
+Planar meshes (eq. 4): fixed boundary, zero right-hand side, weights normalised each iteration (line 5).
+Meshes in space (eq. 9-10): right-hand side = the integrated mean-curvature normal of the input with eq. 1's sign,
+so the input with its reference weights satisfies it exactly — ``(L_cot x̂)_i`` for triangle meshes (libigl's
+cotangent Laplacian), minus the area gradient for polygon meshes (the two agree on triangles). A spatial run is
+not normalised: with a fixed non-zero right-hand side, rescaling the weights would move the solution.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass
+
+import numpy as np
+import scipy.sparse as sp
+
+from . import metrics
+from .accel import Evaluation, IterationOptions, iterate_weights
+from .errors import NumericalBreakdown, OptionError, SupportError
+from .laplacian import LaplacianSystem
+from .mesh import PolygonMesh
+from .results import PerfectResult
+
+__all__ = ["PerfectOptions", "perfect_laplacian", "mean_curvature_normal", "existence_lp", "flipped_faces",
+           "is_planar"]
+
+
+@dataclass(frozen=True)
+class PerfectOptions:
+    """Options of :func:`perfect_laplacian` (one default each; unknown names raise).
+
+    tol, max_iters, accel, memory, weight_floor, time_limit, record_iterates : see
+    :class:`formfind.accel.IterationOptions`.
+    normalise : apply line 5 of Algorithm 1 (None: planar yes, spatial no).
+    backend : factorisation backend (``auto``, ``pardiso``, ``cholmod``, ``qdldl``, ``splu``, ``cholespy``).
+    check_existence : run the existence LP of Section 4 (None: when the mesh has <= 20000 free vertices).
+    """
+
+    tol: float = 1e-6
+    max_iters: int = 5000
+    accel: str = "anderson"
+    memory: int = 6
+    weight_floor: float = 1e-15
+    time_limit: float | None = None
+    record_iterates: bool = False
+    normalise: bool | None = None
+    backend: str = "auto"
+    check_existence: bool | None = None
+
+    def iteration(self) -> IterationOptions:
+        return IterationOptions(tol=self.tol, max_iters=self.max_iters, accel=self.accel, memory=self.memory,
+                                weight_floor=self.weight_floor, time_limit=self.time_limit,
+                                record_iterates=self.record_iterates)
+
+
+def make_options(cls, options=None, **kwargs):
+    """Build a frozen options dataclass from an instance and/or keyword arguments; unknown names raise."""
+    names = set(cls.__dataclass_fields__)
+    unknown = sorted(set(kwargs) - names)
+    if unknown:
+        raise OptionError(f"unknown option(s) {', '.join(unknown)} for {cls.__name__}; valid: "
+                          f"{', '.join(sorted(names))}")
+    base = asdict(options) if options is not None else {}
+    base.update(kwargs)
+    return cls(**base)
+
+
+def is_planar(vertices: np.ndarray, rel_tol: float = 1e-10) -> bool:
+    """True when all points lie in one plane (smallest singular value of the centred points ~ 0)."""
+    v = np.asarray(vertices, dtype=np.float64)
+    if len(v) < 4:
+        return True
+    c = v - v.mean(axis=0)
+    s = np.linalg.svd(c, compute_uv=False)
+    return bool(s[-1] <= rel_tol * max(s[0], 1e-300))
+
+
+def mean_curvature_normal(mesh: PolygonMesh, vertices: np.ndarray | None = None) -> np.ndarray:
+    """(n, 3) integrated mean-curvature normal with eq. 1's sign: ``(L x̂)_i`` (eq. 9).
+
+    Triangle meshes: libigl's cotangent Laplacian applied to the positions (``igl.cotmatrix``); polygon meshes:
+    minus the gradient of the total area ``sum_f |A_f|`` with ``A_f`` the vector area, i.e.
+    ``-1/2 sum_f n_f x (x_prev - x_next)`` — the same vector for triangles.
+    """
+    v = mesh.vertices if vertices is None else np.asarray(vertices, dtype=np.float64)
+    if mesh.n_faces and np.all(mesh.face_degrees == 3):
+        try:
+            import igl
+            F = mesh.face_indices.reshape(-1, 3)
+            L = igl.cotmatrix(v, F)
+            return np.asarray(L @ v)
+        except ImportError:  # pragma: no cover - libigl is a dependency
+            pass
+    return -area_gradient(mesh, v)
+
+
+def area_gradient(mesh: PolygonMesh, v: np.ndarray) -> np.ndarray:
+    """(n, 3) gradient of the total surface area ``sum_f |A_f|`` (vector areas) with respect to the positions."""
+    va = mesh.face_vector_areas(v)
+    nrm = np.linalg.norm(va, axis=1)
+    unit = va / np.where(nrm > 0, nrm, 1.0)[:, None]
+    he = mesh.halfedges
+    # dA_f/dx_a from half-edge (a -> b): 1/2 (b x n_f) ; from the previous half-edge (p -> a): 1/2 (n_f x p)
+    nf = unit[mesh.halfedge_face]
+    a, b = he[:, 0], he[:, 1]
+    contrib_a = 0.5 * np.cross(v[b], nf)   # d/dx_a of 1/2 n.(x_a x x_b) = 1/2 x_b x n
+    contrib_b = 0.5 * np.cross(nf, v[a])   # d/dx_b of 1/2 n.(x_a x x_b) = 1/2 n x x_a
+    g = np.zeros((mesh.n_vertices, 3))
+    for k in range(3):
+        g[:, k] = (np.bincount(a, weights=contrib_a[:, k], minlength=mesh.n_vertices)
+                   + np.bincount(b, weights=contrib_b[:, k], minlength=mesh.n_vertices))
+    return g
+
+
+def flipped_faces(mesh: PolygonMesh, vertices: np.ndarray) -> dict:
+    """Faces whose signed plan area changed sign relative to the input orientation (CONTRACT.md).
+
+    Returns ``{"flipped": [...], "degenerate": [...]}``: flipped when the signed area (in the input's sense) is
+    below ``-1e-12 * mean |area|``, degenerate when its magnitude is below that threshold.
+    """
+    a0 = mesh.face_plan_areas()
+    a = mesh.face_plan_areas(vertices)
+    sign = np.where(a0 >= 0, 1.0, -1.0)
+    s = a * sign
+    thr = 1e-12 * float(np.mean(np.abs(a))) if len(a) else 0.0
+    return {"flipped": np.flatnonzero(s < -thr).tolist(), "degenerate": np.flatnonzero(np.abs(s) <= thr).tolist()}
+
+
+def existence_lp(mesh: PolygonMesh, fixed: np.ndarray, target: np.ndarray | None = None,
+                 w_max: float = 1.0, zero_tol: float = 1e-9) -> dict:
+    """Section 4: does the input admit a perfect Laplacian as it stands? A linear program (HiGHS).
+
+    Maximise ``t`` subject to linear precision ``sum_j w_ij (x̂_j - x̂_i) = g_i`` at every free vertex,
+    ``t <= w_ij <= w_max`` on the active edges. Verdict ``strict`` when ``t > zero_tol``; otherwise a second LP
+    maximises ``sum_e min(w_e, w_max/100)`` over ``w >= 0`` to find which edges can carry weight: ``nonnegative``
+    if some nonzero solution exists (the edges that must be 0 are listed), else ``none``.
+
+    Returns
+    -------
+    dict with ``verdict``, ``min_weight`` (the optimal t), ``zero_edges`` (edge indices forced to 0).
+    """
+    from scipy.optimize import linprog
+
+    x = mesh.vertices
+    edges = mesh.edges
+    fixed = np.asarray(fixed, dtype=bool)
+    free = ~fixed & mesh.referenced
+    act = np.flatnonzero(metrics.active_edge_mask(edges, ~free))
+    fidx = np.flatnonzero(free)
+    pos = -np.ones(mesh.n_vertices, dtype=np.int64)
+    pos[fidx] = np.arange(len(fidx))
+    e = edges[act]
+    d = x[e[:, 1]] - x[e[:, 0]]  # x_j - x_i
+    dims = [0, 1] if is_planar(x) and target is None else [0, 1, 2]
+    if is_planar(x) and target is None:
+        # work in the plane's own 2D coordinates
+        c = x - x.mean(axis=0)
+        _, _, vt = np.linalg.svd(c, full_matrices=False)
+        d = d @ vt[:2].T
+        dims = [0, 1]
+    rows, cols, vals = [], [], []
+    nd = len(dims)
+    for k in range(nd):
+        for end, sgn in ((0, 1.0), (1, -1.0)):
+            vtx = e[:, end]
+            ok = free[vtx]
+            rows.append(pos[vtx[ok]] * nd + k)
+            cols.append(np.flatnonzero(ok))
+            vals.append(sgn * d[ok, k])
+    A = sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+                      shape=(len(fidx) * nd, len(act)))
+    g = np.zeros((len(fidx), nd)) if target is None else np.asarray(target)[fidx][:, dims]
+    b = g.ravel()
+    na = len(act)
+    # LP 1: max t
+    A1 = sp.hstack([A, sp.csr_matrix((A.shape[0], 1))]).tocsr()
+    ub_rows = sp.hstack([-sp.eye(na), sp.csr_matrix(np.ones((na, 1)))]).tocsr()  # t - w <= 0
+    cost = np.zeros(na + 1)
+    cost[-1] = -1.0
+    res = linprog(cost, A_ub=ub_rows, b_ub=np.zeros(na), A_eq=A1, b_eq=b,
+                  bounds=[(0, w_max)] * na + [(0, w_max)], method="highs")
+    if res.status == 0 and -res.fun > zero_tol:
+        return {"verdict": "strict", "min_weight": float(-res.fun), "zero_edges": []}
+    tmin = float(-res.fun) if res.status == 0 else 0.0
+    # LP 2: which edges can be positive
+    cap = w_max / 100.0
+    A2 = sp.hstack([A, sp.csr_matrix((A.shape[0], na))]).tocsr()
+    ub2 = sp.hstack([-sp.eye(na), sp.eye(na)]).tocsr()  # s - w <= 0
+    cost2 = np.concatenate([np.zeros(na), -np.ones(na)])
+    res2 = linprog(cost2, A_ub=ub2, b_ub=np.zeros(na), A_eq=A2, b_eq=b,
+                   bounds=[(0, w_max)] * na + [(0, cap)] * na, method="highs")
+    if res2.status != 0:
+        return {"verdict": "none", "min_weight": tmin, "zero_edges": act.tolist()}
+    s = res2.x[na:]
+    if s.max() <= zero_tol:
+        return {"verdict": "none", "min_weight": tmin, "zero_edges": act.tolist()}
+    zero = act[s <= zero_tol * cap]
+    # nonnegative needs the positive edges to hold every free vertex (a spanning structure)
+    pos_edges = edges[act[s > zero_tol * cap]]
+    held = np.zeros(mesh.n_vertices, dtype=bool)
+    held[pos_edges.ravel()] = True
+    if not held[fidx].all():
+        return {"verdict": "none", "min_weight": tmin, "zero_edges": zero.tolist()}
+    return {"verdict": "nonnegative", "min_weight": tmin, "zero_edges": zero.tolist()}
+
+
+def _default_fixed(mesh: PolygonMesh) -> np.ndarray:
+    fixed = mesh.boundary_vertex_mask.copy()
+    if not fixed.any():
+        raise SupportError("the mesh has no boundary (closed mesh): give the fixed vertices explicitly "
+                           "(--fixed RULE), e.g. --fixed 0+1+2")
+    return fixed
+
+
+def _check_fixed(mesh: PolygonMesh, fixed: np.ndarray) -> None:
+    ref = mesh.referenced
+    if not (fixed & ref).any():
+        raise SupportError("no fixed vertex: the system would be singular; fix some vertices (--fixed RULE)")
+    if (fixed | ~ref).all():
+        raise SupportError("every vertex is fixed: nothing to solve for; free some vertices")
+    ncomp, labels = mesh.component_labels
+    has = np.zeros(ncomp, dtype=bool)
+    has[labels[fixed & ref]] = True
+    comp_ref = np.zeros(ncomp, dtype=bool)
+    comp_ref[labels[ref]] = True
+    bad = np.flatnonzero(comp_ref & ~has)
+    if bad.size:
+        v = int(np.flatnonzero((labels == bad[0]) & ref)[0])
+        raise SupportError(f"connected component {int(bad[0])} (containing vertex {v}) has no fixed vertex: the "
+                           f"system would be singular; fix at least one of its vertices")
+
+
+def perfect_laplacian(mesh: PolygonMesh, fixed=None, rhs="auto", w0=None, options: PerfectOptions | None = None,
+                      callback=None, **kwargs) -> PerfectResult:
+    """Compute a perfect Laplacian of a polygon mesh by the multiplicative update (Algorithm 1, eq. 8).
+
+    Parameters
+    ----------
+    mesh : PolygonMesh (planar or in space; faces of any degree).
+    fixed : (n,) bool mask or index array of held vertices; default every boundary vertex (all loops).
+    rhs : ``"auto"`` (planar: 0; spatial: :func:`mean_curvature_normal` of the input, eq. 10), ``"zero"``,
+        or an (n, 3) array ``g`` of ``sum_j w_ij (x_j - x_i) = g_i``.
+    w0 : (m,) initial weights (default 1, the paper's choice).
+    options : :class:`PerfectOptions`; keyword arguments override its fields (unknown names raise OptionError).
+    callback : ``callback(info) -> bool`` after each iteration (True stops).
+
+    Returns
+    -------
+    PerfectResult
+        positions ``vertices`` (n, 3) and the weights ``weights`` (m,) they solved with (every iterate is an exact
+        solve of eq. 4), history, ``converged``/``status``/``message``, ``mu``, ``existence`` (LP verdict),
+        ``vanishing_edges``, deviation and residual (CONTRACT.md).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from formfind import PolygonMesh
+    >>> from formfind.perfect import perfect_laplacian
+    >>> V = [[0, 0, 0], [2, 0, 0], [2, 2, 0], [0, 2, 0], [1, 1.2, 0]]
+    >>> m = PolygonMesh.from_faces(V, [[0, 1, 4], [1, 2, 4], [2, 3, 4], [3, 0, 4]])
+    >>> r = perfect_laplacian(m, tol=1e-10)
+    >>> r.converged, bool(np.allclose(r.vertices, V, atol=1e-8))
+    (True, True)
+    """
+    opts = make_options(PerfectOptions, options, **kwargs)
+    t0 = time.perf_counter()
+    n = mesh.n_vertices
+    if fixed is None:
+        fixed_mask = _default_fixed(mesh)
+    else:
+        fixed_mask = np.zeros(n, dtype=bool)
+        f = np.asarray(fixed)
+        if f.dtype == bool:
+            if f.shape != (n,):
+                raise SupportError(f"fixed mask has shape {f.shape}, expected ({n},)")
+            fixed_mask = f.copy()
+        else:
+            f = f.astype(np.int64).ravel()
+            bad = f[(f < 0) | (f >= n)]
+            if bad.size:
+                raise SupportError(f"fixed vertex {int(bad[0])} does not exist (valid 0..{n - 1})")
+            fixed_mask[f] = True
+    _check_fixed(mesh, fixed_mask)
+    held = fixed_mask | ~mesh.referenced
+    planar = is_planar(mesh.vertices[mesh.referenced])
+    if isinstance(rhs, str):
+        if rhs == "auto":
+            g = np.zeros((n, 3)) if planar else mean_curvature_normal(mesh)
+        elif rhs == "zero":
+            g = np.zeros((n, 3))
+        else:
+            raise OptionError(f"rhs must be 'auto', 'zero' or an (n, 3) array, got {rhs!r}")
+    else:
+        g = np.asarray(rhs, dtype=np.float64)
+        if g.shape != (n, 3):
+            raise OptionError(f"rhs has shape {g.shape}, expected ({n}, 3)")
+    g = np.where(held[:, None], 0.0, g)
+    normalise = planar and not np.any(g) if opts.normalise is None else bool(opts.normalise)
+    if normalise and np.any(g):
+        raise OptionError("normalise=True with a non-zero right-hand side would move the solution "
+                          "(Section 3.2); use normalise=False for meshes in space")
+    system = LaplacianSystem(n, mesh.edges, fixed_mask, inert=~mesh.referenced, backend=opts.backend)
+    active = system.active
+    x_hat = mesh.vertices
+    len_hat = mesh.edge_lengths()[active]
+    edges_act = mesh.edges[active]
+    free = system.free
+    diag = mesh.bbox_diagonal
+
+    def full_w(wa):
+        w = np.zeros(mesh.n_edges)
+        w[active] = wa
+        return w
+
+    def evaluate(u):
+        w = np.exp(u)
+        if normalise:
+            w = w / np.linalg.norm(w)
+        system.factor(full_w(w))
+        x = system.solve(x_hat, g)
+        ev_vec = x[edges_act[:, 1]] - x[edges_act[:, 0]]
+        length = np.linalg.norm(ev_vec, axis=1)
+        if np.any(length <= 0) or not np.isfinite(length).all():
+            raise NumericalBreakdown("an edge collapsed to zero length")
+        res = metrics.residual_max_rel(x, full_w(w), mesh.edges, free, g)
+        return Evaluation(x=x, w=w, f=np.log(length / len_hat), residual=res)
+
+    if w0 is None:
+        u0 = np.zeros(int(active.sum()))
+    else:
+        w0 = np.asarray(w0, dtype=np.float64)
+        if w0.shape != (mesh.n_edges,) or np.any(w0[active] <= 0) or not np.isfinite(w0).all():
+            raise OptionError(f"w0 must be ({mesh.n_edges},) finite and > 0 on the active edges")
+        u0 = np.log(w0[active])
+
+    def deviation(x):
+        return float(np.linalg.norm(x - x_hat, axis=1).max() / (diag if diag > 0 else 1.0))
+
+    outcome = iterate_weights(evaluate, u0, diag, opts.iteration(), callback=callback, deviation=deviation)
+    ev = outcome.evaluation
+    w = full_w(ev.w)
+    ratio = np.exp(ev.f)
+    alive = ev.w >= 1e-12 * ev.w.max()
+    mu = float(1.0 / np.median(ratio[alive])) if alive.any() else float("nan")
+    check = opts.check_existence if opts.check_existence is not None else (int(free.sum()) <= 20000)
+    existence = None
+    if check:
+        try:
+            existence = existence_lp(mesh, fixed_mask, None if not np.any(g) else g,
+                                     w_max=1.0 if not np.any(g) else 1e6)
+        except Exception as exc:  # the LP is a report, never a reason to lose the result
+            existence = {"verdict": None, "min_weight": None, "zero_edges": [], "error": str(exc)}
+    warnings_ = []
+    extra = {"backend": system.backend_name, "rejected_steps": outcome.rejected_steps,
+             "timings": {k: float(v) for k, v in system.timings.items()}}
+    if planar:
+        flips = flipped_faces(mesh, ev.x)
+        extra["flipped_faces"] = flips["flipped"]
+        extra["degenerate_faces"] = flips["degenerate"]
+        if flips["flipped"]:
+            warnings_.append(f"{len(flips['flipped'])} faces flipped (first: face {flips['flipped'][0]}); "
+                             f"the fixed boundary is probably not convex (Tutte's guarantee needs a convex one)")
+    result = PerfectResult(
+        kind="perfect", method="update" if opts.accel == "none" else f"update+{opts.accel}", mesh=mesh,
+        vertices=ev.x, weights=w, fixed=held, target=g, converged=outcome.converged, status=outcome.status,
+        message=outcome.message, iterations=outcome.iterations, time_s=time.perf_counter() - t0,
+        history=outcome.history, evaluations=outcome.evaluations, iterates=outcome.iterates,
+        options={k: v for k, v in asdict(opts).items()}, warnings=warnings_, extra=extra,
+        mu=mu, planar=planar, existence=existence)
+    return result

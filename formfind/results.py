@@ -1,0 +1,190 @@
+"""Result types: plain data (dataclasses of arrays) that serialise to JSON without the objects that made them."""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import metrics
+from .mesh import PolygonMesh
+
+__all__ = ["FormFindingResult", "PerfectResult", "ThrustResult", "SCHEMA_VERSION"]
+
+SCHEMA_VERSION = 1
+
+
+def _f(x):
+    """JSON-safe float (None for non-finite)."""
+    x = float(x)
+    return x if np.isfinite(x) else None
+
+
+@dataclass
+class FormFindingResult:
+    """Common fields of every solver result (scipy.optimize-like).
+
+    Attributes
+    ----------
+    vertices : (n, 3) result positions (m).
+    weights : (m,) weights / force densities (kN/m for thrust networks) that solved together with ``vertices``;
+        0 on inactive edges (both ends fixed).
+    fixed : (n,) bool, held vertices (boundary / supports; unreferenced vertices are inert and also held).
+    target : (n, 3) right-hand side ``g`` of ``sum_j w_ij (x_j - x_i) = g_i`` at free vertices.
+    converged, status, message, iterations : the outcome; ``status`` is one of ``converged``, ``max_iters``,
+        ``time_limit``, ``breakdown``, ``stopped``, ``infeasible``.
+    history : dict of per-iteration arrays (change, distance, residual, min_weight, max_weight, deviation, time).
+    residual_max_rel : CONTRACT.md residual of the returned pair.
+    """
+
+    kind: str
+    method: str
+    mesh: PolygonMesh
+    vertices: np.ndarray
+    weights: np.ndarray
+    fixed: np.ndarray
+    target: np.ndarray
+    converged: bool
+    status: str
+    message: str
+    iterations: int
+    time_s: float
+    history: dict
+    evaluations: int = 0
+    iterates: list | None = None
+    options: dict = field(default_factory=dict)
+    warnings: list = field(default_factory=list)
+    extra: dict = field(default_factory=dict)
+
+    # ------------------------------------------------------------------ derived metrics (one implementation)
+    @property
+    def edges(self) -> np.ndarray:
+        return self.mesh.edges
+
+    @property
+    def free(self) -> np.ndarray:
+        return ~self.fixed
+
+    @property
+    def active(self) -> np.ndarray:
+        return metrics.active_edge_mask(self.edges, self.fixed)
+
+    @property
+    def residual_max_rel(self) -> float:
+        return metrics.residual_max_rel(self.vertices, self.weights, self.edges, self.free, self.target)
+
+    @property
+    def deviation(self) -> dict:
+        return metrics.deviations(self.vertices, self.mesh.vertices, self.mesh.bbox_diagonal)
+
+    @property
+    def vanishing_edges(self) -> np.ndarray:
+        """(k,) indices of active edges with ``w < 1e-12 max(w)``."""
+        return np.flatnonzero(metrics.vanishing_edge_mask(self.weights, self.active))
+
+    @property
+    def forces(self) -> dict:
+        return metrics.axial_forces(self.vertices, self.weights, self.edges)
+
+    def summary(self) -> dict:
+        """The figures of ``result.json`` that every kind shares (CONTRACT.md)."""
+        w_act = self.weights[self.active]
+        dev = self.deviation
+        out = {
+            "schema_version": SCHEMA_VERSION,
+            "kind": self.kind,
+            "method": self.method,
+            "converged": bool(self.converged),
+            "status": self.status,
+            "message": self.message,
+            "iterations": int(self.iterations),
+            "evaluations": int(self.evaluations),
+            "time_s": float(self.time_s),
+            "residual_max_rel": _f(self.residual_max_rel),
+            "deviation_max": dev["deviation_max"],
+            "deviation_rms": dev["deviation_rms"],
+            "height_deviation_max": dev["height_deviation_max"],
+            "plan_deviation_max": dev["plan_deviation_max"],
+            "min_force_density": _f(w_act.min()) if w_act.size else None,
+            "max_force_density": _f(w_act.max()) if w_act.size else None,
+            "n_vertices": self.mesh.n_vertices,
+            "n_edges": self.mesh.n_edges,
+            "n_faces": self.mesh.n_faces,
+            "n_fixed": int(self.fixed[self.mesh.referenced].sum()),
+            "n_inactive_edges": int((~self.active).sum()),
+            "n_vanishing_edges": int(len(self.vanishing_edges)),
+            "distance_estimate": _f(self.history["distance"][-1]) if len(self.history.get("distance", [])) else None,
+            "warnings": list(self.warnings),
+            "options": self.options,
+        }
+        for key, val in self.extra.items():
+            out[key] = val
+        return out
+
+    def __repr__(self) -> str:
+        s = self.summary()
+        return (f"<{type(self).__name__} {self.kind}/{self.method}: {self.status}, {self.iterations} iterations, "
+                f"residual {s['residual_max_rel']:.2e}, deviation_max {s['deviation_max']:.3g}, "
+                f"{self.mesh.n_vertices} vertices>")
+
+
+@dataclass(repr=False)
+class PerfectResult(FormFindingResult):
+    """Result of :func:`formfind.perfect.perfect_laplacian` (``kind = "perfect"``).
+
+    Extra attributes: ``mu`` (the uniform scale of Section 3.3: edge lengths / input lengths of the positive
+    edges, median), ``existence`` (the LP verdict dict, see :func:`formfind.perfect.existence_lp`), ``planar``.
+    """
+
+    mu: float = 1.0
+    planar: bool = True
+    existence: dict | None = None
+
+    def summary(self) -> dict:
+        out = super().summary()
+        ex = self.existence or {}
+        out["perfect_laplacian_exists"] = ex.get("verdict")
+        out["lp_min_weight"] = ex.get("min_weight")
+        out["lp_zero_edges"] = ex.get("zero_edges", [])
+        out["mu"] = _f(self.mu)
+        out["planar"] = bool(self.planar)
+        out["flipped_faces"] = self.extra.get("flipped_faces", [])
+        return out
+
+
+@dataclass(repr=False)
+class ThrustResult(FormFindingResult):
+    """Result of :func:`formfind.thrust.form_find` (``kind = "thrust"``).
+
+    Extra attributes: ``loads`` (n,) kN downward, ``supports`` (s,) indices, ``thrust_scale``.
+    """
+
+    loads: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    supports: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+
+    @property
+    def reactions(self) -> np.ndarray:
+        """(s, 3) force each support exerts on the network (kN)."""
+        return metrics.reactions(self.vertices, self.weights, self.edges, self.supports, self.loads)
+
+    @property
+    def rise(self) -> float:
+        free = self.free & self.mesh.referenced
+        if not free.any() or not len(self.supports):
+            return 0.0
+        return float(self.vertices[free, 2].max() - self.vertices[self.supports, 2].min())
+
+    def summary(self) -> dict:
+        out = super().summary()
+        fr = self.forces
+        act = self.active
+        f_act = fr["force"][act]
+        out["min_force"] = _f(f_act.min()) if f_act.size else None
+        out["max_force"] = _f(f_act.max()) if f_act.size else None
+        out["total_load"] = float(self.loads.sum())
+        rs = self.reactions.sum(axis=0) if len(self.supports) else np.zeros(3)
+        out["reaction_sum"] = [float(v) for v in rs]
+        out["rise"] = self.rise
+        out["max_face_nonplanarity"] = float(metrics.face_nonplanarity(
+            self.vertices, self.mesh.face_offsets, self.mesh.face_indices).max()) if self.mesh.n_faces else 0.0
+        out["n_supports"] = int(len(self.supports))
+        return out
