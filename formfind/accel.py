@@ -11,13 +11,17 @@ The floor keeps vanishing weights (Section 3.3: the coarsening) from underflowin
 an edge at the floor whose length still asks for a smaller weight is at a bound, and its residual is 0.
 
 Acceleration: Anderson (type II, memory ``m``) on ``G``, safeguarded — a step is accepted only if its fixed-point
-residual ``|G(u) - u|`` is below the previous one; otherwise the memory is cleared and the plain step is taken
+residual ``|G(u) - u|`` is below ``SAFEGUARD_GROWTH`` times the previous one (Anderson's residual is not monotone,
+so a strict decrease test rejects nearly every step on slow vaults); otherwise the memory is cleared and the plain step is taken
 (one extra solve). Candidate steps are clipped to ``max_log_step`` per edge so no weight jumps by more than a
 factor ``exp(max_log_step)``. Every accepted iterate is an exact equilibrium (it came out of a solve).
 
 Stopping rule (CONTRACT.md): the remaining distance to the fixed point is estimated from the observed
 contraction ``rho`` of the position changes, ``d_k rho / (1 - rho)`` (max-norm, relative to the input diagonal),
 with ``rho`` the largest of the last few step ratios; the run converges when that estimate is ``<= tol``.
+Accelerated steps do not contract at the plain rate, so an accelerated run that meets the test is *verified*:
+it takes plain steps (at most ``VERIFY_STEPS``) and converges only if the distance estimated from the plain
+steps' own contraction is ``<= tol``; otherwise it returns to accelerated steps.
 """
 from __future__ import annotations
 
@@ -32,6 +36,8 @@ from .errors import NumericalBreakdown, OptionError
 __all__ = ["IterationOptions", "Evaluation", "IterationOutcome", "iterate_weights", "ACCEL_METHODS"]
 
 ACCEL_METHODS = ("anderson", "none")
+SAFEGUARD_GROWTH = 3.0   # an accelerated step is rejected if it multiplies the fixed-point residual by more
+VERIFY_STEPS = 8         # plain steps at most to verify an accelerated convergence claim
 
 
 @dataclass(frozen=True)
@@ -165,12 +171,15 @@ def iterate_weights(evaluate: Callable[[np.ndarray], Evaluation], u0: np.ndarray
     record(ev, np.nan, np.inf, rnorm, False)
     if iterates is not None:
         pass
+    verifying = 0          # > 0: plain steps taken to verify an accelerated convergence claim
+    plain_ratios: list[float] = []
+    accel_on = options.accel == "anderson"
     while k < options.max_iters:
         if options.time_limit is not None and time.perf_counter() - t_start > options.time_limit:
             status, message = "time_limit", f"stopped at the time limit of {options.time_limit} s"
             break
         candidate, accelerated = g, False
-        if options.accel == "anderson" and len(mem_u) >= 2:
+        if accel_on and verifying == 0 and len(mem_u) >= 2:
             dR = np.column_stack([(mem_g[i + 1] - mem_u[i + 1]) - (mem_g[i] - mem_u[i])
                                   for i in range(len(mem_u) - 1)])
             dG = np.column_stack([mem_g[i + 1] - mem_g[i] for i in range(len(mem_u) - 1)])
@@ -186,7 +195,7 @@ def iterate_weights(evaluate: Callable[[np.ndarray], Evaluation], u0: np.ndarray
             g_new = _fixed_point_map(ev_new, options.weight_floor)
             r_new = g_new - candidate
             rn_new = float(np.linalg.norm(r_new))
-            ok = (not accelerated) or rn_new < rnorm
+            ok = (not accelerated) or rn_new < SAFEGUARD_GROWTH * rnorm
         except NumericalBreakdown as exc:
             if not accelerated:
                 status, message = "breakdown", f"numerical breakdown at iteration {k + 1}: {exc}"
@@ -207,8 +216,9 @@ def iterate_weights(evaluate: Callable[[np.ndarray], Evaluation], u0: np.ndarray
             accelerated = False
         k += 1
         change = float(np.abs(ev_new.x - ev.x).max() / diag)
-        if prev_change is not None and prev_change > 0:
-            ratios.append(change / prev_change)
+        ratio = change / prev_change if (prev_change is not None and prev_change > 0) else None
+        if ratio is not None:
+            ratios.append(ratio)
         prev_change = change
         u, g, r, rnorm, ev = candidate, g_new, r_new, rn_new, ev_new
         mem_u.append(u.copy())
@@ -218,11 +228,27 @@ def iterate_weights(evaluate: Callable[[np.ndarray], Evaluation], u0: np.ndarray
             mem_g.pop(0)
         if change == 0.0:
             dist = 0.0
-        elif len(ratios) >= 2:
-            rho = max(ratios[-3:])
-            dist = change * rho / (1.0 - rho) if rho < 1.0 else np.inf
+        elif not accel_on:
+            if len(ratios) >= 2:
+                rho = max(ratios[-3:])
+                dist = change * rho / (1.0 - rho) if rho < 1.0 else np.inf
+            else:
+                dist = np.inf
+        elif verifying:
+            # contraction of the plain map, observed on consecutive plain steps only
+            if ratio is not None and verifying >= 2:
+                plain_ratios.append(ratio)
+            if len(plain_ratios) >= 2:
+                rho = max(plain_ratios[-2:])
+                dist = change * rho / (1.0 - rho) if rho < 1.0 else np.inf
+            else:
+                dist = np.inf
         else:
-            dist = np.inf
+            if len(ratios) >= 2:
+                rho = max(ratios[-3:])
+                dist = change * rho / (1.0 - rho) if rho < 1.0 else np.inf
+            else:
+                dist = np.inf
         record(ev, change, dist, rnorm, accelerated)
         if callback is not None:
             stop = callback({"iteration": k, "x": ev.x, "w": ev.w, "residual": ev.residual, "change": change,
@@ -230,8 +256,21 @@ def iterate_weights(evaluate: Callable[[np.ndarray], Evaluation], u0: np.ndarray
             if stop:
                 status, message = "stopped", f"stopped by the callback at iteration {k}"
                 break
-        if dist <= options.tol and k >= 2:
-            converged, status = True, "converged"
+        if accel_on and verifying:
+            verifying += 1
+            settled = len(plain_ratios) >= 3 and abs(plain_ratios[-1] - plain_ratios[-2]) <= 0.05 * plain_ratios[-1]
+            if len(plain_ratios) >= 2 and dist <= options.tol and (settled or verifying > VERIFY_STEPS):
+                converged, status = True, "converged"
+            elif settled or verifying > VERIFY_STEPS:
+                verifying = 0          # the claim did not hold: back to accelerated steps
+                plain_ratios = []
+        elif dist <= options.tol and k >= 2:
+            if accel_on:
+                verifying = 1          # verify with plain steps before claiming convergence
+                plain_ratios = []
+            else:
+                converged, status = True, "converged"
+        if converged:
             message = (f"converged in {k} iterations: estimated distance to the fixed point {dist:.3g} "
                        f"<= tol {options.tol:g}")
             break

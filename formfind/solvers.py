@@ -99,9 +99,15 @@ class _Pardiso(Factorization):
     name = "pardiso"
     reuses_symbolic = True
 
+    _library_path: str | None = None   # mkl_rt found once per process (pypardiso globs the disk for it)
+
     def _analyse(self):
+        import os
         import pypardiso
+        if _Pardiso._library_path is not None:
+            os.environ.setdefault("PYPARDISO_MKL_RT", _Pardiso._library_path)
         solver = pypardiso.PyPardisoSolver(mtype=2)  # real symmetric positive definite
+        _Pardiso._library_path = getattr(solver.libmkl, "_name", None)
         solver.set_iparm(1, 1)    # no defaults
         solver.set_iparm(2, 2)    # nested dissection (METIS)
         solver.set_iparm(8, 0)    # iterative refinement steps: we refine ourselves

@@ -1,0 +1,397 @@
+"""Thrust networks: compression-only form finding under dead load (paper Section 6, eq. 12).
+
+A :class:`ThrustNetwork` is a polygon mesh + supports + loads + material. :func:`form_find` returns the nearby
+network in exact equilibrium ``sum_j w_ij (x_j - x_i) = (0, 0, -F_i)`` at every free vertex with ``w_ij > 0``
+(compression), by the multiplicative update (eq. 8) solved for all three coordinates at once.
+
+The thrust scale. Scaling every weight by ``s`` leaves the plan unchanged and scales the load-driven part of the
+heights by ``1/s`` (``z = z_h + z_p / s`` with ``z_h`` the support-driven harmonic part and ``z_p = K^-1 F``), so
+the plain normalisation of Algorithm 1 would fix the rise arbitrarily. Each evaluation picks the scale in closed
+form: the least-squares fit of the free heights to the input's (``t = <z_p, ẑ - z_h> / <z_p, z_p>``), or, with
+``rise``, the scale that makes ``max free z - min support z = rise``. The pair returned is ``(x, w / t)``, which
+solves eq. 12 exactly. The fixed point then has every non-vanishing edge at a common ratio of its input length.
+
+Modes:
+
+* default: all coordinates move (the paper's method), accelerated by safeguarded Anderson on log-weights;
+* flat input (a form diagram in plan) with ``rise``: the plan moves by the planar perfect Laplacian (Algorithm 1
+  on the plan, supports fixed; TNA's horizontal equilibrium with guaranteed compression), then the heights come
+  from one vertical solve at the given rise;
+* ``fixed_plan``: the plan is kept exactly; the force densities solve a convex QP (exact horizontal equilibrium,
+  ``w >= 0``, least vertical defect at the target heights), then the heights follow from the vertical solve.
+
+Free (unsupported) boundary: with ``w > 0`` every free vertex lies in the convex hull of its neighbours in plan,
+so free edges curve inward in plan; faces that flip in plan are reported.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+from . import metrics
+from .accel import Evaluation, IterationOptions, iterate_weights
+from .errors import LoadError, NumericalBreakdown, OptionError, SupportError
+from .laplacian import LaplacianSystem
+from .loads import LoadCase, vertex_loads
+from .mesh import PolygonMesh
+from .perfect import PerfectOptions, flipped_faces, make_options, perfect_laplacian
+from .results import ThrustResult
+
+__all__ = ["ThrustNetwork", "ThrustOptions", "form_find"]
+
+
+@dataclass(frozen=True, eq=False)
+class ThrustNetwork:
+    """A polygon mesh with supports, loads and material (SI: m, kN, kN/m³; z up).
+
+    Parameters
+    ----------
+    mesh : PolygonMesh
+    supports : (s,) int64 indices of supported vertices (fixed in space; they take reactions).
+    loads : LoadCase (self-weight from thickness x unit weight, area, line and point loads).
+    name : label for reports.
+    """
+
+    mesh: PolygonMesh
+    supports: np.ndarray
+    loads: LoadCase = field(default_factory=LoadCase)
+    name: str = "network"
+
+    def __post_init__(self):
+        s = np.unique(np.asarray(self.supports, dtype=np.int64).ravel())
+        n = self.mesh.n_vertices
+        bad = s[(s < 0) | (s >= n)]
+        if bad.size:
+            raise SupportError(f"support {int(bad[0])} is not a vertex of the mesh (valid 0..{n - 1}); "
+                               f"fix the support list")
+        s.setflags(write=False)
+        object.__setattr__(self, "supports", s)
+
+    @property
+    def support_mask(self) -> np.ndarray:
+        m = np.zeros(self.mesh.n_vertices, dtype=bool)
+        m[self.supports] = True
+        return m
+
+    def vertex_loads(self, vertices=None) -> np.ndarray:
+        """(n,) downward loads (kN) at the given geometry (default: the input)."""
+        return vertex_loads(self.mesh, self.loads, vertices)
+
+    @classmethod
+    def from_structure(cls, structure) -> "ThrustNetwork":
+        """From a catalogue :class:`formfind.structures.Structure`."""
+        pl = getattr(structure, "point_loads", None)
+        case = LoadCase(thickness=structure.thickness, unit_weight=structure.unit_weight,
+                        live_load=getattr(structure, "live_load", 0.0) or 0.0,
+                        line_load=getattr(structure, "line_load", 0.0) or 0.0,
+                        point_loads=None if pl is None or not np.any(pl) else pl)
+        return cls(structure.mesh, structure.supports, case, name=structure.name)
+
+
+@dataclass(frozen=True)
+class ThrustOptions:
+    """Options of :func:`form_find` (one default each; unknown names raise :class:`OptionError`).
+
+    method : "update" (the multiplicative update; "ipopt" goes through :mod:`formfind.baseline`).
+    accel : "anderson" or "none" (plain eq. 8).
+    tol, max_iters, memory, weight_floor, time_limit, record_iterates : see :class:`IterationOptions`.
+    update_loads : recompute the self-weight from the current geometry before every solve (a fixed point).
+    rise : target rise (m) = max free z - min support z; replaces the height fit. Required for flat input.
+    fixed_plan : keep the plan exactly (force densities from a convex QP, heights from the vertical solve).
+    backend : factorisation backend.
+    ridge : relative weight of the ridge term of the fixed-plan QP.
+    """
+
+    method: str = "update"
+    accel: str = "anderson"
+    tol: float = 1e-6
+    max_iters: int = 5000
+    memory: int = 6
+    weight_floor: float = 1e-15
+    time_limit: float | None = None
+    record_iterates: bool = False
+    update_loads: bool = False
+    rise: float | None = None
+    fixed_plan: bool = False
+    backend: str = "auto"
+    ridge: float = 1e-8
+
+    def __post_init__(self):
+        if self.method not in ("update", "ipopt", "tna"):
+            raise OptionError(f"unknown method {self.method!r}; choose update, ipopt or tna")
+        if self.rise is not None and not (np.isfinite(self.rise) and self.rise > 0):
+            raise OptionError(f"rise must be a positive number of metres, got {self.rise}")
+
+    def iteration(self) -> IterationOptions:
+        return IterationOptions(tol=self.tol, max_iters=self.max_iters, accel=self.accel, memory=self.memory,
+                                weight_floor=self.weight_floor, time_limit=self.time_limit,
+                                record_iterates=self.record_iterates)
+
+
+def _prepare(network: ThrustNetwork):
+    mesh = network.mesh
+    supp = network.support_mask
+    ref = mesh.referenced
+    if not (supp & ref).any():
+        raise SupportError("the network has no supports: the system would be singular; give supports "
+                           "(--supports RULE, e.g. outer)")
+    if (supp | ~ref).all():
+        raise SupportError("every vertex is supported: nothing to find; free some vertices")
+    ncomp, labels = mesh.component_labels
+    has = np.zeros(ncomp, dtype=bool)
+    has[labels[supp & ref]] = True
+    comp_ref = np.zeros(ncomp, dtype=bool)
+    comp_ref[labels[ref]] = True
+    bad = np.flatnonzero(comp_ref & ~has)
+    if bad.size:
+        v = int(np.flatnonzero((labels == bad[0]) & ref)[0])
+        raise SupportError(f"connected component {int(bad[0])} (containing vertex {v}) has no support: the "
+                           f"system would be singular; add a support there")
+    return supp
+
+
+def _solve_scale(z_h, z_p, z_hat, free_idx, supp_z_min, rise):
+    """Thrust parameter t (heights z = z_h + t z_p) from the height fit or the rise."""
+    if rise is None:
+        den = float(z_p @ z_p)
+        t = float(z_p @ (z_hat[free_idx] - z_h)) / den if den > 0 else 0.0
+        return t
+    # max_i (z_h + t z_p) - supp_z_min = rise: convex piecewise-linear increasing in t (z_p >= 0)
+    target = rise + supp_z_min
+    t = max((target - z_h.max()) / max(z_p.max(), 1e-300), 0.0)
+    for _ in range(100):
+        val = z_h + t * z_p
+        k = int(np.argmax(val))
+        gap = val[k] - target
+        if abs(gap) <= 1e-15 * max(1.0, abs(target)) or z_p[k] <= 0:
+            break
+        t -= gap / z_p[k]
+    return t
+
+
+def form_find(network: ThrustNetwork, options: ThrustOptions | None = None, callback=None, w0=None,
+              **kwargs) -> ThrustResult:
+    """Find the compression-only thrust network nearest the input under its loads (eq. 12).
+
+    Parameters
+    ----------
+    network : ThrustNetwork (mesh, supports, loads).
+    options : ThrustOptions; keyword arguments override its fields.
+    callback : ``callback(info) -> bool`` after each iteration (True stops; the last exact state is returned).
+    w0 : (m,) initial force densities (a resumed run starts from saved weights); default 1.
+
+    Returns
+    -------
+    ThrustResult
+        ``vertices`` (n, 3) m, ``weights`` (m,) force densities kN/m (0 on inactive edges) that solve eq. 12
+        together with ``vertices``, ``loads`` (n,) kN, ``reactions`` (s, 3) kN, history, status.
+
+    Examples
+    --------
+    >>> from formfind.structures import load_structure            # doctest: +SKIP
+    >>> net = ThrustNetwork.from_structure(load_structure("pavilion-vault", size=400))  # doctest: +SKIP
+    >>> form_find(net).converged                                   # doctest: +SKIP
+    True
+    """
+    opts = make_options(ThrustOptions, options, **kwargs)
+    if opts.method == "ipopt":
+        from .baseline import form_find_ipopt
+        return form_find_ipopt(network, opts)
+    if opts.method == "tna":
+        from .baseline import form_find_tna
+        return form_find_tna(network, opts)
+    t0 = time.perf_counter()
+    mesh = network.mesh
+    n = mesh.n_vertices
+    supp = _prepare(network)
+    held = supp | ~mesh.referenced
+    free = ~held
+    free_idx = np.flatnonzero(free)
+    x_hat = mesh.vertices
+    diag = mesh.bbox_diagonal
+    loads0 = network.vertex_loads()
+    total = float(loads0.sum())
+    if not total > 0:
+        raise LoadError("the total load is zero: a thrust network needs a load (thickness and unit weight > 0, "
+                        "or area / point loads)")
+    z_hat = x_hat[:, 2]
+    z_span = float(np.ptp(z_hat[mesh.referenced]))
+    flat = z_span <= 1e-12 * max(diag, 1e-300)
+    if flat and opts.rise is None:
+        raise OptionError("the input is flat (a form diagram in plan): give the target rise with --rise H (m)")
+    warnings_ = []
+    if opts.fixed_plan:
+        return _fixed_plan(network, opts, t0, loads0, flat)
+    if flat:
+        return _flat_moving_plan(network, opts, t0, loads0, callback)
+
+    system = LaplacianSystem(n, mesh.edges, supp, inert=~mesh.referenced, backend=opts.backend)
+    active = system.active
+    edges_act = mesh.edges[active]
+    len_hat = mesh.edge_lengths()[active]
+    supp_z_min = float(z_hat[supp & mesh.referenced].min())
+    state = {"loads": loads0, "t": None}
+
+    def full_w(wa):
+        w = np.zeros(mesh.n_edges)
+        w[active] = wa
+        return w
+
+    def evaluate(u):
+        w = np.exp(u)
+        system.factor(full_w(w))
+        F = state["loads"]
+        b = system.rhs(x_hat)  # W_fs x_s, 3 columns
+        rhs = np.column_stack([b, F[free_idx]])
+        sol = system.solve_free(rhs)
+        z_h, z_p = sol[:, 2], sol[:, 3]
+        t = _solve_scale(z_h, z_p, z_hat, free_idx, supp_z_min, opts.rise)
+        if not (t > 0 and np.isfinite(t)):
+            raise NumericalBreakdown("the best thrust scale is not positive: the input's free vertices do not "
+                                     "rise above the support-driven surface; give --rise H")
+        x = x_hat.copy()
+        x[free_idx, 0] = sol[:, 0]
+        x[free_idx, 1] = sol[:, 1]
+        x[free_idx, 2] = z_h + t * z_p
+        w_used = w / t
+        target = np.zeros((n, 3))
+        target[:, 2] = -F
+        target[held] = 0.0
+        res = metrics.residual_max_rel(x, full_w(w_used), mesh.edges, free, target)
+        d = x[edges_act[:, 1]] - x[edges_act[:, 0]]
+        length = np.linalg.norm(d, axis=1)
+        if np.any(length <= 0):
+            raise NumericalBreakdown("an edge collapsed to zero length")
+        state["t"] = t
+        return Evaluation(x=x, w=w_used, f=np.log(length / len_hat), residual=res,
+                          extra={"loads": F, "target": target})
+
+    def on_iteration(info):
+        if opts.update_loads:
+            state["loads"] = network.vertex_loads(info["x"])
+        return callback(info) if callback is not None else False
+
+    if w0 is None:
+        u0 = np.zeros(int(active.sum()))
+    else:
+        w0 = np.asarray(w0, dtype=np.float64)
+        if w0.shape != (mesh.n_edges,) or not np.isfinite(w0).all() or np.any(w0[active] <= 0):
+            raise OptionError(f"w0 must be ({mesh.n_edges},) finite and > 0 on the active edges")
+        u0 = np.log(w0[active])
+
+    def deviation(x):
+        return float(np.linalg.norm(x - x_hat, axis=1).max() / (diag if diag > 0 else 1.0))
+
+    outcome = iterate_weights(evaluate, u0, diag, opts.iteration(), callback=on_iteration, deviation=deviation)
+    ev = outcome.evaluation
+    if opts.update_loads:
+        # re-solve with the loads of the final geometry so the returned state balances its own loads
+        state["loads"] = network.vertex_loads(ev.x)
+        ev = evaluate(np.log(ev.w))
+    w = full_w(ev.w)
+    F = ev.extra["loads"]
+    flips = flipped_faces(mesh, ev.x) if mesh.n_faces else {"flipped": [], "degenerate": []}
+    if flips["flipped"]:
+        warnings_.append(f"{len(flips['flipped'])} faces flipped in plan (first: face {flips['flipped'][0]})")
+    extra = {"backend": system.backend_name, "rejected_steps": outcome.rejected_steps,
+             "thrust_scale": float(1.0 / state["t"]), "flipped_faces": flips["flipped"],
+             "timings": {k: float(v) for k, v in system.timings.items()}, "update_loads": bool(opts.update_loads)}
+    return ThrustResult(
+        kind="thrust", method="update" if opts.accel == "none" else f"update+{opts.accel}", mesh=mesh,
+        vertices=ev.x, weights=w, fixed=held, target=ev.extra["target"], converged=outcome.converged,
+        status=outcome.status, message=outcome.message, iterations=outcome.iterations,
+        time_s=time.perf_counter() - t0, history=outcome.history, evaluations=outcome.evaluations,
+        iterates=outcome.iterates, options=_options_dict(opts), warnings=warnings_, extra=extra,
+        loads=F, supports=network.supports)
+
+
+def _options_dict(opts) -> dict:
+    return {k: v for k, v in asdict(opts).items()}
+
+
+def _vertical_solve(network, w, plan, loads, rise, backend):
+    """Heights for fixed force densities ``w`` and plan: ``z = z_h + t z_p`` with t from ``rise``.
+
+    Returns positions (n, 3) and the scaled force densities ``w / t`` that solve eq. 12 exactly with them.
+    """
+    mesh = network.mesh
+    supp = network.support_mask
+    system = LaplacianSystem(mesh.n_vertices, mesh.edges, supp, inert=~mesh.referenced, backend=backend)
+    free_idx = system.free_index
+    system.factor(w)
+    b = system.rhs(plan)
+    sol = system.solve_free(np.column_stack([b[:, 2], loads[free_idx]]))
+    supp_z_min = float(plan[supp & mesh.referenced, 2].min())
+    t = _solve_scale(sol[:, 0], sol[:, 1], plan[:, 2], free_idx, supp_z_min, rise)
+    if not (t > 0 and np.isfinite(t)):
+        raise NumericalBreakdown("no positive thrust scale fits the target heights; give --rise H")
+    x = np.array(plan, dtype=np.float64, copy=True)
+    x[free_idx, 2] = sol[:, 0] + t * sol[:, 1]
+    return x, w / t, t, system
+
+
+def _result_from_state(network, opts, t0, x, w, loads, held, status, message, iterations, history, extra,
+                       warnings_, method):
+    n = network.mesh.n_vertices
+    target = np.zeros((n, 3))
+    target[:, 2] = -loads
+    target[held] = 0.0
+    flips = flipped_faces(network.mesh, x) if network.mesh.n_faces else {"flipped": []}
+    extra = dict(extra, flipped_faces=flips["flipped"])
+    res = metrics.residual_max_rel(x, w, network.mesh.edges, ~held, target)
+    converged = status == "converged" and res <= 1e-9
+    if status == "converged" and not converged:
+        status, message = "breakdown", f"final residual {res:.2e} above 1e-9"
+    return ThrustResult(kind="thrust", method=method, mesh=network.mesh, vertices=x, weights=w, fixed=held,
+                        target=target, converged=converged, status=status, message=message,
+                        iterations=iterations, time_s=time.perf_counter() - t0, history=history,
+                        evaluations=iterations, options=_options_dict(opts), warnings=warnings_, extra=extra,
+                        loads=loads, supports=network.supports)
+
+
+def _flat_moving_plan(network, opts, t0, loads, callback):
+    """Flat input: planar perfect Laplacian on the plan (supports fixed), then the vertical solve at the rise."""
+    mesh = network.mesh
+    supp = network.support_mask
+    plan_mesh = mesh.with_vertices(np.column_stack([mesh.vertices[:, :2], np.zeros(mesh.n_vertices)]))
+    pres = perfect_laplacian(plan_mesh, fixed=supp, rhs="zero", normalise=True,
+                             options=PerfectOptions(tol=opts.tol, max_iters=opts.max_iters, accel=opts.accel,
+                                                    memory=opts.memory, weight_floor=opts.weight_floor,
+                                                    time_limit=opts.time_limit, backend=opts.backend,
+                                                    record_iterates=opts.record_iterates, check_existence=False),
+                             callback=callback)
+    plan = np.column_stack([pres.vertices[:, :2], mesh.vertices[:, 2]])
+    x, w, t, system = _vertical_solve(network, pres.weights, plan, loads, opts.rise, opts.backend)
+    held = supp | ~mesh.referenced
+    extra = {"backend": system.backend_name, "thrust_scale": float(1.0 / t), "plan_method": "perfect-laplacian",
+             "rejected_steps": pres.extra.get("rejected_steps", 0)}
+    warnings_ = list(pres.warnings)
+    res = _result_from_state(network, opts, t0, x, w, loads, held, pres.status, pres.message, pres.iterations,
+                             pres.history, extra, warnings_, "update" if opts.accel == "none"
+                             else f"update+{opts.accel}")
+    res.iterates = pres.iterates
+    return res
+
+
+def _fixed_plan(network, opts, t0, loads, flat):
+    """Fixed plan: force densities from the convex QP of :mod:`formfind.fixedplan`, heights from the vertical solve."""
+    from .fixedplan import fixed_plan_weights
+    mesh = network.mesh
+    supp = network.support_mask
+    held = supp | ~mesh.referenced
+    qp = fixed_plan_weights(mesh, supp, loads, None if flat else mesh.vertices[:, 2], ridge=opts.ridge)
+    if qp["status"] != "ok":
+        return _result_from_state(network, opts, t0, mesh.vertices.copy(), np.zeros(mesh.n_edges), loads, held,
+                                  "infeasible", qp["message"], 0, {"distance": np.array([np.nan])},
+                                  {"qp": qp.get("info", {})}, [qp["message"]], "fixed-plan-qp")
+    w = qp["weights"]
+    x, w_used, t, system = _vertical_solve(network, w, mesh.vertices, loads, opts.rise, opts.backend)
+    extra = {"backend": system.backend_name, "thrust_scale": float(1.0 / t), "qp": qp.get("info", {}),
+             "zero_weight_edges": qp.get("zero_edges", [])}
+    warnings_ = []
+    if qp.get("zero_edges"):
+        warnings_.append(f"{len(qp['zero_edges'])} edges carry no force in the fixed-plan solution")
+    return _result_from_state(network, opts, t0, x, w_used, loads, held, "converged", qp["message"], 1,
+                              {"distance": np.array([0.0])}, extra, warnings_, "fixed-plan-qp")
