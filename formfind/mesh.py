@@ -174,8 +174,10 @@ class PolygonMesh:
         allpairs = np.vstack([und, lines])
         if allpairs.size == 0:
             return np.zeros((0, 2), dtype=np.int64), np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
-        edges, inverse = np.unique(allpairs, axis=0, return_inverse=True)
+        n = max(int(self.vertices.shape[0]), int(allpairs.max()) + 1)
+        keys, inverse = np.unique(allpairs[:, 0] * n + allpairs[:, 1], return_inverse=True)  # scalar keys: fast
         inverse = inverse.ravel()
+        edges = np.column_stack([keys // n, keys % n])
         return edges.astype(np.int64), inverse[: len(und)], inverse[len(und):]
 
     @cached_property
@@ -383,11 +385,12 @@ class PolygonMesh:
             col = np.arange(idx.size) - np.repeat(self.face_offsets[:-1], deg)
             keyed[fid, col] = idx
             keyed = np.sort(keyed, axis=1)
-            _, first, counts = np.unique(keyed, axis=0, return_index=True, return_counts=True)
-            if np.any(counts > 1):
-                dups = np.flatnonzero(counts > 1)
-                row = keyed[first[dups[0]]]
-                same = np.flatnonzero(np.all(keyed == row, axis=1))
+            order = np.lexsort(keyed.T[::-1])
+            sk = keyed[order]
+            same_as_next = np.all(sk[1:] == sk[:-1], axis=1)
+            if same_as_next.any():
+                k = int(np.flatnonzero(same_as_next)[0])
+                same = np.sort(order[k:k + 2])
                 raise MeshError(f"faces {int(same[0])} and {int(same[1])} are duplicates (same vertices); "
                                 f"remove one of them")
         # line edges duplicating each other or a face edge
@@ -421,8 +424,7 @@ class PolygonMesh:
         # orientation
         if idx.size:
             he = self.halfedges
-            directed = np.unique(np.column_stack([self.halfedge_edge, he[:, 0] < he[:, 1]]), axis=0,
-                                 return_counts=True)[1]
+            directed = np.bincount(self.halfedge_edge * 2 + (he[:, 0] < he[:, 1]))
             if np.any(directed > 1):
                 if not fix_orientation:
                     raise MeshError("faces are inconsistently oriented; re-orient them or pass fix_orientation")
