@@ -81,11 +81,10 @@ class ThrustNetwork:
 
     @classmethod
     def from_structure(cls, structure) -> "ThrustNetwork":
-        """From a catalogue :class:`formfind.structures.Structure`."""
+        """From a catalogue :class:`formfind.structures.Structure` (its ``point_loads`` already hold line loads)."""
         pl = getattr(structure, "point_loads", None)
         case = LoadCase(thickness=structure.thickness, unit_weight=structure.unit_weight,
                         live_load=getattr(structure, "live_load", 0.0) or 0.0,
-                        line_load=getattr(structure, "line_load", 0.0) or 0.0,
                         point_loads=None if pl is None or not np.any(pl) else pl)
         return cls(structure.mesh, structure.supports, case, name=structure.name)
 

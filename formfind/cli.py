@@ -1,0 +1,334 @@
+"""The ``formfind`` command line: it parses arguments and calls the API, nothing more.
+
+Exit codes (CONTRACT.md): 0 done and converged; 1 ran but did not converge or broke down (best state saved);
+2 bad input or usage (one line on stderr, no traceback, no output folder); 130 interrupted.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import shlex
+import sys
+from pathlib import Path
+
+from . import __version__
+from .errors import FormfindInputError, NumericalBreakdown
+
+EXAMPLES = {
+    "demo": "formfind demo -o out/demo",
+    "structures": "formfind structures --json",
+    "perfect": "formfind perfect mesh.obj --fixed boundary-all --tol 1e-8 -o out/perfect",
+    "solve": "formfind solve pavilion-vault --size 2000 -o out/vault",
+    "dual": "formfind dual out/vault",
+    "render": "formfind render out/vault --view top",
+    "bench": "formfind bench --sizes 1e3,1e4 -o bench-out",
+}
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # usage errors: one line, exit 2
+        sys.stderr.write(f"formfind: error: {message} (see formfind --help)\n")
+        raise SystemExit(2)
+
+
+def _common(p, solver=True):
+    p.add_argument("-o", "--out", metavar="OUTDIR", help="output folder (written atomically)")
+    p.add_argument("--json", action="store_true", help="print the result summary as JSON on stdout")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--quiet", action="store_true", help="no progress or summary on stderr")
+    g.add_argument("--verbose", action="store_true", help="more detail on stderr")
+    if solver:
+        p.add_argument("--tol", type=float, default=1e-6,
+                       help="bound on the estimated distance to the fixed point, relative to the bbox diagonal")
+        p.add_argument("--max-iters", type=int, default=5000, help="iteration cap")
+        p.add_argument("--accel", choices=["anderson", "none"], default="anderson",
+                       help="safeguarded Anderson acceleration on log-weights, or the plain update (eq. 8)")
+        p.add_argument("--backend", default="auto", help="sparse factorisation: auto, pardiso, cholmod, qdldl, splu")
+        p.add_argument("--units", choices=["mm", "cm", "m"], default="m", help="units of the input coordinates")
+        p.add_argument("--time-limit", type=float, default=None, help="seconds")
+        p.add_argument("--no-pictures", action="store_true", help="skip the PNG pictures")
+        p.add_argument("--resume", metavar="OUTDIR", help="start from the force densities saved in OUTDIR")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="formfind", description="Compression-only form finding from polygon meshes by perfect "
+                     "Laplacians (Herholz et al.). Example: " + EXAMPLES["solve"],
+                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--version", action="version", version=f"formfind {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+
+    p = sub.add_parser("demo", help="solve a built-in vault and write results and pictures",
+                       description=f"Solve the built-in pavilion vault. Example: {EXAMPLES['demo']}")
+    _common(p)
+    p.add_argument("--size", type=int, default=900, help="target vertex count")
+
+    p = sub.add_parser("structures", help="list the catalogue of benchmark structures",
+                       description=f"List the catalogue. Example: {EXAMPLES['structures']}")
+    p.add_argument("--json", action="store_true")
+
+    p = sub.add_parser("perfect", help="perfect Laplacian of a mesh (Algorithm 1)",
+                       description=f"Perfect Laplacian (planar or in space). Example: {EXAMPLES['perfect']}")
+    p.add_argument("input", help="mesh file (.obj, .off, .ply)")
+    p.add_argument("--fixed", default=None, help="fixed-vertex rule (default boundary-all); see README")
+    _common(p)
+
+    p = sub.add_parser("solve", help="thrust network of a structure (self-supporting form finding)",
+                       description=f"Thrust network under dead load (eq. 12). Example: {EXAMPLES['solve']}")
+    p.add_argument("structure", help="catalogue name, spec .toml, mesh (.obj/.off/.ply) or .sss file")
+    p.add_argument("--size", type=int, default=None, help="target vertex count (catalogue structures)")
+    p.add_argument("--method", choices=["update", "ipopt", "tna"], default="update")
+    p.add_argument("--supports", default=None, help="support rule (default: outer boundary loop)")
+    p.add_argument("--thickness", type=float, default=None, help="m (default 0.1 or the spec's)")
+    p.add_argument("--unit-weight", type=float, default=None, help="kN/m3 (default 20 or the spec's)")
+    p.add_argument("--live-load", type=float, default=None, help="kN/m2 per plan area")
+    p.add_argument("--update-loads", action="store_true", help="recompute self-weight from the current geometry")
+    p.add_argument("--rise", type=float, default=None, help="target rise (m); required for flat input")
+    p.add_argument("--fixed-plan", action="store_true", help="keep the plan exactly (convex QP for the weights)")
+    _common(p)
+
+    p = sub.add_parser("dual", help="rebuild the force diagram and Airy lift of a saved result",
+                       description=f"Rebuild duals. Example: {EXAMPLES['dual']}")
+    p.add_argument("outdir")
+    p.add_argument("--json", action="store_true")
+
+    p = sub.add_parser("render", help="render the pictures of a saved result",
+                       description=f"Render pictures. Example: {EXAMPLES['render']}")
+    p.add_argument("outdir")
+    p.add_argument("--view", choices=["iso", "top", "front"], default="iso")
+    p.add_argument("--show", action="store_true", help="interactive viewer (needs a display)")
+
+    try:
+        from . import bench
+        p = sub.add_parser("bench", help="benchmark against the factorisation floor and peers",
+                           description=f"Benchmark. Example: {EXAMPLES['bench']}")
+        bench.add_arguments(p)
+    except ImportError:  # pragma: no cover
+        pass
+    return parser
+
+
+def _say(args, msg):
+    if not getattr(args, "quiet", False):
+        print(msg, file=sys.stderr)
+
+
+def _progress(args, total):
+    """A tqdm callback on a terminal, silent otherwise."""
+    if getattr(args, "quiet", False) or not sys.stderr.isatty():
+        return None, None
+    from tqdm import tqdm
+    bar = tqdm(total=total, unit="it", leave=False, file=sys.stderr)
+
+    def cb(info):
+        bar.update(1)
+        d = info.get("distance")
+        bar.set_postfix_str(f"dist {d:.2e}" if d is not None and d < float("inf") else "")
+        return False
+    return cb, bar
+
+
+def _resume_weights(args, mesh):
+    if not getattr(args, "resume", None):
+        return None
+    from .output import read_result_folder
+    saved = read_result_folder(args.resume)
+    w = saved["weights"]
+    if w.shape != (mesh.n_edges,):
+        from .errors import OptionError
+        raise OptionError(f"--resume {args.resume}: saved weights have {w.shape[0]} edges, the mesh has "
+                          f"{mesh.n_edges}; resume with the same input")
+    return w
+
+
+def _network_from_args(args):
+    """ThrustNetwork and the input path from the STRUCTURE argument."""
+    from .loads import LoadCase
+    from .thrust import ThrustNetwork
+    src = args.structure
+    path = Path(src)
+    suffix = path.suffix.lower()
+    input_path = None
+    if suffix == ".sss":
+        from .io import read_sss
+        net_in = read_sss(path, units=args.units)
+        import numpy as np
+        supports = np.flatnonzero(net_in.pinned)
+        if args.supports:
+            from .supports import resolve_supports
+            supports = resolve_supports(net_in.mesh, args.supports)
+        case = LoadCase(thickness=0.1 if args.thickness is None else args.thickness,
+                        unit_weight=20.0 if args.unit_weight is None else args.unit_weight,
+                        live_load=args.live_load or 0.0, given=net_in.loads)
+        return ThrustNetwork(net_in.mesh, supports, case, name=path.stem), path, net_in.flat
+    if suffix in (".obj", ".off", ".ply"):
+        from .io import read_mesh
+        from .supports import resolve_supports
+        mesh = read_mesh(path, units=args.units)
+        supports = resolve_supports(mesh, args.supports or "outer")
+        case = LoadCase(thickness=0.1 if args.thickness is None else args.thickness,
+                        unit_weight=20.0 if args.unit_weight is None else args.unit_weight,
+                        live_load=args.live_load or 0.0)
+        return ThrustNetwork(mesh, supports, case, name=path.stem), path, None
+    from .structures import load_structure
+    st = load_structure(src, size=args.size)
+    net = ThrustNetwork.from_structure(st)
+    if args.supports:
+        from .supports import resolve_supports
+        net = ThrustNetwork(net.mesh, resolve_supports(net.mesh, args.supports), net.loads, name=net.name)
+    if args.thickness is not None or args.unit_weight is not None or args.live_load is not None:
+        from dataclasses import replace
+        case = replace(net.loads,
+                       thickness=net.loads.thickness if args.thickness is None else args.thickness,
+                       unit_weight=net.loads.unit_weight if args.unit_weight is None else args.unit_weight,
+                       live_load=net.loads.live_load if args.live_load is None else args.live_load)
+        net = ThrustNetwork(net.mesh, net.supports, case, name=net.name)
+    if path.exists():
+        input_path = path
+    return net, input_path, None
+
+
+def _finish(args, result, outdir, input_path):
+    from .output import write_result_folder
+    command = "formfind " + " ".join(shlex.quote(a) for a in sys.argv[1:])
+    summary = result.summary()
+    if outdir:
+        summary = write_result_folder(result, outdir, command=command, input_path=input_path,
+                                      pictures=not getattr(args, "no_pictures", False))
+    if args.json:
+        print(json.dumps(summary, default=str))
+    else:
+        _say(args, f"{summary['kind']} [{summary['method']}]: {summary['status']} in {summary['iterations']} "
+                   f"iterations, {summary['time_s']:.2f} s; residual_max_rel {summary['residual_max_rel']:.2e}, "
+                   f"deviation_max {summary['deviation_max']:.3g}" + (f" -> {outdir}" if outdir else ""))
+        for w in summary.get("warnings", []):
+            _say(args, f"warning: {w}")
+        if not result.converged:
+            _say(args, f"not converged: {summary['message']}")
+    return 0 if result.converged else 1
+
+
+def cmd_solve(args, default_out=None):
+    from .thrust import form_find
+    net, input_path, sss_flat = _network_from_args(args)
+    outdir = args.out or default_out
+    w0 = _resume_weights(args, net.mesh)
+    cb, bar = _progress(args, args.max_iters)
+    try:
+        result = form_find(net, method=args.method, accel=args.accel, tol=args.tol, max_iters=args.max_iters,
+                           backend=args.backend, time_limit=args.time_limit, update_loads=args.update_loads,
+                           rise=args.rise, fixed_plan=args.fixed_plan, callback=cb, w0=w0)
+    finally:
+        if bar is not None:
+            bar.close()
+    return _finish(args, result, outdir, input_path)
+
+
+def cmd_demo(args):
+    args.structure = "pavilion-vault"
+    for name, val in (("method", "update"), ("supports", None), ("thickness", None), ("unit_weight", None),
+                      ("live_load", None), ("update_loads", False), ("rise", None), ("fixed_plan", False)):
+        setattr(args, name, val)
+    return cmd_solve(args, default_out="out/demo")
+
+
+def cmd_structures(args):
+    from .structures import list_structures
+    infos = list_structures()
+    if args.json:
+        print(json.dumps([{"name": i.name, "description": i.description, "tags": list(i.tags),
+                           "default_size": i.default_size} for i in infos]))
+    else:
+        for i in infos:
+            print(f"{i.name:24s} {i.default_size:6d}  {i.description}")
+    return 0
+
+
+def cmd_perfect(args):
+    from .io import read_mesh
+    from .perfect import perfect_laplacian
+    from .supports import resolve_supports
+    mesh = read_mesh(args.input, units=args.units)
+    fixed = resolve_supports(mesh, args.fixed or "boundary-all") if args.fixed or mesh.boundary_loops else None
+    w0 = _resume_weights(args, mesh)
+    cb, bar = _progress(args, args.max_iters)
+    try:
+        result = perfect_laplacian(mesh, fixed=fixed, w0=w0, tol=args.tol, max_iters=args.max_iters,
+                                   accel=args.accel, backend=args.backend, time_limit=args.time_limit, callback=cb)
+    finally:
+        if bar is not None:
+            bar.close()
+    return _finish(args, result, args.out, args.input)
+
+
+def cmd_dual(args):
+    import numpy as np
+    from .dual import write_diagrams
+    from .io import atomic_write_text
+    from .output import read_result_folder
+    saved = read_result_folder(args.outdir)
+    state = np.load(Path(args.outdir) / "state.npz")
+    closure = write_diagrams(args.outdir, saved["mesh"], state["vertices"], state["weights"], state["fixed"],
+                             compas=True)
+    summary = saved["result"]
+    summary["dual_closure_max"] = float(closure)
+    atomic_write_text(Path(args.outdir) / "result.json", json.dumps(summary, indent=2, default=str) + "\n")
+    if args.json:
+        print(json.dumps({"dual_closure_max": float(closure)}))
+    else:
+        print(f"force diagram and Airy lift rebuilt in {args.outdir}; dual_closure_max {closure:.2e}",
+              file=sys.stderr)
+    return 0
+
+
+def cmd_render(args):
+    import numpy as np
+    from . import viz
+    from .metrics import axial_forces
+    from .output import read_result_folder
+    saved = read_result_folder(args.outdir)
+    state = np.load(Path(args.outdir) / "state.npz")
+    mesh = saved["mesh"]
+    x, w, fixed = state["vertices"], state["weights"], state["fixed"]
+    f = axial_forces(x, w, mesh.edges)["force"]
+    supports = np.flatnonzero(fixed & mesh.referenced)
+    if args.show:
+        viz.show_iterations(mesh, [x])
+        return 0
+    out = Path(args.outdir) / f"network_{args.view}.png"
+    r = viz.render_network(out, mesh, x, f, supports, view=args.view)
+    print(f"wrote {r.path} ({r.backend})", file=sys.stderr)
+    return 0
+
+
+def main(argv=None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.command is None:
+        parser.print_help()
+        return 2
+    handlers = {"demo": cmd_demo, "solve": cmd_solve, "structures": cmd_structures, "perfect": cmd_perfect,
+                "dual": cmd_dual, "render": cmd_render}
+    if args.command == "bench":
+        from . import bench
+        handler = bench.main
+    else:
+        handler = handlers[args.command]
+    try:
+        return int(handler(args))
+    except FormfindInputError as exc:
+        msg = " ".join(str(exc).split())
+        sys.stderr.write(f"formfind: error: {msg}\n")
+        return 2
+    except FileNotFoundError as exc:
+        sys.stderr.write(f"formfind: error: {exc.filename or exc}: no such file; check the path\n")
+        return 2
+    except NumericalBreakdown as exc:
+        sys.stderr.write(f"formfind: numerical breakdown: {exc}\n")
+        return 1
+    except KeyboardInterrupt:
+        sys.stderr.write("formfind: interrupted\n")
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    raise SystemExit(main())

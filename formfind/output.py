@@ -1,0 +1,237 @@
+"""The result folder of CONTRACT.md, written atomically (a temporary sibling folder renamed into place).
+
+``write_result_folder(result, outdir, ...)`` writes ``result.json``, ``network.obj``, ``forces.csv``,
+``vanishing_edges.csv``, ``reactions.csv`` (thrust), ``network.vtp``, the duals (``force_diagram.obj``,
+``force_diagram.svg``, ``diagrams.json``, ``airy.obj``; thrust networks and planar perfect Laplacians), the pictures
+(``network.png``, ``force_diagram.png``, ``convergence.png``) and ``report.html``. ``read_result_folder`` reads the
+state back (positions from ``network.obj``, force densities from ``forces.csv``), e.g. to resume a run.
+"""
+from __future__ import annotations
+
+import hashlib
+import html
+import json
+import logging
+import sys
+from importlib import metadata
+from pathlib import Path
+
+import numpy as np
+
+from .io import atomic_output_dir, atomic_write_text, read_obj, write_obj
+from .results import FormFindingResult, ThrustResult
+
+__all__ = ["write_result_folder", "read_result_folder", "versions", "file_sha256", "forces_csv"]
+
+log = logging.getLogger("formfind.output")
+
+
+def versions() -> dict:
+    """Installed versions of formfind and its main dependencies (no heavy imports)."""
+    out = {}
+    for name, dist in (("formfind", "formfind"), ("numpy", "numpy"), ("scipy", "scipy"), ("casadi", "casadi"),
+                       ("libigl", "libigl"), ("pyvista", "pyvista"), ("vtk", "vtk"), ("matplotlib", "matplotlib"),
+                       ("pypardiso", "pypardiso"), ("mkl", "mkl")):
+        try:
+            out[name] = metadata.version(dist)
+        except metadata.PackageNotFoundError:
+            out[name] = None
+    out["python"] = sys.version.split()[0]
+    return out
+
+
+def file_sha256(path) -> str | None:
+    try:
+        return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+    except (OSError, TypeError):
+        return None
+
+
+def _r(x: float) -> str:
+    return repr(float(x))
+
+
+def forces_csv(result: FormFindingResult) -> str:
+    """``i,j,force_density,force,horizontal_force`` per canonical edge (floats with 17 significant digits)."""
+    fr = result.forces
+    lines = ["i,j,force_density,force,horizontal_force"]
+    e = result.edges
+    for k in range(len(e)):
+        lines.append(f"{e[k, 0]},{e[k, 1]},{_r(fr['force_density'][k])},{_r(fr['force'][k])},"
+                     f"{_r(fr['horizontal_force'][k])}")
+    return "\n".join(lines) + "\n"
+
+
+def _vanishing_csv(result) -> str:
+    lines = ["i,j,force_density"]
+    for k in result.vanishing_edges:
+        i, j = result.edges[k]
+        lines.append(f"{i},{j},{_r(result.weights[k])}")
+    return "\n".join(lines) + "\n"
+
+
+def _reactions_csv(result: ThrustResult) -> str:
+    lines = ["i,rx,ry,rz"]
+    for s, r in zip(result.supports.tolist(), result.reactions):
+        lines.append(f"{s},{_r(r[0])},{_r(r[1])},{_r(r[2])}")
+    return "\n".join(lines) + "\n"
+
+
+def _json_default(o):
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    if isinstance(o, (np.floating,)):
+        return float(o)
+    if isinstance(o, (np.integer,)):
+        return int(o)
+    if isinstance(o, (np.bool_,)):
+        return bool(o)
+    return str(o)
+
+
+def _write_vtp(path: Path, result: FormFindingResult) -> None:
+    import pyvista as pv
+    x = result.vertices
+    e = result.edges
+    lines = np.column_stack([np.full(len(e), 2), e]).ravel()
+    poly = pv.PolyData(x, lines=lines)
+    fr = result.forces
+    poly.cell_data["force_density"] = fr["force_density"]
+    poly.cell_data["force"] = fr["force"]
+    poly.cell_data["horizontal_force"] = fr["horizontal_force"]
+    poly.point_data["fixed"] = result.fixed.astype(np.int8)
+    poly.point_data["displacement"] = np.linalg.norm(x - result.mesh.vertices, axis=1)
+    if isinstance(result, ThrustResult):
+        poly.point_data["load"] = result.loads
+        react = np.zeros((len(x), 3))
+        if len(result.supports):
+            react[result.supports] = result.reactions
+        poly.point_data["reaction"] = react
+    tmp = path.with_name(path.name + ".tmp.vtp")
+    poly.save(str(tmp))
+    tmp.replace(path)
+
+
+def _report_html(summary: dict, pictures: list[str]) -> str:
+    rows = "".join(f"<tr><th>{html.escape(str(k))}</th><td>{html.escape(json.dumps(v, default=_json_default))}"
+                   f"</td></tr>" for k, v in summary.items() if k not in ("options", "files", "versions"))
+    warns = "".join(f"<li>{html.escape(w)}</li>" for w in summary.get("warnings", [])) or "<li>none</li>"
+    imgs = "".join(f'<figure><img src="{p}" style="max-width:48%"><figcaption>{p}</figcaption></figure>'
+                   for p in pictures)
+    status = "converged" if summary.get("converged") else f"NOT converged ({summary.get('status')})"
+    return (f"<!doctype html><html><head><meta charset='utf-8'><title>formfind {summary.get('kind')}</title>"
+            f"<style>body{{font-family:sans-serif;margin:2em}}th{{text-align:left;padding-right:1em}}"
+            f"figure{{display:inline-block;width:48%;margin:0}}</style></head><body>"
+            f"<h1>formfind {html.escape(str(summary.get('kind')))}: {html.escape(status)}</h1>"
+            f"<p>{html.escape(str(summary.get('message')))}</p><h2>Warnings</h2><ul>{warns}</ul>"
+            f"<h2>Pictures</h2>{imgs}<h2>Figures</h2><table>{rows}</table>"
+            f"<h2>Provenance</h2><pre>{html.escape(json.dumps({k: summary.get(k) for k in ('command', 'input_sha256', 'versions', 'options')}, indent=1, default=_json_default))}</pre>"
+            f"</body></html>")
+
+
+def write_result_folder(result: FormFindingResult, outdir, command: str | None = None, input_path=None,
+                        pictures: bool = True, diagrams: bool = True, vtp: bool = True,
+                        extra_summary: dict | None = None) -> dict:
+    """Write the CONTRACT.md result folder for ``result`` atomically; return the ``result.json`` dict.
+
+    Parameters
+    ----------
+    result : PerfectResult or ThrustResult.
+    outdir : folder to create (replaced whole if it exists; absent if this call fails).
+    command : the command line that made it (provenance).
+    input_path : input file, hashed into ``input_sha256``.
+    pictures, diagrams, vtp : write the PNGs / duals / VTK file (each skipped with a warning if it fails).
+    """
+    summary = result.summary()
+    if extra_summary:
+        summary.update(extra_summary)
+    summary["command"] = command if command is not None else " ".join(sys.argv)
+    summary["input_sha256"] = file_sha256(input_path) if input_path is not None else None
+    summary["versions"] = versions()
+    files = []
+    pics = []
+    with atomic_output_dir(outdir) as tmp:
+        tmp = Path(tmp)
+        write_obj(tmp / "network.obj", result.mesh, vertices=result.vertices)
+        files.append("network.obj")
+        atomic_write_text(tmp / "forces.csv", forces_csv(result))
+        files.append("forces.csv")
+        atomic_write_text(tmp / "vanishing_edges.csv", _vanishing_csv(result))
+        files.append("vanishing_edges.csv")
+        if isinstance(result, ThrustResult):
+            atomic_write_text(tmp / "reactions.csv", _reactions_csv(result))
+            files.append("reactions.csv")
+        np.savez(tmp / "state.npz", vertices=result.vertices, weights=result.weights, fixed=result.fixed)
+        files.append("state.npz")
+        if vtp:
+            try:
+                _write_vtp(tmp / "network.vtp", result)
+                files.append("network.vtp")
+            except Exception as exc:  # optional output: never lose the result for it
+                summary["warnings"].append(f"network.vtp not written: {exc}")
+        planar_perfect = getattr(result, "planar", False) and result.kind == "perfect"
+        if diagrams and (isinstance(result, ThrustResult) or planar_perfect) and result.mesh.n_faces:
+            try:
+                from .dual import write_diagrams
+                closure = write_diagrams(tmp, result.mesh, result.vertices, result.weights, result.fixed,
+                                         compas=True, loads=getattr(result, "loads", None))
+                summary["dual_closure_max"] = None if closure is None else float(closure)
+                files += [f for f in ("force_diagram.obj", "force_diagram.svg", "diagrams.json", "airy.obj",
+                                      "force_diagram.vtp") if (tmp / f).exists()]
+            except Exception as exc:
+                summary["dual_closure_max"] = None
+                summary["warnings"].append(f"force diagram not written: {exc}")
+        if pictures:
+            pics = _pictures(result, tmp, summary)
+            files += pics
+        summary["files"] = sorted(set(files + ["result.json", "report.html"]))
+        atomic_write_text(tmp / "report.html", _report_html(summary, pics))
+        atomic_write_text(tmp / "result.json", json.dumps(summary, indent=2, default=_json_default) + "\n")
+    return summary
+
+
+def _pictures(result, tmp: Path, summary: dict) -> list[str]:
+    out = []
+    try:
+        from . import viz
+        f = result.forces["force"]
+        supports = getattr(result, "supports", np.flatnonzero(result.fixed & result.mesh.referenced))
+        reactions = result.reactions if isinstance(result, ThrustResult) else None
+        r = viz.render_network(tmp / "network.png", result.mesh, result.vertices, f, supports, reactions=reactions,
+                               input_vertices=result.mesh.vertices,
+                               view="top" if getattr(result, "planar", False) else "iso",
+                               title=f"{result.kind}: {result.status}")
+        summary["render_backend"] = r.backend
+        out.append("network.png")
+        h = {k: np.asarray(v) for k, v in result.history.items() if k in ("residual", "change", "deviation",
+                                                                           "distance")}
+        if len(h.get("change", [])) > 1:
+            viz.plot_convergence(tmp / "convergence.png", {result.method: h},
+                                 keys=("residual", "change", "distance", "deviation"))
+            out.append("convergence.png")
+        if (tmp / "diagrams.json").exists():
+            from .dual import force_diagram
+            fd = force_diagram(result.mesh, result.vertices, result.weights, result.fixed)
+            e = result.edges
+            form = np.stack([result.vertices[e[:, 0], :2], result.vertices[e[:, 1], :2]], axis=1)
+            force = np.full_like(form, np.nan)
+            dv = fd.vertices
+            de = fd.edges
+            force[fd.form_edge] = np.stack([dv[de[:, 0]], dv[de[:, 1]]], axis=1)
+            viz.plot_form_and_force(tmp / "force_diagram.png", form, force, result.forces["horizontal_force"],
+                                    title="form diagram | force diagram (horizontal force, kN)")
+            out.append("force_diagram.png")
+    except Exception as exc:
+        log.warning("pictures incomplete: %s", exc)
+        summary["warnings"].append(f"pictures incomplete: {exc}")
+    return out
+
+
+def read_result_folder(outdir) -> dict:
+    """Read a result folder back: ``result`` (the JSON), ``vertices`` (n, 3), ``weights`` (m,) in edge order."""
+    outdir = Path(outdir)
+    summary = json.loads((outdir / "result.json").read_text())
+    mesh = read_obj(outdir / "network.obj", validate=False)
+    data = np.genfromtxt(outdir / "forces.csv", delimiter=",", names=True, dtype=None, encoding="utf-8")
+    w = np.atleast_1d(data["force_density"]).astype(np.float64)
+    return {"result": summary, "vertices": mesh.vertices, "weights": w, "mesh": mesh}
