@@ -1,0 +1,189 @@
+"""Fixed-plan force densities (formfind.fixedplan): exact horizontal equilibrium, compression, symmetry,
+infeasibility and the flat-input rise, alone and through ``form_find(..., fixed_plan=True)``."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from formfind import metrics
+from formfind.fixedplan import fixed_plan_weights
+from formfind.loads import LoadCase
+from formfind.mesh import PolygonMesh
+from formfind.thrust import ThrustNetwork, form_find
+
+SPAN, NGRID, RISE, LOAD = 10.0, 11, 2.5, 2.0
+
+
+def _grid(n=NGRID, span=SPAN):
+    g = np.linspace(-span / 2, span / 2, n)
+    X, Y = np.meshgrid(g, g, indexing="ij")
+    idx = np.arange(n * n).reshape(n, n)
+    faces = np.stack([idx[:-1, :-1], idx[1:, :-1], idx[1:, 1:], idx[:-1, 1:]], axis=-1).reshape(-1, 4)
+    return X.ravel(), Y.ravel(), faces, idx
+
+
+def _pavilion():
+    """11 x 11 quad grid, 10 m square, paraboloid heights rise 2.5 m, zero on the whole boundary."""
+    x, y, faces, _ = _grid()
+    a = SPAN / 2
+    z = RISE * (1 - (x / a) ** 2) * (1 - (y / a) ** 2)
+    mesh = PolygonMesh.from_faces(np.column_stack([x, y, z]), faces)
+    return mesh, mesh.boundary_vertex_mask
+
+
+def _network(mesh, supp, loads):
+    return ThrustNetwork(mesh, np.flatnonzero(supp), LoadCase(self_weight=False, point_loads=loads))
+
+
+def _horizontal_rel(mesh, supp, w):
+    """CONTRACT residual form of the horizontal equilibrium alone."""
+    x = mesh.vertices.copy()
+    x[:, 2] = 0.0
+    free = ~supp & mesh.referenced
+    return metrics.residual_max_rel(x, w, mesh.edges, free, np.zeros_like(x))
+
+
+def test_pavilion_vault_weights_and_form_find():
+    mesh, supp = _pavilion()
+    loads = np.full(mesh.n_vertices, LOAD)
+    r = fixed_plan_weights(mesh, supp, loads, mesh.vertices[:, 2])
+    assert r["status"] == "ok", r["message"]
+    w = r["weights"]
+    active = metrics.active_edge_mask(mesh.edges, supp)
+    assert w.shape == (mesh.n_edges,)
+    assert np.all(w >= 0) and np.all(w[~active] == 0) and w[active].max() > 0
+    assert _horizontal_rel(mesh, supp, w) <= 1e-10
+    assert r["info"]["horizontal_defect_max"] <= 1e-10
+    assert r["info"]["solver"] and r["info"]["vertical_defect"] is not None
+
+    res = form_find(_network(mesh, supp, loads), fixed_plan=True)
+    assert res.converged, res.message
+    assert np.abs(res.vertices[:, :2] - mesh.vertices[:, :2]).max() <= 1e-12
+    assert res.residual_max_rel <= 1e-9
+    assert np.all(res.weights >= 0)
+    # the QP's vertical defect at the target is small, so the heights stay near the input
+    assert np.abs(res.vertices[:, 2] - mesh.vertices[:, 2]).max() < 0.05 * RISE
+
+
+def _mirror_edge_map(mesh, perm):
+    """Edge index of the image of every edge under the vertex permutation ``perm``."""
+    e = np.sort(perm[mesh.edges], axis=1)
+    key = {tuple(k): i for i, k in enumerate(mesh.edges.tolist())}
+    return np.array([key[tuple(k)] for k in e.tolist()])
+
+
+def test_symmetric_input_gives_symmetric_weights():
+    mesh, supp = _pavilion()
+    loads = np.full(mesh.n_vertices, LOAD)
+    w = fixed_plan_weights(mesh, supp, loads, mesh.vertices[:, 2])["weights"]
+    _, _, _, idx = _grid()
+    scale = w.max()
+    for perm in (idx[::-1, :].ravel(), idx[:, ::-1].ravel(), idx.T.ravel()):  # x -> -x, y -> -y, x <-> y
+        img = _mirror_edge_map(mesh, perm)
+        assert np.abs(w[img] - w).max() <= 1e-8 * scale
+
+
+def test_straight_free_edge_zero_weights_reported():
+    """A barrel vault supported on two sides: the straight free edges force the axial edges to carry nothing."""
+    x, y, faces, idx = _grid()
+    z = RISE * (1 - (x / (SPAN / 2)) ** 2)
+    mesh = PolygonMesh.from_faces(np.column_stack([x, y, z]), faces)
+    supp = np.zeros(mesh.n_vertices, dtype=bool)
+    supp[idx[0, :]] = supp[idx[-1, :]] = True  # the two springing lines x = +-5
+    loads = np.full(mesh.n_vertices, LOAD)
+    r = fixed_plan_weights(mesh, supp, loads, z)
+    assert r["status"] == "ok", r["message"]
+    w = r["weights"]
+    assert _horizontal_rel(mesh, supp, w) <= 1e-10 and np.all(w >= 0)
+    axial = np.abs(mesh.vertices[mesh.edges[:, 0], 0] - mesh.vertices[mesh.edges[:, 1], 0]) < 1e-12
+    active = metrics.active_edge_mask(mesh.edges, supp)
+    assert set(r["zero_edges"]) == set(np.flatnonzero(axial & active).tolist())
+    res = form_find(_network(mesh, supp, loads), fixed_plan=True)
+    assert res.converged, res.message
+    assert np.abs(res.vertices[:, :2] - mesh.vertices[:, :2]).max() <= 1e-12
+    assert res.residual_max_rel <= 1e-9
+
+
+def _reflex():
+    """Pavilion grid with one side's inner vertices free and its middle vertex pulled outward in plan."""
+    mesh, _ = _pavilion()
+    _, _, faces, idx = _grid()
+    v = mesh.vertices.copy()
+    supp = mesh.boundary_vertex_mask.copy()
+    side = idx[1:-1, -1]  # y = +5, corners stay supported
+    supp[side] = False
+    k = int(idx[NGRID // 2, -1])
+    v[k, 1] += 0.3  # beyond the line through its two edge neighbours: outside their convex hull
+    return PolygonMesh.from_faces(v, faces), supp, k
+
+
+def test_reflex_free_vertex_is_infeasible():
+    mesh, supp, k = _reflex()
+    loads = np.full(mesh.n_vertices, LOAD)
+    r = fixed_plan_weights(mesh, supp, loads, mesh.vertices[:, 2])
+    assert r["status"] == "infeasible"
+    assert "no compression-only equilibrium" in r["message"] and "cannot be held" in r["message"]
+    # pulling k out unholds it, and then its free-edge neighbours in turn (the chain needs tension)
+    assert k in r["info"]["unheld_vertices"] and f"{k}" in r["message"]
+    assert "moving plan" in r["message"]
+    assert np.all(r["weights"] == 0)
+    res = form_find(_network(mesh, supp, loads), fixed_plan=True)
+    assert res.status == "infeasible" and not res.converged
+    assert "no compression-only equilibrium" in res.message
+
+
+def test_reflex_without_the_pull_is_feasible():
+    """Control for the test above: the same free edge, straight, is held (its inward edges carry nothing)."""
+    mesh, supp, k = _reflex()
+    v = mesh.vertices.copy()
+    v[k, 1] -= 0.3
+    a = SPAN / 2
+    v[:, 2] = RISE * (1 - (v[:, 0] / a) ** 2) * (1 - 0.5 * (v[:, 1] / a) ** 2)  # the free edge is an arch
+    mesh = mesh.with_vertices(v)
+    r = fixed_plan_weights(mesh, supp, np.full(mesh.n_vertices, LOAD), v[:, 2])
+    assert r["status"] == "ok", r["message"]
+    assert _horizontal_rel(mesh, supp, r["weights"]) <= 1e-10
+    assert r["zero_edges"]  # the inward edges at the straight free edge
+    res = form_find(_network(mesh, supp, np.full(mesh.n_vertices, LOAD)), fixed_plan=True)
+    assert res.converged and res.residual_max_rel <= 1e-9
+
+
+def test_flat_input_with_rise():
+    """A flat, smoothly distorted grid (w = 1 is not an equilibrium) with rise 2 m on a fixed plan."""
+    x, y, faces, _ = _grid()
+    a = SPAN / 2
+    xd = x + 0.4 * np.sin(np.pi * x / a) * np.cos(0.5 * np.pi * y / a)
+    yd = y + 0.3 * np.sin(np.pi * y / a) * (1 + 0.5 * x / a)
+    mesh = PolygonMesh.from_faces(np.column_stack([xd, yd, np.zeros_like(x)]), faces)
+    supp = mesh.boundary_vertex_mask
+    loads = np.full(mesh.n_vertices, LOAD)
+    r = fixed_plan_weights(mesh, supp, loads, None)
+    assert r["status"] == "ok", r["message"]
+    active = metrics.active_edge_mask(mesh.edges, supp)
+    assert r["weights"][active].sum() == pytest.approx(active.sum(), rel=1e-12)
+    assert _horizontal_rel(mesh, supp, r["weights"]) <= 1e-10
+    res = form_find(_network(mesh, supp, loads), fixed_plan=True, rise=2.0)
+    assert res.converged, res.message
+    assert np.abs(res.vertices[:, :2] - mesh.vertices[:, :2]).max() <= 1e-12
+    z = res.vertices[:, 2]
+    assert abs((z[~supp].max() - z[supp].min()) - 2.0) <= 1e-9
+    assert res.residual_max_rel <= 1e-9
+
+
+def test_casadi_fallback_agrees(monkeypatch):
+    """Forcing the active-set start to fail, OSQP (casadi) + polish reaches the same certified optimum."""
+    import formfind.fixedplan as fp
+    mesh, supp = _pavilion()
+    loads = np.full(mesh.n_vertices, LOAD)
+    ref = fixed_plan_weights(mesh, supp, loads, mesh.vertices[:, 2])["weights"]
+    polish = fp._polish
+
+    def failing_first(H, g, A, b, w0, max_rounds=50):
+        if max_rounds == 15:
+            return np.zeros_like(w0), max_rounds, False
+        return polish(H, g, A, b, w0, max_rounds)
+
+    monkeypatch.setattr(fp, "_polish", failing_first)
+    r = fixed_plan_weights(mesh, supp, loads, mesh.vertices[:, 2])
+    assert r["status"] == "ok" and r["info"]["solver"].startswith("osqp")
+    assert np.abs(r["weights"] - ref).max() <= 1e-9 * ref.max()
