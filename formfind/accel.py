@@ -111,6 +111,22 @@ def _fixed_point_map(ev: Evaluation, floor: float):
     return np.maximum(lw + ev.f, lfloor)
 
 
+DRIFT_STEPS = 8           # an edge whose residual stayed negative this long is vanishing (Section 3.3)
+
+
+def _push_drifting(candidate, u, r, drift, options):
+    """Vanishing edges drift linearly to -inf in log space, which Anderson cannot extrapolate (their residual
+    stays constant until they reach the floor). Edges that drifted for ``DRIFT_STEPS`` iterations and already
+    weigh less than 1e-3 of the largest are moved down by ``max_log_step`` at once."""
+    rel = candidate - candidate.max()
+    mask = (drift >= DRIFT_STEPS) & (rel < np.log(1e-3))
+    if not mask.any():
+        return candidate
+    out = candidate.copy()
+    out[mask] = np.maximum(out[mask] - options.max_log_step, candidate.max() + np.log(options.weight_floor))
+    return out
+
+
 def iterate_weights(evaluate: Callable[[np.ndarray], Evaluation], u0: np.ndarray, diagonal: float,
                     options: IterationOptions, callback: Callable | None = None,
                     deviation: Callable[[np.ndarray], float] | None = None) -> IterationOutcome:
@@ -171,6 +187,7 @@ def iterate_weights(evaluate: Callable[[np.ndarray], Evaluation], u0: np.ndarray
     record(ev, np.nan, np.inf, rnorm, False)
     if iterates is not None:
         pass
+    drift = np.zeros(len(u), dtype=np.int64)
     verifying = 0          # > 0: plain steps taken to verify an accelerated convergence claim
     plain_ratios: list[float] = []
     accel_on = options.accel == "anderson"
@@ -190,6 +207,8 @@ def iterate_weights(evaluate: Callable[[np.ndarray], Evaluation], u0: np.ndarray
                 cand = u + step
                 lfloor = float(cand.max()) + np.log(options.weight_floor)
                 candidate, accelerated = np.maximum(cand, lfloor), True
+        if accel_on and verifying == 0:
+            candidate = _push_drifting(candidate, u, r, drift, options)
         try:
             ev_new = run(candidate)
             g_new = _fixed_point_map(ev_new, options.weight_floor)
@@ -220,6 +239,8 @@ def iterate_weights(evaluate: Callable[[np.ndarray], Evaluation], u0: np.ndarray
         if ratio is not None:
             ratios.append(ratio)
         prev_change = change
+        # drift counter: consecutive iterations with a clearly negative residual (edge shrinking away)
+        drift = np.where(r_new < -1e-3, drift + 1, 0)
         u, g, r, rnorm, ev = candidate, g_new, r_new, rn_new, ev_new
         mem_u.append(u.copy())
         mem_g.append(g.copy())

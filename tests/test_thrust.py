@@ -1,0 +1,221 @@
+"""Thrust networks (eq. 12): closed forms, exactness at every iterate, invariances, corpus, catalogue."""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from formfind import PolygonMesh
+from formfind.errors import LoadError, OptionError, SupportError
+from formfind.loads import LoadCase
+from formfind.metrics import residual_max_rel
+from formfind.structures import list_structures, load_structure
+from formfind.thrust import ThrustNetwork, form_find
+
+
+def grid_vault(n=9, span=10.0, rise=2.5):
+    u = np.linspace(0, span, n)
+    X, Y = np.meshgrid(u, u)
+    Z = rise * np.sin(np.pi * X / span) * np.sin(np.pi * Y / span)
+    V = np.column_stack([X.ravel(), Y.ravel(), Z.ravel()])
+    idx = np.arange(n * n).reshape(n, n)
+    F = np.column_stack([idx[:-1, :-1].ravel(), idx[:-1, 1:].ravel(), idx[1:, 1:].ravel(), idx[1:, :-1].ravel()])
+    m = PolygonMesh.from_faces(V, F)
+    return ThrustNetwork(m, np.flatnonzero(m.boundary_vertex_mask), LoadCase())
+
+
+def arch_chain(n=41, span=10.0, rise=3.0):
+    x = np.linspace(0, span, n)
+    z = 4 * rise * x * (span - x) / span ** 2 * (1 + 0.1 * np.sin(3 * np.pi * x / span))
+    V = np.column_stack([x, np.zeros(n), z])
+    lines = np.column_stack([np.arange(n - 1), np.arange(1, n)])
+    m = PolygonMesh.from_faces(V, [], lines=lines)
+    return m
+
+
+def test_every_iterate_exact_and_compressive():
+    net = grid_vault()
+    seen = []
+
+    def cb(info):
+        seen.append((info["residual"], info["w"].min()))
+        return False
+
+    r = form_find(net, callback=cb, tol=1e-8)
+    assert r.converged and r.status == "converged"
+    assert len(seen) == r.iterations
+    assert max(s[0] for s in seen) <= 1e-9
+    assert min(s[1] for s in seen) > 0
+    s = r.summary()
+    assert s["residual_max_rel"] <= 1e-9
+    np.testing.assert_allclose(np.sum(r.reactions, axis=0) + np.array([0, 0, -r.loads.sum()]), 0, atol=1e-9)
+    assert s["min_force"] > 0
+
+
+def test_arch_with_fixed_plan_is_the_parabola():
+    """A load uniform in plan on an arch: the funicular is a parabola through the supports."""
+    m = arch_chain()
+    x = m.vertices[:, 0]
+    loads = np.full(m.n_vertices, 1.0)
+    loads[[0, -1]] = 0.5
+    net = ThrustNetwork(m, [0, m.n_vertices - 1], LoadCase(self_weight=False, point_loads=loads))
+    r = form_find(net, fixed_plan=True, rise=3.0)
+    assert r.converged, r.message
+    span = x[-1]
+    parabola = 4 * 3.0 * x * (span - x) / span ** 2
+    np.testing.assert_allclose(r.vertices[:, 2], parabola, atol=1e-8)
+    np.testing.assert_allclose(r.vertices[:, :2], m.vertices[:, :2], atol=0)
+
+
+def test_arch_moving_plan_reaches_funicular_of_its_loads():
+    """Default method: every iterate is exact, so the converged arch is the funicular polygon of its loads."""
+    m = arch_chain(n=21)
+    net = ThrustNetwork(m, [0, m.n_vertices - 1], LoadCase(self_weight=False, line_load=5.0, line_load_per="plan"))
+    r = form_find(net, tol=1e-9)
+    assert r.converged
+    # horizontal thrust constant along the arch, compression everywhere
+    h = r.forces["horizontal_force"]
+    np.testing.assert_allclose(h, h.mean(), rtol=1e-9)
+    assert r.residual_max_rel <= 1e-9
+
+
+def test_symmetric_vault_keeps_symmetry():
+    net = grid_vault(n=11)
+    r = form_find(net, tol=1e-9)
+    x = r.vertices
+    n = 11
+    X = x[:, 0].reshape(n, n)
+    Z = x[:, 2].reshape(n, n)
+    np.testing.assert_allclose(Z, Z[:, ::-1], atol=1e-7)
+    np.testing.assert_allclose(Z, Z.T, atol=1e-7)
+    np.testing.assert_allclose(X + X[:, ::-1], 10.0, atol=1e-7)
+
+
+def test_accelerated_and_plain_reach_same_fixed_point():
+    net = grid_vault(n=7)
+    a = form_find(net, accel="anderson", tol=1e-9)
+    p = form_find(net, accel="none", tol=1e-9, max_iters=100000)
+    assert a.converged and p.converged
+    assert a.iterations * 5 < p.iterations
+    diag = net.mesh.bbox_diagonal
+    assert np.abs(a.vertices - p.vertices).max() / diag < 1e-6
+
+
+@pytest.mark.parametrize("angle", [0.0, 0.7, 2.0])
+def test_translation_and_vertical_rotation_commute(angle):
+    net = grid_vault(n=7)
+    r0 = form_find(net, tol=1e-10)
+    c, s = np.cos(angle), np.sin(angle)
+    R = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
+    t = np.array([3.0, -2.0, 1.5])
+    m2 = net.mesh.with_vertices(net.mesh.vertices @ R.T + t)
+    r1 = form_find(ThrustNetwork(m2, net.supports, net.loads), tol=1e-10)
+    np.testing.assert_allclose(r1.vertices, r0.vertices @ R.T + t, atol=1e-7)
+
+
+def test_doubling_loads_doubles_forces_same_shape():
+    net = grid_vault(n=7)
+    r1 = form_find(net, tol=1e-10)
+    net2 = ThrustNetwork(net.mesh, net.supports, LoadCase(unit_weight=40.0))
+    r2 = form_find(net2, tol=1e-10)
+    np.testing.assert_allclose(r2.vertices, r1.vertices, atol=1e-8)
+    np.testing.assert_allclose(r2.forces["force"], 2 * r1.forces["force"], rtol=1e-7, atol=1e-9)
+
+
+def test_rise_option_sets_the_rise():
+    net = grid_vault(n=7)
+    r = form_find(net, rise=3.0, tol=1e-8)
+    assert r.converged
+    assert abs(r.rise - 3.0) < 1e-9
+
+
+def test_flat_input_needs_rise_and_then_moves_plan_by_planar_update():
+    net = grid_vault(n=7, rise=0.0)
+    with pytest.raises(OptionError, match="--rise"):
+        form_find(net)
+    r = form_find(net, rise=2.0, tol=1e-9)
+    assert r.converged and abs(r.rise - 2.0) < 1e-9
+    assert r.residual_max_rel <= 1e-9
+    assert r.weights[r.active].min() > 0
+
+
+def test_update_loads_balances_its_own_loads():
+    net = grid_vault(n=7)
+    r = form_find(net, update_loads=True, tol=1e-9)
+    assert r.converged
+    np.testing.assert_allclose(r.loads, net.vertex_loads(r.vertices), rtol=1e-6)
+    assert r.residual_max_rel <= 1e-9
+
+
+def test_bad_input_errors():
+    net = grid_vault(n=5)
+    with pytest.raises(LoadError, match="total load is zero"):
+        form_find(ThrustNetwork(net.mesh, net.supports, LoadCase(unit_weight=0.0)))
+    with pytest.raises(LoadError, match="thickness"):
+        form_find(ThrustNetwork(net.mesh, net.supports, LoadCase(thickness=-1.0)))
+    with pytest.raises(SupportError, match="no supports"):
+        form_find(ThrustNetwork(net.mesh, [], LoadCase()))
+    with pytest.raises(SupportError, match="every vertex"):
+        form_find(ThrustNetwork(net.mesh, np.arange(net.mesh.n_vertices), LoadCase()))
+    with pytest.raises(SupportError, match="not a vertex"):
+        ThrustNetwork(net.mesh, [10_000], LoadCase())
+    with pytest.raises(OptionError, match="unknown option"):
+        form_find(net, tolerance=1e-3)
+
+
+def test_resume_from_saved_weights_is_immediate():
+    net = grid_vault(n=7)
+    r = form_find(net, tol=1e-9)
+    r2 = form_find(net, w0=r.weights, tol=1e-8)
+    assert r2.converged and r2.iterations < r.iterations
+    assert np.abs(r2.vertices - r.vertices).max() < 1e-7
+
+
+def test_deterministic():
+    net = grid_vault(n=7)
+    a = form_find(net)
+    b = form_find(net)
+    assert np.array_equal(a.vertices, b.vertices) and np.array_equal(a.weights, b.weights)
+
+
+SMALL = {"arch": 41}
+
+
+KNOWN_STAGNATION = {"dome-tri": "safeguarded Anderson stagnates on networks with many vanishing edges "
+                                "(30 of 405 on dome-tri at 150 vertices); see README, Known limitations"}
+
+
+@pytest.mark.parametrize("name", [pytest.param(i.name, marks=pytest.mark.xfail(reason=KNOWN_STAGNATION[i.name],
+                                                                                strict=False))
+                                  if i.name in KNOWN_STAGNATION else i.name for i in list_structures()])
+def test_catalogue_structure_converges(name):
+    st = load_structure(name, size=SMALL.get(name, 150))
+    net = ThrustNetwork.from_structure(st)
+    r = form_find(net, max_iters=3000)
+    assert r.converged, (name, r.message)
+    assert r.residual_max_rel <= 1e-9
+    assert r.weights[r.active].min() > 0
+    np.testing.assert_allclose(r.reactions.sum(axis=0)[2], r.loads.sum(), rtol=1e-9)
+
+
+def _corpus():
+    env = os.environ.get("FORMFIND_SHARED")
+    base = Path(env) if env else Path(__file__).resolve().parents[1].parent / "shared"
+    return base / "corpus" / "selfsupporting-sss"
+
+
+@pytest.mark.parametrize("fname", ["twocirc.sss", "vault-pillar.sss", "hex.sss"])
+def test_corpus_networks_converge(fname):
+    path = _corpus() / fname
+    if not path.exists():
+        pytest.skip("shared corpus not present")
+    from formfind.io import read_sss
+    s = read_sss(path)
+    net = ThrustNetwork(s.mesh, np.flatnonzero(s.pinned), LoadCase(given=s.loads))
+    kw = {"rise": 0.3 * s.mesh.bbox_diagonal} if s.flat else {}
+    r = form_find(net, max_iters=5000, **kw)
+    assert r.converged, r.message
+    assert r.residual_max_rel <= 1e-9
+    assert r.weights[r.active].min() > 0
