@@ -1,0 +1,688 @@
+"""``formfind bench``: how fast is the update, and how far from the linear-algebra floor?
+
+For each structure and size the benchmark measures
+
+* **setup**: mesh generation + network + :class:`~formfind.laplacian.LaplacianSystem` creation (pattern, scatter
+  matrix, symbolic analysis);
+* the **accelerated run** (Anderson on log-weights, :func:`formfind.thrust.form_find` or, for the planar grid,
+  :func:`formfind.perfect.perfect_laplacian`): iterations, evaluations (one factorisation + solve each), status,
+  and the time per iteration split into assembly / factorisation / solve (from ``LaplacianSystem.timings``) and
+  update (the rest of the loop: right-hand sides, scale, residual, Anderson), and the total wall time;
+* the **floor**: one numeric factorisation of the final matrix (median of 3, after a warm-up call) with the
+  backend the run used, and for reference with every other installed backend; the ratio per-iteration / floor
+  (target, measured and never asserted: <= 1.2 from 1e4 vertices up);
+* the **plain run** (``accel="none"``) up to ``--plain-max-size``, for the iteration ratio plain / accelerated
+  (target >= 10 on the vaults) and the distance between the two end states (same fixed point?);
+* **peak memory**: ``ru_maxrss`` of the case's own process (every case runs in a fresh subprocess, so the
+  figure belongs to that case; the figure after the imports is recorded too) and the ``tracemalloc`` peak of a
+  short traced repeat of the run (10 iterations: the allocation pattern repeats every iteration, and tracing is
+  kept out of the timed run);
+* with ``--peers``: the IPOPT baseline (:func:`formfind.baseline.ipopt_form_find`, while it finishes within the
+  time limit; larger sizes of a structure are skipped once it did not) and compas_tna when installed, with the
+  wall-time ratios peer / formfind.
+
+Structures: ``vault`` (catalogue ``pavilion-vault``, a quad grid), ``dome`` (``dome-tri``, triangles), ``shell``
+(``hex-shell``, hexagons) and ``planar`` (a seeded perturbed planar quad grid, perfect Laplacian with the
+boundary fixed; run by default, ``--no-planar`` drops it). Sizes are target vertex counts; the row records the
+actual count.
+
+OpenBLAS: where ``OPENBLAS_CORETYPE`` / ``OPENBLAS_L2_SIZE`` are set, the case processes run without them (the
+output says so; ``--keep-openblas-env`` keeps them). This process and the test suite never change them.
+
+Output: ``OUTDIR/bench.json`` (machine info, options, one row per case; a failed case is a row with its
+``error``) and ``OUTDIR/bench.md`` (the table), written into a temporary sibling folder and renamed into place.
+Exit code 0 when every row was written, 2 for bad usage, 130 when interrupted.
+
+Run as ``formfind bench ...`` or, from a fresh clone, ``python -m formfind.bench ...``.
+"""
+from __future__ import annotations
+
+import argparse
+import datetime as _dt
+import json
+import math
+import os
+import platform
+import shutil
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+__all__ = ["add_arguments", "main", "run_bench", "run_case", "parse_sizes", "STRUCTURES"]
+
+STRUCTURES = {
+    "vault": "pavilion-vault",
+    "dome": "dome-tri",
+    "shell": "hex-shell",
+    "planar": None,
+}
+OPENBLAS_VARS = ("OPENBLAS_CORETYPE", "OPENBLAS_L2_SIZE")
+TRACE_ITERS = 10
+FLOOR_REPEATS = 3
+SCHEMA_VERSION = 1
+
+
+class _UsageError(ValueError):
+    pass
+
+
+# ================================================================================================ arguments
+def parse_sizes(text: str) -> list[int]:
+    """``"1e3,1e4,2500"`` -> ``[1000, 10000, 2500]`` (each an integer >= 10)."""
+    out = []
+    for part in str(text).split(","):
+        part = part.strip()
+        if not part:
+            continue
+        try:
+            v = float(part)
+        except ValueError:
+            raise _UsageError(f"--sizes: {part!r} is not a number; give a comma list like 1e3,1e4") from None
+        if not math.isfinite(v) or v < 10 or v != round(v):
+            raise _UsageError(f"--sizes: {part!r} must be a whole vertex count >= 10 (e.g. 1e3)")
+        out.append(int(round(v)))
+    if not out:
+        raise _UsageError("--sizes is empty; give a comma list like 1e3,1e4")
+    return out
+
+
+def _parse_structures(text: str) -> list[str]:
+    names = [s.strip() for s in str(text).split(",") if s.strip()]
+    bad = [s for s in names if s not in STRUCTURES]
+    if bad or not names:
+        raise _UsageError(f"--structures: unknown {', '.join(bad) or '(empty)'}; choose from "
+                          f"{', '.join(STRUCTURES)}")
+    return names
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
+    """Add the ``bench`` options to ``parser`` (shared names: ``-o/--out``, ``--tol``, ``--max-iters``)."""
+    parser.add_argument("--sizes", default="1e3,1e4,1e5,1e6",
+                        help="comma list of target vertex counts, 1e3 notation accepted (default 1e3,1e4,1e5,1e6)")
+    parser.add_argument("--structures", default="vault,dome,shell",
+                        help="comma list of vault (pavilion-vault, quads), dome (dome-tri, triangles), shell "
+                             "(hex-shell, hexagons), planar (perfect Laplacian of a planar grid); "
+                             "default vault,dome,shell (+ planar unless --no-planar)")
+    parser.add_argument("--no-planar", action="store_true", help="do not add the planar perfect-Laplacian grid")
+    parser.add_argument("--peers", action="store_true", help="also run the IPOPT baseline and compas_tna")
+    parser.add_argument("--tol", type=float, default=1e-6, help="stopping tolerance (default 1e-6)")
+    parser.add_argument("--max-iters", type=int, default=5000, help="iteration cap of the accelerated run")
+    parser.add_argument("--plain-max-iters", type=int, default=100000, help="iteration cap of the plain run")
+    parser.add_argument("--backend", default="auto", help="factorisation backend of the runs (default auto)")
+    parser.add_argument("--plain-max-size", default="1e4",
+                        help="run the plain update (iteration ratio) only up to this many vertices (default 1e4)")
+    parser.add_argument("--time-limit", type=float, default=300.0,
+                        help="seconds per run (accelerated, plain, each peer); default 300")
+    parser.add_argument("--keep-openblas-env", action="store_true",
+                        help="keep OPENBLAS_CORETYPE / OPENBLAS_L2_SIZE for the case processes")
+    parser.add_argument("-o", "--out", default="bench-out", help="output folder (default bench-out)")
+    parser.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
+    parser.add_argument("--json", action="store_true", help="print bench.json on stdout instead of the table")
+    parser.add_argument("--run-case", default=None, help=argparse.SUPPRESS)   # internal: one case, JSON spec
+    parser.add_argument("--case-out", default=None, help=argparse.SUPPRESS)   # internal: where the row goes
+    return parser
+
+
+# ================================================================================================ machine info
+def _cpu_model() -> str:
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or ""
+
+
+def _versions() -> dict:
+    from importlib import metadata
+    out = {}
+    for dist in ("formfind", "numpy", "scipy", "pypardiso", "mkl", "qdldl", "cholespy", "scikit-sparse",
+                 "casadi", "compas_tna", "threadpoolctl"):
+        try:
+            out[dist] = metadata.version(dist)
+        except metadata.PackageNotFoundError:
+            pass
+    return out
+
+
+def _blas_info() -> dict:
+    info = {}
+    try:
+        import numpy as np
+        cfg = np.show_config(mode="dicts")
+        deps = cfg.get("Build Dependencies", {})
+        info["numpy_blas"] = {k: deps.get("blas", {}).get(k) for k in ("name", "version", "openblas configuration")}
+        info["numpy_lapack"] = deps.get("lapack", {}).get("name")
+    except Exception as exc:  # show_config's format is not a stable API
+        info["numpy_blas_error"] = str(exc)
+    try:
+        import threadpoolctl
+        info["threadpoolctl"] = [{k: p.get(k) for k in ("user_api", "internal_api", "version", "num_threads",
+                                                        "architecture")}
+                                 for p in threadpoolctl.threadpool_info()]
+    except ImportError:
+        info["threadpoolctl"] = "not installed"
+    return info
+
+
+def machine_info(openblas_note: str) -> dict:
+    try:
+        affinity = len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        affinity = None
+    try:
+        load = list(os.getloadavg())
+    except OSError:
+        load = None
+    return {
+        "date": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+        "platform": platform.platform(), "machine": platform.machine(), "cpu": _cpu_model(),
+        "nproc": os.cpu_count(), "affinity_cpus": affinity, "load_average_start": load,
+        "python": platform.python_version(), "versions": _versions(), "blas": _blas_info(),
+        "threads_env": {k: os.environ.get(k) for k in ("OMP_NUM_THREADS", "MKL_NUM_THREADS",
+                                                       "OPENBLAS_NUM_THREADS") if k in os.environ},
+        "openblas_env": {k: os.environ.get(k) for k in OPENBLAS_VARS if k in os.environ},
+        "openblas_note": openblas_note,
+    }
+
+
+# ================================================================================================ problems
+def _planar_grid(size: int):
+    """A planar quad grid of exactly ``k*k`` vertices (``k = round(sqrt(size))``) on [0, 10]², the interior
+    perturbed in plan by a seeded 25 % of the spacing (so the perfect Laplacian has something to do)."""
+    import numpy as np
+    from .mesh import PolygonMesh
+    k = max(3, int(round(math.sqrt(size))))
+    g = np.linspace(0.0, 10.0, k)
+    xx, yy = np.meshgrid(g, g)
+    v = np.column_stack([xx.ravel(), yy.ravel(), np.zeros(k * k)])
+    h = g[1] - g[0]
+    rng = np.random.default_rng(12345)
+    interior = ((xx > 0) & (xx < 10) & (yy > 0) & (yy < 10)).ravel()
+    v[interior, :2] += rng.uniform(-0.25, 0.25, size=(int(interior.sum()), 2)) * h
+    i, j = np.meshgrid(np.arange(k - 1), np.arange(k - 1))
+    a = (j * k + i).ravel()
+    quads = np.column_stack([a, a + 1, a + 1 + k, a + k]).astype(np.int64)
+    return PolygonMesh.from_faces(v, quads)
+
+
+def _thrust_network(key: str, size: int):
+    """The network of ``key`` at ``size``: the catalogue structure, or (catalogue unreachable) its generator with
+    the rim supported and the default loads."""
+    from .thrust import ThrustNetwork
+    name = STRUCTURES[key]
+    try:
+        from .structures import load_structure
+        return ThrustNetwork.from_structure(load_structure(name, size=size)), f"catalogue:{name}"
+    except (ImportError, ModuleNotFoundError, FileNotFoundError) as exc:  # fresh clone without the catalogue
+        import numpy as np
+        from .mesh import PolygonMesh
+        from .structures import generate
+        v, faces, lines = generate(name, size)
+        mesh = PolygonMesh.from_faces(v, faces, lines)
+        return ThrustNetwork(mesh, np.flatnonzero(mesh.boundary_vertex_mask), name=name), \
+            f"generator:{name} (catalogue unavailable: {exc})"
+
+
+def _rss_mb() -> float:
+    import resource
+    r = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    return r / 1024.0 if sys.platform != "darwin" else r / 2 ** 20
+
+
+def _time_factor(system, w, repeats=FLOOR_REPEATS, budget=60.0) -> dict:
+    """Median time of the numeric factorisation (``Factorization.factor``) of the matrix of weights ``w``."""
+    data = system.scatter @ w
+    t0 = time.perf_counter()
+    system._fact.factor(data)            # warm-up (qdldl does its symbolic step on the first call)
+    warm = time.perf_counter() - t0
+    times = []
+    if warm < budget:
+        for _ in range(repeats if warm < 1.0 else 1):   # slow (reference) backends: one timed call
+            t0 = time.perf_counter()
+            system._fact.factor(data)
+            times.append(time.perf_counter() - t0)
+    else:
+        times = [warm]
+    import numpy as np
+    b = np.ones((system.n_free, 4))
+    t0 = time.perf_counter()
+    system._fact.solve(b)
+    t_solve = time.perf_counter() - t0
+    return {"factor_s": statistics.median(times), "factor_all_s": times, "warmup_s": warm,
+            "solve_4rhs_s": t_solve, "reuses_symbolic": bool(getattr(system._fact, "reuses_symbolic", False))}
+
+
+def _floors(n, edges, fixed, inert, w, used: str, time_limit: float) -> dict:
+    from .laplacian import LaplacianSystem
+    from .solvers import available_backends
+    out = {}
+    for name in [used] + [b for b in available_backends() if b != used]:
+        try:
+            s = LaplacianSystem(n, edges, fixed, inert=inert, backend=name)
+            out[name] = _time_factor(s, w, budget=min(60.0, time_limit))
+            out[name]["analysis_s"] = s.timings["analysis"]
+            del s
+        except Exception as exc:
+            out[name] = {"error": f"{type(exc).__name__}: {exc}"}
+    return out
+
+
+def _split(result, loop_time: float) -> dict:
+    t = result.extra.get("timings", {})
+    it = max(int(result.iterations), 1)
+    ev = max(int(result.evaluations), 1)
+    asm, fac, sol = (float(t.get(k, 0.0)) for k in ("assembly", "factorisation", "solve"))
+    upd = max(loop_time - asm - fac - sol, 0.0)
+    return {"loop_s": loop_time, "per_iteration_s": loop_time / it, "per_evaluation_s": loop_time / ev,
+            "assembly_s": asm / it, "factorisation_s": fac / it, "solve_s": sol / it, "update_s": upd / it,
+            "in_run_analysis_s": float(t.get("analysis", 0.0))}
+
+
+def run_case(spec: dict) -> dict:
+    """One row: ``spec`` has structure, size, tol, max_iters, plain_max_iters, backend, time_limit, plain, peers."""
+    import tracemalloc
+
+    import numpy as np
+    row = {"structure": spec["structure"], "size_requested": spec["size"], "ok": False,
+           "rss_after_imports_mb": _rss_mb()}
+    key, size, tl = spec["structure"], int(spec["size"]), float(spec["time_limit"])
+    backend = spec["backend"]
+    t0 = time.perf_counter()
+    if key == "planar":
+        from .perfect import perfect_laplacian
+        mesh = _planar_grid(size)
+        fixed = mesh.boundary_vertex_mask.copy()
+        source = "generated planar grid (perturbed interior)"
+
+        def runner(accel, max_iters, time_limit=tl):
+            return perfect_laplacian(mesh, fixed=fixed, tol=spec["tol"], max_iters=max_iters, accel=accel,
+                                     backend=backend, time_limit=time_limit, check_existence=False)
+        kind = "perfect"
+    else:
+        from .thrust import form_find
+        net, source = _thrust_network(key, size)
+        mesh = net.mesh
+        fixed = net.support_mask
+
+        def runner(accel, max_iters, time_limit=tl):
+            return form_find(net, accel=accel, tol=spec["tol"], max_iters=max_iters, backend=backend,
+                             time_limit=time_limit)
+        kind = "thrust"
+    t_gen = time.perf_counter() - t0
+    from .laplacian import LaplacianSystem
+    inert = ~mesh.referenced
+    t1 = time.perf_counter()
+    sys0 = LaplacianSystem(mesh.n_vertices, mesh.edges, fixed, inert=inert, backend=backend)
+    t_sys = time.perf_counter() - t1
+    row.update({"kind": kind, "source": source, "n_vertices": int(mesh.n_vertices), "n_edges": int(mesh.n_edges),
+                "n_faces": int(mesh.n_faces), "n_free": int(sys0.n_free), "nnz_upper": int(sys0.pattern.nnz),
+                "setup_s": t_gen + t_sys, "setup_generation_s": t_gen, "setup_system_s": t_sys,
+                "setup_analysis_s": float(sys0.timings["analysis"])})
+    del sys0
+    # ---------------------------------------------------------------- accelerated run (timed, untraced)
+    t2 = time.perf_counter()
+    res = runner("anderson", int(spec["max_iters"]))
+    total = time.perf_counter() - t2
+    loop = float(res.history["time"][-1]) if len(res.history.get("time", [])) else total
+    row["accelerated"] = {"iterations": int(res.iterations), "evaluations": int(res.evaluations),
+                          "converged": bool(res.converged), "status": res.status, "message": res.message,
+                          "total_s": total, "backend": res.extra.get("backend"),
+                          "rejected_steps": int(res.extra.get("rejected_steps", 0)),
+                          "residual_max_rel": float(res.residual_max_rel), **_split(res, loop)}
+    used = res.extra.get("backend")
+    diag = float(mesh.bbox_diagonal) or 1.0
+    # ---------------------------------------------------------------- floor
+    floors = _floors(mesh.n_vertices, mesh.edges, fixed, inert, np.asarray(res.weights, dtype=np.float64), used, tl)
+    row["floor"] = floors
+    fu = floors.get(used, {}).get("factor_s")
+    good = {k: v["factor_s"] for k, v in floors.items() if "factor_s" in v}
+    fastest = min(good, key=good.get) if good else None
+    row["floor_used_s"] = fu
+    row["floor_fastest_backend"] = fastest
+    row["floor_fastest_s"] = good.get(fastest) if fastest else None
+    per_it = row["accelerated"]["per_iteration_s"]
+    per_ev = row["accelerated"]["per_evaluation_s"]
+    row["ratio_per_iteration_floor"] = per_it / fu if fu else None
+    row["ratio_per_evaluation_floor"] = per_ev / fu if fu else None
+    row["ratio_per_iteration_fastest_floor"] = per_it / row["floor_fastest_s"] if row["floor_fastest_s"] else None
+    # ---------------------------------------------------------------- traced repeat (memory)
+    tracemalloc.start()
+    try:
+        runner("anderson", min(TRACE_ITERS, int(spec["max_iters"])))
+        row["tracemalloc_peak_mb"] = tracemalloc.get_traced_memory()[1] / 2 ** 20
+    finally:
+        tracemalloc.stop()
+    row["maxrss_mb"] = _rss_mb()
+    # ---------------------------------------------------------------- plain run
+    if spec.get("plain"):
+        try:
+            t3 = time.perf_counter()
+            r0 = runner("none", int(spec["plain_max_iters"]))
+            tp = time.perf_counter() - t3
+            gap = float(np.linalg.norm(r0.vertices - res.vertices, axis=1).max() / diag)
+            ratio = r0.iterations / max(res.iterations, 1)
+            row["plain"] = {"iterations": int(r0.iterations), "evaluations": int(r0.evaluations),
+                            "converged": bool(r0.converged), "status": r0.status, "total_s": tp,
+                            "per_iteration_s": tp / max(r0.iterations, 1),
+                            "distance_to_accelerated": gap,
+                            "iteration_ratio": ratio,
+                            "iteration_ratio_is_lower_bound": not r0.converged,
+                            "time_ratio": tp / total if total > 0 else None}
+        except Exception as exc:
+            row["plain"] = {"error": f"{type(exc).__name__}: {exc}"}
+        row["maxrss_mb"] = _rss_mb()
+    # ---------------------------------------------------------------- peers
+    if spec.get("peers") and kind == "thrust":
+        row["peers"] = _run_peers(net, res, total, tl, diag)
+        row["maxrss_mb"] = _rss_mb()
+    row["ok"] = True
+    return row
+
+
+def _run_peers(net, res, our_time, time_limit, diag) -> dict:
+    import importlib.util
+
+    import numpy as np
+    peers = {}
+    try:
+        from .baseline import ipopt_form_find
+    except Exception as exc:
+        peers["ipopt"] = {"skipped": f"formfind.baseline.ipopt_form_find not importable ({type(exc).__name__}: "
+                                     f"{exc})"}
+    else:
+        try:
+            t0 = time.perf_counter()
+            out = ipopt_form_find(net.mesh, net.mesh.vertices, net.support_mask, net.vertex_loads(), mode="all",
+                                  time_limit=time_limit)
+            t = time.perf_counter() - t0
+            peers["ipopt"] = {"time_s": t, "converged": bool(out.converged), "status": out.status,
+                              "iterations": int(out.iterations), "residual_max_rel": float(out.residual_max_rel),
+                              "speed_ratio": t / our_time if our_time > 0 else None,
+                              "finished": out.status not in ("Maximum_WallTime_Exceeded", "Maximum_CpuTime_Exceeded",
+                                                             "error"),
+                              "distance_to_formfind": float(np.linalg.norm(out.vertices - res.vertices, axis=1).max()
+                                                            / diag),
+                              "note": "IPOPT solves the closest-network NLP, a different fixed point"}
+        except Exception as exc:
+            peers["ipopt"] = {"error": f"{type(exc).__name__}: {exc}", "finished": False}
+    if importlib.util.find_spec("compas_tna") is None:
+        peers["compas_tna"] = {"skipped": "compas_tna not installed"}
+    else:
+        try:
+            from . import baseline
+            if not hasattr(baseline, "form_find_tna"):
+                raise ImportError("formfind.baseline has no form_find_tna adapter yet")
+            from .thrust import form_find
+            t0 = time.perf_counter()
+            out = form_find(net, method="tna", time_limit=time_limit)
+            t = time.perf_counter() - t0
+            peers["compas_tna"] = {"time_s": t, "converged": bool(out.converged), "status": out.status,
+                                   "speed_ratio": t / our_time if our_time > 0 else None}
+        except Exception as exc:
+            peers["compas_tna"] = {"skipped": f"{type(exc).__name__}: {exc}"}
+    return peers
+
+
+# ================================================================================================ orchestration
+def _case_env(keep_openblas: bool) -> tuple[dict, str]:
+    env = dict(os.environ)
+    root = str(Path(__file__).resolve().parent.parent)
+    env["PYTHONPATH"] = root + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
+    present = [k for k in OPENBLAS_VARS if k in env]
+    if not present:
+        note = "OPENBLAS_CORETYPE / OPENBLAS_L2_SIZE not set"
+    elif keep_openblas:
+        note = f"{', '.join(f'{k}={env[k]}' for k in present)} kept for the case processes (--keep-openblas-env)"
+    else:
+        note = (f"{', '.join(f'{k}={env[k]}' for k in present)} set in the environment: unset for the benchmark's "
+                f"own case processes only")
+        for k in OPENBLAS_VARS:
+            env.pop(k, None)
+    return env, note
+
+
+def _run_one(spec: dict, env: dict, hard_timeout: float) -> dict:
+    with tempfile.TemporaryDirectory(prefix="formfind-bench-case-") as tmp:
+        out = Path(tmp) / "row.json"
+        cmd = [sys.executable, "-m", "formfind.bench", "--run-case", json.dumps(spec), "--case-out", str(out)]
+        t0 = time.perf_counter()
+        try:
+            proc = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=hard_timeout)
+        except subprocess.TimeoutExpired:
+            return {**_base_row(spec), "error": f"case process killed after {hard_timeout:.0f} s"}
+        if out.is_file():
+            row = json.loads(out.read_text())
+        else:
+            tail = (proc.stderr or "").strip().splitlines()[-3:]
+            row = {**_base_row(spec), "error": f"case process exited with {proc.returncode}: {' | '.join(tail)}"}
+        row["case_wall_s"] = time.perf_counter() - t0
+        return row
+
+
+def _base_row(spec):
+    return {"structure": spec["structure"], "size_requested": spec["size"], "ok": False}
+
+
+def run_bench(sizes=(1000, 10000, 100000, 1000000), structures=("vault", "dome", "shell", "planar"), *, peers=False,
+              tol=1e-6, max_iters=5000, plain_max_iters=100000, backend="auto", plain_max_size=10000,
+              time_limit=300.0, keep_openblas_env=False, progress=None) -> dict:
+    """Run every (structure, size) case, each in a fresh subprocess; return the bench.json content."""
+    env, note = _case_env(keep_openblas_env)
+    info = machine_info(note)
+    options = {"sizes": list(sizes), "structures": list(structures), "peers": bool(peers), "tol": tol,
+               "max_iters": max_iters, "plain_max_iters": plain_max_iters, "backend": backend,
+               "plain_max_size": plain_max_size, "time_limit": time_limit,
+               "keep_openblas_env": bool(keep_openblas_env)}
+    rows = []
+    ipopt_gave_up = set()
+    for size in sizes:
+        for key in structures:
+            spec = {"structure": key, "size": int(size), "tol": tol, "max_iters": max_iters,
+                    "plain_max_iters": plain_max_iters, "backend": backend, "time_limit": time_limit,
+                    "plain": size <= plain_max_size, "peers": bool(peers) and key not in ipopt_gave_up}
+            n_runs = 2 + spec["plain"] + 2 * spec["peers"]
+            row = _run_one(spec, env, hard_timeout=n_runs * time_limit + 600.0)
+            if peers and key != "planar":
+                ip = (row.get("peers") or {}).get("ipopt", {})
+                if key in ipopt_gave_up:
+                    row.setdefault("peers", {})["ipopt"] = {"skipped": "did not finish within the time limit at "
+                                                                       "a smaller size"}
+                elif not ip.get("finished", False):
+                    ipopt_gave_up.add(key)
+            rows.append(row)
+            if progress:
+                progress(_progress_line(row))
+    try:
+        info["load_average_end"] = list(os.getloadavg())
+    except OSError:
+        pass
+    return {"schema_version": SCHEMA_VERSION, "kind": "bench", "date": info["date"], "machine": info,
+            "options": options, "targets": {"per_iteration_over_floor_max": 1.2, "from_vertices": 10000,
+                                            "iteration_ratio_plain_over_accelerated_min": 10.0,
+                                            "asserted": False},
+            "notes": [note, "per-iteration time = loop wall time / accepted iterations; update = loop - assembly - "
+                            "factorisation - solve; floor = median of 3 numeric factorisations of the final matrix "
+                            "after a warm-up call (splu and cholespy redo their symbolic step every call)",
+                      "tracemalloc peak from a 10-iteration traced repeat; maxrss of the case's own process"],
+            "rows": rows}
+
+
+# ================================================================================================ output
+def _fmt(x, scale=1.0, digits=3):
+    if x is None:
+        return "-"
+    try:
+        v = float(x) * scale
+    except (TypeError, ValueError):
+        return str(x)
+    if not math.isfinite(v):
+        return str(v)
+    if v == 0:
+        return "0"
+    return f"{v:.{digits}g}"
+
+
+def _progress_line(row) -> str:
+    if not row.get("ok"):
+        return f"{row['structure']:>6} {row['size_requested']:>8}: FAILED {row.get('error', '')}"
+    a = row["accelerated"]
+    return (f"{row['structure']:>6} n={row['n_vertices']:>8} {a['status']} in {a['iterations']} it "
+            f"{_fmt(a['total_s'])} s, {_fmt(a['per_iteration_s'], 1e3)} ms/it, floor {_fmt(row['floor_used_s'], 1e3)}"
+            f" ms ({a['backend']}), ratio {_fmt(row['ratio_per_iteration_floor'])}")
+
+
+TABLE_HEADER = ["structure", "n", "backend", "setup s", "iters (evals)", "status", "ms/iter",
+                "asm / fac / sol / upd ms", "total s", "floor ms", "fastest floor ms", "iter/floor",
+                "plain iters", "plain/accel", "maxrss MB", "traced MB", "peers (time ratio)"]
+
+
+def markdown_table(bench: dict) -> str:
+    lines = ["| " + " | ".join(TABLE_HEADER) + " |", "|" + "---|" * len(TABLE_HEADER)]
+    for row in bench["rows"]:
+        if not row.get("ok"):
+            cells = [row["structure"], str(row.get("n_vertices", row["size_requested"])), "-", "-", "-",
+                     "error: " + str(row.get("error", "?")).replace("|", "/")[:120]] + ["-"] * 11
+            lines.append("| " + " | ".join(cells) + " |")
+            continue
+        a = row["accelerated"]
+        split = " / ".join(_fmt(a[k], 1e3) for k in ("assembly_s", "factorisation_s", "solve_s", "update_s"))
+        p = row.get("plain")
+        if p is None:
+            plain, ratio = "-", "-"
+        elif "error" in p:
+            plain, ratio = "error", "-"
+        else:
+            plain = str(p["iterations"]) + ("" if p["converged"] else f" ({p['status']})")
+            ratio = ((">=" if p["iteration_ratio_is_lower_bound"] else "") + _fmt(p["iteration_ratio"]))
+        peers = []
+        for name, pr in (row.get("peers") or {}).items():
+            if "speed_ratio" in pr:
+                peers.append(f"{name} {_fmt(pr['speed_ratio'])}x" + ("" if pr.get("converged") else
+                                                                     f" ({pr.get('status')})"))
+            elif "skipped" in pr or "error" in pr:
+                peers.append(f"{name} skipped" if "skipped" in pr else f"{name} error")
+        fast = row.get("floor_fastest_backend")
+        cells = [row["structure"], str(row["n_vertices"]), str(a["backend"]), _fmt(row["setup_s"]),
+                 f"{a['iterations']} ({a['evaluations']})", a["status"], _fmt(a["per_iteration_s"], 1e3), split,
+                 _fmt(a["total_s"]), _fmt(row["floor_used_s"], 1e3),
+                 f"{_fmt(row['floor_fastest_s'], 1e3)} ({fast})" if fast else "-",
+                 _fmt(row["ratio_per_iteration_floor"]), plain, ratio, _fmt(row.get("maxrss_mb"), digits=4),
+                 _fmt(row.get("tracemalloc_peak_mb")), "; ".join(peers) or "-"]
+        lines.append("| " + " | ".join(cells) + " |")
+    m = bench["machine"]
+    head = (f"formfind bench, {bench['date']}: {m['cpu']}, {m['nproc']} CPUs, {m['platform']}, numpy "
+            f"{m['versions'].get('numpy')}, scipy {m['versions'].get('scipy')}; load average at start "
+            f"{m.get('load_average_start')}. {m['openblas_note']}.")
+    return head + "\n\n" + "\n".join(lines) + "\n"
+
+
+def _write_atomic(outdir: Path, bench: dict, table: str) -> None:
+    outdir = Path(outdir)
+    parent = outdir.resolve().parent
+    parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{outdir.name}.tmp-", dir=parent))
+    try:
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o777 & ~umask)
+        (tmp / "bench.json").write_text(json.dumps(bench, indent=1, default=_json_default) + "\n", encoding="utf-8")
+        (tmp / "bench.md").write_text(table, encoding="utf-8")
+        old = None
+        if outdir.exists():
+            old = parent / f".{outdir.name}.old-{os.getpid()}"
+            os.replace(outdir, old)
+        os.replace(tmp, outdir)
+        if old is not None:
+            shutil.rmtree(old, ignore_errors=True)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+
+
+def _json_default(o):
+    try:
+        import numpy as np
+        if isinstance(o, np.generic):
+            return o.item()
+        if isinstance(o, np.ndarray):
+            return o.tolist()
+    except ImportError:
+        pass
+    return str(o)
+
+
+# ================================================================================================ entry points
+def main(args) -> int:
+    """Run ``formfind bench`` for parsed ``args`` (see :func:`add_arguments`); return the exit code."""
+    if getattr(args, "run_case", None):
+        return _case_main(args)
+    try:
+        sizes = parse_sizes(args.sizes)
+        structures = _parse_structures(args.structures)
+        if not args.no_planar and "planar" not in structures:
+            structures.append("planar")
+        plain_max = parse_sizes(args.plain_max_size)[0]
+        if not (args.tol > 0 and math.isfinite(args.tol)):
+            raise _UsageError(f"--tol must be a positive number, got {args.tol}")
+        if args.max_iters < 1 or args.plain_max_iters < 1:
+            raise _UsageError("--max-iters and --plain-max-iters must be >= 1")
+        if not (args.time_limit > 0):
+            raise _UsageError(f"--time-limit must be positive seconds, got {args.time_limit}")
+        from .solvers import BACKENDS, available_backends
+        if args.backend != "auto":
+            if args.backend not in BACKENDS:
+                raise _UsageError(f"--backend: unknown {args.backend!r}; choose auto, {', '.join(BACKENDS)}")
+            if args.backend not in available_backends():
+                raise _UsageError(f"--backend {args.backend} is not installed here; installed: "
+                                  f"{', '.join(available_backends())}")
+    except _UsageError as exc:
+        print(f"formfind bench: {exc}", file=sys.stderr)
+        return 2
+    progress = None if args.quiet else (lambda line: print(line, file=sys.stderr, flush=True))
+    try:
+        bench = run_bench(sizes, structures, peers=args.peers, tol=args.tol, max_iters=args.max_iters,
+                          plain_max_iters=args.plain_max_iters, backend=args.backend, plain_max_size=plain_max,
+                          time_limit=args.time_limit, keep_openblas_env=args.keep_openblas_env, progress=progress)
+        table = markdown_table(bench)
+        _write_atomic(Path(args.out), bench, table)
+    except KeyboardInterrupt:
+        print("formfind bench: interrupted; no output written", file=sys.stderr)
+        return 130
+    if args.json:
+        print(json.dumps(bench, indent=1, default=_json_default))
+    else:
+        print(table)
+        print(f"written {Path(args.out) / 'bench.json'} and {Path(args.out) / 'bench.md'}")
+    return 0
+
+
+def _case_main(args) -> int:
+    spec = json.loads(args.run_case)
+    try:
+        row = run_case(spec)
+    except KeyboardInterrupt:
+        return 130
+    except Exception as exc:
+        import traceback
+        row = {**_base_row(spec), "error": f"{type(exc).__name__}: {exc}",
+               "traceback": traceback.format_exc(limit=6)}
+    text = json.dumps(row, default=_json_default)
+    if args.case_out:
+        Path(args.case_out).write_text(text, encoding="utf-8")
+    else:
+        print(text)
+    return 0
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="formfind bench", description=__doc__.split("\n\n")[0])
+    return add_arguments(p)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main(_parser().parse_args()))
