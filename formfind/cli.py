@@ -76,7 +76,8 @@ def build_parser() -> argparse.ArgumentParser:
                        description=f"Thrust network under dead load (eq. 12). Example: {EXAMPLES['solve']}")
     p.add_argument("structure", help="catalogue name, spec .toml, mesh (.obj/.off/.ply) or .sss file")
     p.add_argument("--size", type=int, default=None, help="target vertex count (catalogue structures)")
-    p.add_argument("--method", choices=["update", "ipopt", "tna"], default="update")
+    p.add_argument("--method", choices=["update", "ipopt"], default="update",
+                   help="multiplicative update (main) or the CasADi/IPOPT baseline")
     p.add_argument("--supports", default=None, help="support rule (default: outer boundary loop)")
     p.add_argument("--thickness", type=float, default=None, help="m (default 0.1 or the spec's)")
     p.add_argument("--unit-weight", type=float, default=None, help="kN/m3 (default 20 or the spec's)")

@@ -93,7 +93,8 @@ class ThrustNetwork:
 class ThrustOptions:
     """Options of :func:`form_find` (one default each; unknown names raise :class:`OptionError`).
 
-    method : "update" (the multiplicative update; "ipopt" goes through :mod:`formfind.baseline`).
+    method : "update" (the multiplicative update) or "ipopt" (the CasADi/IPOPT baseline of
+        :mod:`formfind.baseline`: all coordinates free, or heights only with ``fixed_plan``).
     accel : "anderson" or "none" (plain eq. 8).
     tol, max_iters, memory, weight_floor, time_limit, record_iterates : see :class:`IterationOptions`.
     update_loads : recompute the self-weight from the current geometry before every solve (a fixed point).
@@ -118,8 +119,8 @@ class ThrustOptions:
     ridge: float = 1e-8
 
     def __post_init__(self):
-        if self.method not in ("update", "ipopt", "tna"):
-            raise OptionError(f"unknown method {self.method!r}; choose update, ipopt or tna")
+        if self.method not in ("update", "ipopt"):
+            raise OptionError(f"unknown method {self.method!r}; choose update or ipopt")
         if self.rise is not None and not (np.isfinite(self.rise) and self.rise > 0):
             raise OptionError(f"rise must be a positive number of metres, got {self.rise}")
 
@@ -196,11 +197,7 @@ def form_find(network: ThrustNetwork, options: ThrustOptions | None = None, call
     """
     opts = make_options(ThrustOptions, options, **kwargs)
     if opts.method == "ipopt":
-        from .baseline import form_find_ipopt
-        return form_find_ipopt(network, opts)
-    if opts.method == "tna":
-        from .baseline import form_find_tna
-        return form_find_tna(network, opts)
+        return _form_find_ipopt(network, opts, w0)
     t0 = time.perf_counter()
     mesh = network.mesh
     n = mesh.n_vertices
@@ -394,3 +391,25 @@ def _fixed_plan(network, opts, t0, loads, flat):
         warnings_.append(f"{len(qp['zero_edges'])} edges carry no force in the fixed-plan solution")
     return _result_from_state(network, opts, t0, x, w_used, loads, held, "converged", qp["message"], 1,
                               {"distance": np.array([0.0])}, extra, warnings_, "fixed-plan-qp")
+
+
+def _form_find_ipopt(network, opts, w0=None):
+    """The CasADi/IPOPT baseline wrapped into the same :class:`ThrustResult` and metrics as the main method."""
+    from .baseline import ipopt_form_find
+    t0 = time.perf_counter()
+    mesh = network.mesh
+    supp = _prepare(network)
+    loads = network.vertex_loads()
+    if not loads.sum() > 0:
+        raise LoadError("the total load is zero: a thrust network needs a load")
+    held = supp | ~mesh.referenced
+    out = ipopt_form_find(mesh, mesh.vertices, held, loads, mode="heights" if opts.fixed_plan else "all",
+                          tol=min(opts.tol, 1e-9), time_limit=opts.time_limit,
+                          w0=w0, x0=None if w0 is None else mesh.vertices)
+    status = "converged" if out.converged else (out.status or "failed")
+    hist = {"distance": np.array([np.nan]), "residual": np.array([out.residual_max_rel])}
+    extra = {"ipopt_status": out.status, "ipopt_iterations": int(out.iterations),
+             "solver_time_s": float(out.solver_time_s), "objective": float(out.objective),
+             "polished": bool(getattr(out, "polished", False))}
+    return _result_from_state(network, opts, t0, out.vertices, out.weights, loads, held, status, out.message,
+                              int(out.iterations), hist, extra, [], "ipopt")
