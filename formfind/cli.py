@@ -190,7 +190,7 @@ def _network_from_args(args):
 
 def _finish(args, result, outdir, input_path):
     from .output import write_result_folder
-    command = "formfind " + " ".join(shlex.quote(a) for a in sys.argv[1:])
+    command = "formfind " + " ".join(shlex.quote(a) for a in getattr(args, "argv", sys.argv[1:]))
     summary = result.summary()
     if outdir:
         summary = write_result_folder(result, outdir, command=command, input_path=input_path,
@@ -303,7 +303,9 @@ def cmd_render(args):
 
 def main(argv=None) -> int:
     parser = build_parser()
+    argv = list(sys.argv[1:] if argv is None else argv)
     args = parser.parse_args(argv)
+    args.argv = argv
     if args.command is None:
         parser.print_help()
         return 2

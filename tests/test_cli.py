@@ -1,0 +1,92 @@
+"""The command line: exit codes, --json, atomic output folders, fast --help."""
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from formfind.cli import main
+
+
+def run(*args):
+    return subprocess.run([sys.executable, "-m", "formfind", *args], capture_output=True, text=True, timeout=600)
+
+
+def test_help_is_fast_and_lists_commands():
+    t = time.perf_counter()
+    p = run("--help")
+    assert p.returncode == 0
+    for cmd in ("demo", "solve", "perfect", "structures", "dual", "render"):
+        assert cmd in p.stdout
+    assert time.perf_counter() - t < 30  # generous: this is a smoke check, not a timing assertion
+
+
+def test_solve_json_and_result_folder(tmp_path, capsys):
+    out = tmp_path / "vault"
+    code = main(["solve", "pavilion-vault", "--size", "120", "-o", str(out), "--json", "--no-pictures"])
+    assert code == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["converged"] and summary["kind"] == "thrust"
+    for f in ("result.json", "network.obj", "forces.csv", "reactions.csv", "vanishing_edges.csv",
+              "force_diagram.obj", "force_diagram.svg", "diagrams.json", "airy.obj"):
+        assert (out / f).exists(), f
+    res = json.loads((out / "result.json").read_text())
+    assert res["residual_max_rel"] <= 1e-9 and res["dual_closure_max"] <= 1e-9
+    assert res["versions"]["numpy"] and res["command"].startswith("formfind solve")
+    forces = np.genfromtxt(out / "forces.csv", delimiter=",", names=True)
+    assert len(forces) == res["n_edges"]
+    # dual rebuild
+    assert main(["dual", str(out)]) == 0
+
+
+def test_not_converged_is_exit_1_with_state_saved(tmp_path):
+    out = tmp_path / "cap"
+    code = main(["solve", "pavilion-vault", "--size", "120", "--max-iters", "3", "-o", str(out), "--no-pictures"])
+    assert code == 1
+    res = json.loads((out / "result.json").read_text())
+    assert res["converged"] is False and res["status"] == "max_iters"
+    assert res["residual_max_rel"] <= 1e-9  # the saved state is an exact pair
+
+
+@pytest.mark.parametrize("args,needle", [
+    (["solve", "no-such-structure"], "unknown structure"),
+    (["solve", "pavilion-vault", "--size", "100", "--supports", "bogus:1"], "bogus"),
+    (["solve", "pavilion-vault", "--size", "100", "--thickness", "-1"], "thickness"),
+    (["solve", "pavilion-vault", "--size", "100", "--unit-weight", "0"], "total load"),
+    (["perfect", "missing.obj"], "missing.obj"),
+])
+def test_bad_input_is_exit_2_one_line_no_folder(tmp_path, capsys, args, needle):
+    out = tmp_path / "never"
+    code = main(args + ["-o", str(out)])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert needle in err and err.count("\n") == 1 and "Traceback" not in err
+    assert not out.exists()
+    assert not any(p.name.startswith(".never") for p in tmp_path.iterdir())
+
+
+def test_usage_error_is_exit_2():
+    p = run("solve")
+    assert p.returncode == 2 and "error" in p.stderr
+
+
+def test_perfect_on_a_planar_mesh(tmp_path):
+    from formfind.io import write_obj
+    V = np.array([[0, 0, 0], [2, 0, 0], [2, 2, 0], [0, 2, 0], [1, 1.2, 0]], dtype=float)
+    F = [[0, 1, 4], [1, 2, 4], [2, 3, 4], [3, 0, 4]]
+    write_obj(tmp_path / "m.obj", (V, F))
+    out = tmp_path / "p"
+    assert main(["perfect", str(tmp_path / "m.obj"), "-o", str(out), "--tol", "1e-9", "--no-pictures"]) == 0
+    res = json.loads((out / "result.json").read_text())
+    assert res["kind"] == "perfect" and res["perfect_laplacian_exists"] in ("strict", "nonnegative", "none")
+    assert res["residual_max_rel"] <= 1e-9
+
+
+def test_demo_writes_a_picture(tmp_path):
+    out = tmp_path / "demo"
+    assert main(["demo", "--size", "150", "-o", str(out)]) == 0
+    assert (out / "network.png").stat().st_size > 1000
