@@ -1,0 +1,131 @@
+"""formfind.compare: the comparison harness (update vs IPOPT cold/warm vs compas_tna), its files and honest rows."""
+from __future__ import annotations
+
+import csv
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from formfind import compare as cmp
+from formfind.errors import OptionError
+
+
+@pytest.fixture(scope="module")
+def small(tmp_path_factory):
+    """Two small structures through update and IPOPT (cold and warm), written to a folder."""
+    out = tmp_path_factory.mktemp("cmp") / "small"
+    res = cmp.compare(["pavilion-vault", "hex-shell"], sizes=[100], methods=("update", "ipopt"), time_limit=120,
+                      outdir=out, command="pytest small")
+    return res, out
+
+
+def test_files_and_rows(small):
+    res, out = small
+    for name in ("comparison.csv", "comparison.md", "comparison.json", "comparison.png", "convergence.png"):
+        assert (out / name).is_file(), name
+    keys = [(r["structure"], r["method"], r["start"]) for r in res["rows"]]
+    assert keys == [(s, m, st) for s in ("pavilion-vault", "hex-shell")
+                    for m, st in (("update", "input"), ("ipopt", "input"), ("ipopt", "warm"))]
+    with open(out / "comparison.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    assert [(r["structure"], r["method"], r["start"]) for r in rows] == keys
+    assert set(cmp.CSV_FIELDS) <= set(rows[0])
+    js = json.loads((out / "comparison.json").read_text())
+    assert js["command"] == "pytest small" and len(js["rows"]) == 6
+    for k in ("numpy", "scipy", "casadi", "ipopt", "formfind"):
+        assert js["versions"][k], k
+    md = (out / "comparison.md").read_text()
+    assert md.count("| pavilion-vault |") == 3 and md.count("| hex-shell |") == 3
+    assert "pytest small" in md
+
+
+def test_both_methods_meet_the_contract(small):
+    res, _ = small
+    for r in res["rows"]:
+        assert r["converged"], (r["structure"], r["method"], r["start"], r["message"])
+        assert r["residual_max_rel"] <= 1e-9
+        assert r["n_tension_edges"] == 0 and r["min_force_density"] >= 0.0
+        assert r["min_force"] > 0.0
+        assert r["timed_out"] is False
+
+
+def test_warm_ipopt_is_at_least_as_close_as_the_update(small):
+    res, _ = small
+    for s in ("pavilion-vault", "hex-shell"):
+        upd = next(r for r in res["rows"] if r["structure"] == s and r["method"] == "update")
+        warm = next(r for r in res["rows"] if r["structure"] == s and r["start"] == "warm")
+        assert warm["deviation_rms"] <= upd["deviation_rms"] * (1 + 1e-6) + 1e-12
+        assert warm["rms_ratio_to_update"] == pytest.approx(warm["deviation_rms"] / upd["deviation_rms"])
+        assert warm["time_ratio_to_update"] > 0
+
+
+def test_time_limit_gives_an_honest_row(tmp_path):
+    out = tmp_path / "tl"
+    res = cmp.compare(["pavilion-vault"], sizes=[400], methods=("ipopt",), warm_start=False, time_limit=0.02,
+                      outdir=out)
+    (row,) = res["rows"]
+    assert row["method"] == "ipopt" and row["converged"] is False and row["timed_out"] is True
+    assert row["status"] in ("Maximum_WallTime_Exceeded", "killed")
+    assert (out / "comparison.csv").read_text().count("\n") == 2
+    assert "not converged" in (out / "comparison.md").read_text().lower()
+
+
+def test_killed_process_gives_an_honest_row():
+    spec = {"structure": "pavilion-vault", "size": 100, "method": "ipopt", "start": "input", "time_limit": 0.01,
+            "tol": 1e-6, "max_iters": 10, "tna": {}, "state_out": None, "state_in": None}
+    row = cmp._run_isolated(spec, 0.05, cmp._case_env())
+    assert row["status"] == "killed" and row["timed_out"] is True and row["converged"] is False
+    assert "killed" in row["message"]
+
+
+def test_variants_order():
+    assert cmp.variants(["ipopt"]) == [("update", "input"), ("ipopt", "input"), ("ipopt", "warm")]
+    assert cmp.variants(["ipopt"], warm_start=False) == [("ipopt", "input")]
+    assert cmp.variants(["tna", "update"]) == [("update", "input"), ("tna", "input")]
+
+
+def test_warm_start_without_update_state_is_a_skipped_row():
+    row = cmp.run_variant({"structure": "pavilion-vault", "size": 25, "method": "ipopt", "start": "warm",
+                           "time_limit": None, "warm_up": False, "state_in": None})
+    assert row["status"] == "skipped" and row["converged"] is False
+
+
+def test_tna_row_skipped_when_compas_tna_missing(monkeypatch):
+    import formfind.tna
+    monkeypatch.setattr(formfind.tna, "tna_available", lambda: False)
+    row = cmp.run_variant({"structure": "pavilion-vault", "size": 25, "method": "tna", "start": "input",
+                           "time_limit": None, "warm_up": False})
+    assert row["status"] == "skipped" and "pip install" in row["message"]
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    ({"structures": ["no-such-structure"]}, "unknown structure"),
+    ({"structures": ["arch"], "methods": ("update", "newton")}, "unknown method"),
+    ({"structures": ["arch"], "sizes": [5]}, "sizes"),
+    ({"structures": ["arch"], "time_limit": -1}, "time limit"),
+    ({"structures": ["arch"], "tna_options": {"beta": 1}}, "unknown compas_tna option"),
+])
+def test_bad_input(kwargs, match):
+    with pytest.raises(OptionError, match=match):
+        cmp.compare(**kwargs)
+
+
+def test_cli_bad_input_exit_2_and_no_folder(tmp_path):
+    out = tmp_path / "x"
+    p = subprocess.run([sys.executable, "-m", "formfind.compare", "no-such-structure", "-o", str(out)],
+                       capture_output=True, text=True, timeout=120)
+    assert p.returncode == 2
+    assert p.stderr.count("\n") == 1 and "unknown structure" in p.stderr
+    assert not out.exists()
+
+
+def test_csv_floats_round_trip(small):
+    res, out = small
+    with open(out / "comparison.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    for a, b in zip(rows, res["rows"]):
+        assert float(a["deviation_rms"]) == b["deviation_rms"]
+        assert np.isfinite(float(a["time_s"]))

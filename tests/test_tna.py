@@ -1,0 +1,83 @@
+"""formfind.tna: compas_tna's horizontal + vertical equilibrium through formfind's metrics."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from formfind import metrics
+from formfind.errors import MeshError, OptionError
+from formfind.structures import load_structure
+from formfind.thrust import ThrustNetwork
+from formfind.tna import tna_available, tna_form_find
+
+needs_tna = pytest.mark.skipif(not tna_available(), reason="compas_tna not installed (pip install formfind[compare])")
+
+
+def _net(name="pavilion-vault", size=100):
+    return ThrustNetwork.from_structure(load_structure(name, size=size))
+
+
+@needs_tna
+def test_vault_converges_compression_only_at_the_rise():
+    net = _net()
+    r = tna_form_find(net, rise=2.0, kmax=500)
+    assert r.method == "tna" and r.converged, r.message
+    assert r.residual_max_rel <= 1e-9
+    assert r.extra["n_tension_edges"] == 0 and r.weights[r.active].min() > 0
+    # the rise is formfind's definition: max free z - min support z (compas_tna's zmax is absolute)
+    assert r.rise == pytest.approx(2.0, rel=1e-7)
+    # supports stay, plan kept with alpha=100, the loads are formfind's (density 0)
+    s = net.supports
+    np.testing.assert_array_equal(r.vertices[s], net.mesh.vertices[s])
+    np.testing.assert_allclose(r.vertices[:, :2], net.mesh.vertices[:, :2], atol=1e-12)
+    np.testing.assert_allclose(r.loads, net.vertex_loads())
+
+
+@needs_tna
+def test_sign_convention_loads_down_network_above_supports():
+    net = _net()
+    r = tna_form_find(net, kmax=300)
+    free = r.free & net.mesh.referenced
+    assert r.vertices[free, 2].min() > r.vertices[net.supports, 2].min()
+    react = metrics.reactions(r.vertices, r.weights, net.mesh.edges, net.supports, r.loads)
+    total = react.sum(axis=0) + np.array([0.0, 0.0, -r.loads.sum()])
+    assert np.abs(total).max() <= 1e-8 * r.loads.sum()
+    assert react[:, 2].sum() == pytest.approx(r.loads.sum(), rel=1e-9)
+
+
+@needs_tna
+def test_unconverged_horizontal_is_reported_not_hidden():
+    r = tna_form_find(_net("pavilion-vault-noisy", 100), kmax=1)
+    assert not r.converged and r.status in ("residual", "tension")
+    assert r.residual_max_rel > 1e-9 and "not converged" in r.message
+
+
+@needs_tna
+def test_repeated_calls_do_not_share_state():
+    a, b = _net(size=100), _net("dome-quad", size=120)
+    rb_alone = tna_form_find(b, kmax=50)
+    tna_form_find(a, kmax=50)
+    rb_again = tna_form_find(b, kmax=50)
+    np.testing.assert_allclose(rb_again.vertices, rb_alone.vertices, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(rb_again.weights, rb_alone.weights, rtol=1e-12, atol=0)
+
+
+@needs_tna
+def test_edge_only_network_is_rejected():
+    with pytest.raises(MeshError, match="faces"):
+        tna_form_find(_net("arch", 30))
+
+
+@needs_tna
+@pytest.mark.parametrize("kw, match", [({"alpha": 150}, "alpha"), ({"kmax": 0}, "kmax"), ({"rise": -1}, "rise"),
+                                       ({"horizontal": "numpy"}, "horizontal")])
+def test_bad_options(kw, match):
+    with pytest.raises(OptionError, match=match):
+        tna_form_find(_net(size=25), **kw)
+
+
+def test_missing_compas_tna_is_a_clear_option_error(monkeypatch):
+    import formfind.tna as tna
+    monkeypatch.setattr(tna, "tna_available", lambda: False)
+    with pytest.raises(OptionError, match="compas_tna is not installed.*pip install"):
+        tna.tna_form_find(_net(size=25))
