@@ -389,9 +389,15 @@ def _read_vtk(path: Path, units, validate) -> MeshFile:
     except ImportError:
         raise _missing("pyvista", path, "VTK files") from None
     try:
-        data = pv.read(str(path))
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            data = pv.read(str(path))
     except Exception as exc:
         raise FileFormatError(path, f"VTK cannot read it ({type(exc).__name__}: {exc}); check the file") from None
+    failed = [str(w.message) for w in caught if "error while reading" in str(w.message)]
+    if failed:
+        raise FileFormatError(path, f"VTK cannot read it: {failed[0].splitlines()[-1].strip()}; check the file "
+                                    f"(truncated or not a VTK file)")
     if isinstance(data, pv.MultiBlock):
         data = data.combine(merge_points=False)
     unit = _resolve_units(path, units, None)
@@ -410,7 +416,8 @@ def _read_vtk(path: Path, units, validate) -> MeshFile:
         line_seg_cell = np.repeat(line_cells, np.maximum(np.diff(loff) - 1, 0))
     elif isinstance(data, pv.UnstructuredGrid):
         types = np.asarray(data.celltypes, dtype=np.int64)
-        coff = np.asarray(data.offset, dtype=np.int64)
+        coff = np.asarray(data.cell_offsets if hasattr(type(data), "cell_offsets") else data.offset,
+                          dtype=np.int64)
         conn = np.asarray(data.cell_connectivity, dtype=np.int64)
         is_face = np.isin(types, (_VTK_TRIANGLE, _VTK_QUAD, _VTK_POLYGON))
         is_line = np.isin(types, (_VTK_LINE, _VTK_POLY_LINE))
