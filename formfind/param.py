@@ -297,6 +297,84 @@ def _bad_counts(corners: np.ndarray, sets: list[np.ndarray], k: int) -> np.ndarr
     return bad
 
 
+def _imbalance(t: np.ndarray, cand: np.ndarray) -> np.ndarray:
+    """(K,) sum of |side arc length - 1/4| for (K, 4) corner positions in loop order."""
+    tc = t[cand]
+    side = np.diff(np.column_stack([tc, tc[:, :1]]), axis=1) % 1.0
+    side[side == 0] = 1.0
+    return np.abs(side - 0.25).sum(axis=1)
+
+
+def _valid_order(cand: np.ndarray, k: int) -> np.ndarray:
+    """(K,) four distinct corners in cyclic loop order."""
+    rel = (cand - cand[:, :1]) % k
+    return (np.diff(rel, axis=1) > 0).all(axis=1)
+
+
+def _choose_corners(t: np.ndarray, sets: list[np.ndarray], k: int, rounds: int = 12) -> tuple[np.ndarray, int]:
+    """Four corner loop positions (sorted) with the fewest constraint sets on one side, then the best balance.
+
+    Candidates: every start position (up to 512 evenly spaced) with the other corners at the nearest arc-length
+    quarter points, each also with single corners moved by one step; then a repair loop moves one corner into
+    the span of a violated set (its members and the middles of its gaps), keeping the move that violates least;
+    then coordinate descent on the side balance (one corner at a time) that never adds a violation.
+    """
+    starts = np.unique(np.linspace(0, k - 1, min(k, 512)).round().astype(np.int64))
+    quarter = (t[starts][:, None] + np.array([0.0, 0.25, 0.5, 0.75])[None, :]) % 1.0
+    tt = np.concatenate([t, [1.0]])
+    j = np.clip(np.searchsorted(tt, quarter), 1, k)
+    nearest = np.where(quarter - tt[j - 1] <= tt[j] - quarter, j - 1, j) % k
+    nearest[:, 0] = starts
+    base = [nearest]
+    for c in (1, 2, 3):
+        for s in (-1, 1):
+            alt = nearest.copy()
+            alt[:, c] = (alt[:, c] + s) % k
+            base.append(alt)
+    cand = np.sort(np.vstack(base), axis=1)
+    cand = cand[_valid_order(cand, k)]
+
+    def score(c):
+        bad = _bad_counts(c, sets, k) if sets else np.zeros(len(c), dtype=np.int64)
+        return bad, _imbalance(t, c)
+
+    bad, imb = score(cand)
+    best = np.lexsort((imb, bad))[0]
+    cur, cur_bad = cand[best], int(bad[best])
+    for _ in range(rounds):
+        if cur_bad == 0:
+            break
+        viol = [P for P in sets if _bad_counts(cur[None, :], [P], k)[0]]
+        P = viol[0]
+        hi = np.roll(P, -1)
+        gap = (hi - P) % k
+        targets = np.unique(np.concatenate([P, (P + gap // 2) % k]))
+        moves = np.repeat(cur[None, :], 4 * len(targets), axis=0)
+        moves[np.arange(len(moves)), np.tile(np.arange(4), len(targets))] = np.repeat(targets, 4)
+        moves = np.sort(moves, axis=1)
+        moves = moves[_valid_order(moves, k)]
+        if not len(moves):
+            break
+        b, im = score(moves)
+        i = np.lexsort((im, b))[0]
+        if b[i] >= cur_bad:
+            break
+        cur, cur_bad = moves[i], int(b[i])
+    # rebalance: move one corner at a time to the position that keeps the violations and balances best
+    pos = np.unique(np.linspace(0, k - 1, min(k, 2000)).round().astype(np.int64))
+    for _ in range(rounds):
+        moves = np.repeat(cur[None, :], 4 * len(pos), axis=0)
+        moves[np.arange(len(moves)), np.tile(np.arange(4), len(pos))] = np.repeat(pos, 4)
+        moves = np.sort(moves, axis=1)
+        moves = moves[_valid_order(moves, k)]
+        b, im = score(moves)
+        i = np.lexsort((im, b))[0]
+        if b[i] > cur_bad or im[i] >= _imbalance(t, cur[None, :])[0] - 1e-15:
+            break
+        cur, cur_bad = moves[i], int(b[i])
+    return np.sort(cur), cur_bad
+
+
 def boundary_positions(mesh: PolygonMesh, boundary: str = "circle", loop: np.ndarray | None = None):
     """Place the boundary loop on a convex polygon in the plane.
 
@@ -329,37 +407,7 @@ def boundary_positions(mesh: PolygonMesh, boundary: str = "circle", loop: np.nda
                         f"{k}; use boundary='circle'")
     sets = _square_constraints(mesh, loop)
     # candidate first corners: up to 512 evenly spaced loop positions plus the ends of every constraint set
-    starts = np.unique(np.concatenate([np.linspace(0, k - 1, min(k, 512)).round().astype(np.int64)]
-                                      + [P for P in sets[:256]]))
-    quarter = (t[starts][:, None] + np.array([0.0, 0.25, 0.5, 0.75])[None, :]) % 1.0
-    # nearest loop position to each target parameter (cyclic)
-    tt = np.concatenate([t, [1.0]])
-    j = np.clip(np.searchsorted(tt, quarter), 1, k)
-    nearest = np.where(quarter - tt[j - 1] <= tt[j] - quarter, j - 1, j) % k
-    nearest[:, 0] = starts
-    base = [nearest]
-    # also try shifting each later corner by one step either way (breaks ties at ears)
-    for c in (1, 2, 3):
-        for s in (-1, 1):
-            alt = nearest.copy()
-            alt[:, c] = (alt[:, c] + s) % k
-            base.append(alt)
-    cand = np.vstack(base)
-    rel = (cand - cand[:, :1]) % k
-    ok = (np.diff(rel, axis=1) > 0).all(axis=1)           # four distinct corners in loop order
-    cand = cand[ok]
-    rel = rel[ok]
-    bad = _bad_counts(cand, sets, k) if sets else np.zeros(len(cand), dtype=np.int64)
-    # side balance: deviation of the side arc lengths from 1/4
-    tc = t[cand]
-    side = (np.diff(np.column_stack([tc, tc[:, :1]]), axis=1)) % 1.0
-    side[side == 0] = 1.0
-    imbalance = np.abs(side - 0.25).sum(axis=1)
-    best = np.lexsort((imbalance, bad))[0]
-    corner_pos = np.sort(rel[best]) + cand[best, 0]
-    corner_pos %= k
-    order = np.argsort((corner_pos - corner_pos[0]) % k)
-    corner_pos = corner_pos[order]
+    corner_pos, n_bad = _choose_corners(t, sets, k)
     # roll the loop so that it starts at the first corner
     r = int(corner_pos[0])
     loop_r = np.roll(loop, -r)
@@ -371,8 +419,8 @@ def boundary_positions(mesh: PolygonMesh, boundary: str = "circle", loop: np.nda
     c_t = np.concatenate([t_r[cpos], [1.0]])
     frac = (t_r - c_t[side_of]) / (c_t[side_of + 1] - c_t[side_of])
     uv[:] = square[side_of] + frac[:, None] * (square[side_of + 1] - square[side_of])
-    info.update(loop=loop_r, corners=loop_r[cpos], square_guarantee=bool(bad[best] == 0),
-                bad_constraints=int(bad[best]))
+    info.update(loop=loop_r, corners=loop_r[cpos], square_guarantee=bool(n_bad == 0),
+                bad_constraints=int(n_bad))
     return loop_r, uv, info
 
 
