@@ -1,0 +1,297 @@
+"""Parameter sweeps (formfind.sweep): spec validation, variants and keys, failing variants, resume, Dask = serial."""
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import os
+import subprocess
+import sys
+import tomllib
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from formfind import sweep
+from formfind.errors import OptionError, SpecError
+from formfind.structures import CATALOGUE_PACKAGE, read_spec
+from formfind.sweep import expand_variants, read_sweep_spec, run_sweep, toml_dumps
+
+# 12 variants: 4 that solve (cross vault on its corners, two thicknesses, two sizes), 4 with a negative thickness
+# (LoadError) and 4 with an unknown support rule (OptionError). Small meshes keep every solve well under a second.
+SPEC = {
+    "name": "test-sweep",
+    "metrics": ["residual_max_rel", "n_vertices", "rise"],
+    "base": {"structure": "cross-vault"},
+    "parameters": {"thickness": [0.05, 0.1, -1.0], "supports": ["corners", "bogus-rule"], "size": [60, 80]},
+    "method": {"tol": 1e-6, "max_iters": 500},
+    "output": {"vtp": False},
+}
+N_OK = 4
+# the same variants without thumbnails (other keys: the thumbnail settings are part of a variant), for the runs
+# that test bookkeeping rather than pictures
+FAST = {**SPEC, "output": {"vtp": False, "thumbnail": False}}
+# columns that legitimately differ between runs: timings, where it ran
+VOLATILE = {"time_s", "wall_s", "host", "worker"}
+
+
+def _rows_equal(a: list[dict], b: list[dict]) -> None:
+    assert len(a) == len(b)
+    for ra, rb in zip(a, b):
+        assert ra.keys() == rb.keys()
+        for k in ra:
+            if k in VOLATILE:
+                continue
+            va, vb = ra[k], rb[k]
+            if isinstance(va, float) and isinstance(vb, float):
+                assert math.isclose(va, vb, rel_tol=1e-9, abs_tol=1e-12), (ra["label"], k, va, vb)
+            else:
+                assert va == vb, (ra["label"], k, va, vb)
+
+
+def _strip(rows: list[dict]) -> list[dict]:
+    return [{k: v for k, v in r.items() if k not in ("key", "result_dir", "thumbnail")} for r in rows]
+
+
+@pytest.fixture(scope="module")
+def serial(tmp_path_factory):
+    out = tmp_path_factory.mktemp("serial") / "sweep"
+    return run_sweep(SPEC, out, workers=0)
+
+
+# ------------------------------------------------------------------------------------------------ the spec
+@pytest.mark.parametrize("patch, match", [
+    ({"bogus": 1}, r"field 'bogus' is not a sweep spec field"),
+    ({"base": {}}, r"field 'base' is missing"),
+    ({"base": {"structure": "no-such-vault"}}, r"field 'base.structure' = 'no-such-vault' is not in the catalogue"),
+    ({"base": {"structure": "cross-vault", "size": 3}}, r"field 'base.size' must be an integer vertex count"),
+    ({"parameters": {}}, r"field 'parameters' is empty"),
+    ({"parameters": {"thickness": [0.1, "thick"]}}, r"field 'parameters.thickness\[1\]' must be a number"),
+    ({"parameters": {"thicknes": [0.1]}}, r"field 'parameters.thicknes' is not a sweep parameter"),
+    ({"parameters": {"size": [80.5]}}, r"field 'parameters.size\[0\]' must be an integer"),
+    ({"parameters": {"supports": [3]}}, r"field 'parameters.supports\[0\]' must be a support rule string"),
+    ({"parameters": {"thickness": {"min": 0.05, "max": 0.2}}}, r"field 'parameters.thickness' = \{min, max\} is a "
+                                                               r"continuous range"),
+    ({"parameters": {"thickness": {"start": 0.05, "stop": 0.2}}}, r"field 'parameters.thickness' range table"),
+    ({"parameters": {"thickness": {"start": 0.2, "stop": 0.1, "step": 0.05}}}, r"parameters.thickness.step"),
+    ({"parameters": {"generator.spn": [8.0]}}, r"field 'parameters.generator.spn' is not a parameter of generator "
+                                               r"'cross-vault'"),
+    ({"parameters": {"method.acel": ["none"]}}, r"field 'parameters.method.acel' is not a form_find option"),
+    ({"method": {"tol": "small"}}, r"field 'method.tol' must be a number"),
+    ({"method": {"max_iter": 10}}, r"field 'method.max_iter' is not a form_find option"),
+    ({"metrics": ["speed"]}, r"field 'metrics\[0\]' = 'speed' is not a metric"),
+    ({"sampling": {"mode": "random"}}, r"field 'sampling.samples' must be an integer"),
+    ({"sampling": {"mode": "latin"}}, r"field 'sampling.mode' must be 'grid' or 'random'"),
+    ({"output": {"thumbnail_view": "side"}}, r"field 'output.thumbnail_view'"),
+    ({"plot": {"metrics": ["label"]}}, r"field 'plot.metrics' must be a non-empty list of numeric columns"),
+])
+def test_spec_errors_name_the_field(patch, match):
+    spec = {**SPEC, **patch}
+    with pytest.raises(SpecError, match=match):
+        read_sweep_spec(spec)
+
+
+def test_spec_files_toml_json_and_relative_paths(tmp_path):
+    (tmp_path / "specs").mkdir()
+    (tmp_path / "specs" / "ends.txt").write_text("# the two corners on y = -5\n0\n8\n")
+    struct = tomllib.loads((resources.files(CATALOGUE_PACKAGE) / "cross-vault.toml").read_text())
+    struct["name"] = "my-vault"
+    (tmp_path / "specs" / "my-vault.toml").write_text(toml_dumps(struct))
+    text = ('name = "t"\n[base]\nstructure = "specs/my-vault.toml"\nsize = 81\n'
+            '[parameters]\nsupports = ["corners", "file:specs/ends.txt+corners"]\n')
+    (tmp_path / "s.toml").write_text(text)
+    spec = read_sweep_spec(tmp_path / "s.toml")
+    # the file rule is read on the client: workers get the indices, not a path they may not see
+    assert spec.parameters[0].values == ("corners", "0,8+corners")
+    assert spec.structures["specs/my-vault.toml"]["spec"]["name"] == "my-vault"
+    (tmp_path / "s.json").write_text(json.dumps(tomllib.loads(text)))
+    assert [v.key for v in expand_variants(read_sweep_spec(tmp_path / "s.json"))] == \
+        [v.key for v in expand_variants(spec)]
+    (tmp_path / "bad.toml").write_text("name = \n")
+    with pytest.raises(SpecError, match="not valid TOML"):
+        read_sweep_spec(tmp_path / "bad.toml")
+    (tmp_path / "s2.toml").write_text(text.replace("ends.txt", "missing.txt"))
+    with pytest.raises(SpecError, match=r"field 'parameters.supports\[1\]'.*cannot read"):
+        read_sweep_spec(tmp_path / "s2.toml")
+
+
+def test_toml_dumps_round_trips_every_catalogue_spec():
+    for entry in resources.files(CATALOGUE_PACKAGE).iterdir():
+        if entry.name.endswith(".toml"):
+            data = tomllib.loads(entry.read_text())
+            assert tomllib.loads(toml_dumps(data)) == data, entry.name
+    odd = {"a b": "quote \" and \\ and \n", "x": [1.5e-300, -0.0, 3], "t": {"inner": {"k": True}}}
+    assert tomllib.loads(toml_dumps(odd)) == odd
+
+
+def test_grid_order_ranges_dedupe_and_keys(monkeypatch):
+    spec = read_sweep_spec({"base": {"structure": "pavilion-vault", "size": 80},
+                            "parameters": {"thickness": {"start": 0.1, "stop": 0.3, "step": 0.1},
+                                           "supports": ["outer", "outer", "corners"],
+                                           "generator.rise": {"start": 2.0, "stop": 3.0, "num": 2}}})
+    vs = expand_variants(spec)
+    assert len(vs) == 3 * 2 * 2  # the duplicate 'outer' is one value
+    assert [v.params["thickness"] for v in vs[::4]] == [0.1, 0.2, 0.3]  # first parameter slowest, no 0.30000000000000004
+    assert vs[0].params == {"thickness": 0.1, "supports": "outer", "generator.rise": 2.0}
+    assert vs[1].params["generator.rise"] == 3.0
+    assert len({v.key for v in vs}) == len(vs)
+    assert [v.key for v in expand_variants(spec)] == [v.key for v in vs]  # stable
+    # the key covers the formfind version: an upgrade recomputes
+    monkeypatch.setattr(sweep, "__version__", "999.0")
+    assert {v.key for v in expand_variants(spec)}.isdisjoint({v.key for v in vs})
+
+
+def test_random_sampling_is_seeded():
+    raw = {"base": {"structure": "pavilion-vault", "size": 80}, "sampling": {"mode": "random", "samples": 6, "seed": 3},
+           "parameters": {"thickness": {"min": 0.02, "max": 0.3, "log": True}, "live_load": {"min": 0.0, "max": 2.0},
+                          "supports": ["outer", "boundary-all"], "size": {"min": 60, "max": 120}}}
+    a = expand_variants(read_sweep_spec(raw))
+    b = expand_variants(read_sweep_spec(raw))
+    assert [v.key for v in a] == [v.key for v in b] and len(a) == 6
+    t = np.array([v.params["thickness"] for v in a])
+    assert np.all((t >= 0.02) & (t <= 0.3)) and len(set(t)) == 6
+    assert all(isinstance(v.params["size"], int) and 60 <= v.params["size"] <= 120 for v in a)
+    raw["sampling"]["seed"] = 4
+    assert [v.key for v in expand_variants(read_sweep_spec(raw))] != [v.key for v in a]
+
+
+def test_option_errors_before_anything_is_written(tmp_path):
+    with pytest.raises(OptionError, match="workers must be an integer >= 0"):
+        run_sweep(SPEC, tmp_path / "o", workers=-1)
+    with pytest.raises(OptionError, match="not several|give one of them"):
+        run_sweep(SPEC, tmp_path / "o", workers=2, scheduler="tcp://127.0.0.1:1")
+    with pytest.raises(SpecError):
+        run_sweep({**SPEC, "parameters": {}}, tmp_path / "o", workers=0)
+    assert not (tmp_path / "o").exists()
+
+
+# ------------------------------------------------------------------------------------------------ running
+def test_failing_variants_are_rows_and_leave_the_others_intact(serial):
+    res = serial
+    out = res.outdir
+    assert res.n_variants == 12 and res.n_run == 12 and res.n_skipped == 0 and not res.interrupted
+    assert res.n_failed == 12 - N_OK
+    for r in res.rows:
+        if r["supports"] == "bogus-rule":  # the supports are resolved before the loads are checked
+            assert r["status"] == "error" and r["error"].startswith("OptionError: unknown support rule 'bogus-rule'")
+        elif r["thickness"] < 0:
+            assert r["status"] == "error" and r["error"].startswith("LoadError: thickness must be")
+        else:
+            assert r["converged"] and r["status"] == "converged" and r["error"] == ""
+            assert r["residual_max_rel"] < 1e-9
+            # total thrust = sum of the horizontal reaction magnitudes, from the saved reactions
+            rx = np.genfromtxt(out / r["result_dir"] / "reactions.csv", delimiter=",", names=True)
+            assert r["total_thrust"] == pytest.approx(np.hypot(rx["rx"], rx["ry"]).sum(), rel=1e-12)
+            assert r["reaction_sum_z"] == pytest.approx(r["total_load"], rel=1e-9)
+            assert abs(r["reaction_sum_x"]) < 1e-8 * r["total_load"]
+            saved = json.loads((out / r["result_dir"] / "result.json").read_text())
+            assert saved["sweep"]["key"] == r["key"] and saved["n_vertices"] == r["n_vertices"]
+            assert not Path(r["result_dir"]).is_absolute() and (out / r["thumbnail"]).stat().st_size > 1000
+        if r["status"] == "error":
+            assert r["result_dir"] == "" and r["iterations"] is None
+    # the thickness reached the loads: twice the self-weight, the same 5 kN crown load of the catalogue spec
+    by = {(r["thickness"], r["size"]): r for r in res.rows if r["status"] == "converged"}
+    for size in (60, 80):
+        thin, thick = by[(0.05, size)], by[(0.1, size)]
+        assert thick["total_load"] - 5.0 == pytest.approx(2 * (thin["total_load"] - 5.0), rel=1e-12)
+        assert thick["total_thrust"] > thin["total_thrust"]
+
+
+def test_table_files(serial):
+    out = serial.outdir
+    with open(out / "sweep.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    assert [r["key"] for r in rows] == [r["key"] for r in serial.rows]
+    assert list(rows[0]) == serial.columns
+    ok = next(r for r, s in zip(rows, serial.rows) if s["converged"])
+    ref = next(s for s in serial.rows if s["converged"])
+    assert float(ok["total_thrust"]) == ref["total_thrust"]  # 17 significant digits
+    pq = pytest.importorskip("pyarrow.parquet")
+    table = pq.read_table(out / "sweep.parquet")
+    assert table.column_names == serial.columns and table.num_rows == 12
+    assert table.schema.field("total_thrust").type == "double"
+    for name in ("summary.png", "contact_sheet.png", "sweep.json"):
+        assert (out / name).stat().st_size > 0
+    assert len(json.loads((out / "sweep.json").read_text())["variants"]) == 12
+
+
+def test_interrupted_sweep_resumes_without_redoing_work(tmp_path):
+    out = tmp_path / "sweep"
+    seen = []
+
+    def interrupt_after_three(row, n_done, n_total):
+        seen.append(row["key"])
+        if n_done == 3:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        run_sweep(FAST, out, workers=0, callback=interrupt_after_three, plots=False)
+    with open(out / "sweep.csv", newline="") as fh:
+        assert [r["key"] for r in csv.DictReader(fh)] == seen  # the table of what was done is written
+    stamps = {k: json.loads((out / "records" / f"{k}.json").read_text())["computed_at"] for k in seen}
+    mtimes = {k: os.stat(out / "records" / f"{k}.json").st_mtime_ns for k in seen}
+    res = run_sweep(FAST, out, workers=0, plots=False)
+    assert res.n_skipped == 3 and res.n_run == 9 and len(res.rows) == 12
+    for k in seen:
+        rec = json.loads((out / "records" / f"{k}.json").read_text())
+        assert rec["computed_at"] == stamps[k] and os.stat(out / "records" / f"{k}.json").st_mtime_ns == mtimes[k]
+    # a third run has nothing to do (and starts no cluster: workers=None with nothing pending)
+    again = run_sweep(FAST, out, plots=False)
+    assert again.n_run == 0 and again.n_skipped == 12
+    _rows_equal(again.rows, res.rows)
+    # errors from bad input are final unless asked; a deleted result folder is redone
+    import shutil
+    ok = next(r for r in res.rows if r["converged"])
+    shutil.rmtree(out / ok["result_dir"])
+    retry = run_sweep(FAST, out, workers=0, retry_failed=True, plots=False)
+    assert retry.n_run == 12 - N_OK + 1
+
+
+def test_local_cluster_gives_the_same_rows_as_serial(serial, tmp_path):
+    pytest.importorskip("distributed")
+    from dask.distributed import Client, LocalCluster
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster, \
+            Client(cluster) as client:
+        res = run_sweep(SPEC, tmp_path / "dask", client=client)
+        assert client.status == "running"  # a client given is left open
+        # an existing cluster by its scheduler address; half the variants are done, so this resumes
+        out2 = tmp_path / "dask2"
+        run_sweep({**FAST, "parameters": {**FAST["parameters"], "size": [60]}}, out2, workers=0, plots=False)
+        res2 = run_sweep(FAST, out2, scheduler=cluster.scheduler_address, plots=False)
+    assert res.n_run == 12 and res.n_failed == 12 - N_OK
+    _rows_equal(res.rows, serial.rows)
+    assert res2.n_skipped == 6 and res2.n_run == 6
+    # the thumbnail-free variants have their own keys and paths; everything else is the same
+    _rows_equal(_strip(res2.rows), _strip(serial.rows))
+    assert all(r["thumbnail"] == "" for r in res2.rows)
+    workers = {r["worker"] for r in res.rows}
+    assert all(w.startswith("tcp://") for w in workers)  # ran on the workers, not here
+    pids = {json.loads((res.outdir / "records" / f"{r['key']}.json").read_text())["pid"] for r in res.rows}
+    assert os.getpid() not in pids
+    # the files were written by the client from the returned data
+    for r in res.rows:
+        if r["converged"]:
+            a = np.load(res.outdir / r["result_dir"] / "state.npz")
+            b = np.load(serial.outdir / r["result_dir"] / "state.npz")
+            np.testing.assert_allclose(a["vertices"], b["vertices"], rtol=1e-9, atol=1e-12)
+
+
+# ------------------------------------------------------------------------------------------------ command line
+def test_main_and_module_entry(tmp_path):
+    spec_path = tmp_path / "s.toml"
+    spec_path.write_text('[base]\nstructure = "cross-vault"\nsize = 60\n[parameters]\nthickness = [0.1]\n'
+                         '[output]\nvtp = false\nthumbnail = false\n[plot]\ncontact_sheet_max = 0\n')
+    parser = sweep.add_arguments(argparse.ArgumentParser())
+    args = parser.parse_args([str(spec_path), "-o", str(tmp_path / "o"), "--workers", "0", "--quiet", "--no-plots"])
+    assert sweep.main(args) == 0
+    assert (tmp_path / "o" / "sweep.csv").is_file() and not (tmp_path / "o" / "summary.png").exists()
+    bad = tmp_path / "bad.toml"
+    bad.write_text('[base]\nstructure = "cross-vault"\n[parameters]\nthickness = ["x"]\n')
+    proc = subprocess.run([sys.executable, "-m", "formfind.sweep", str(bad), "-o", str(tmp_path / "b")],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2
+    assert proc.stderr.count("\n") == 1 and "parameters.thickness[0]' must be a number" in proc.stderr
+    assert not (tmp_path / "b").exists()
