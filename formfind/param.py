@@ -736,6 +736,11 @@ def plot_uv_layouts(path, result: ParamResult, title: str | None = None) -> Path
         colors[m.degenerate] = (1.0, 0.6, 0.0, 1.0)
         colors[m.flipped] = (0.9, 0.1, 0.1, 1.0)
         ax.add_collection(PolyCollection(polys, facecolors=colors, edgecolors=(0.2, 0.2, 0.3), linewidths=0.3))
+        if len(m.flipped):  # flipped faces are often slivers: outline them and ring their centres
+            bad = [polys[f] for f in m.flipped]
+            ax.add_collection(PolyCollection(bad, facecolors="none", edgecolors="red", linewidths=2.0, zorder=3))
+            cen = np.array([b.mean(axis=0) for b in bad])
+            ax.scatter(cen[:, 0], cen[:, 1], s=200, facecolors="none", edgecolors="red", linewidths=1.2, zorder=4)
         ax.set_xlim(-0.05, 1.05)
         ax.set_ylim(-0.05, 1.05)
         ax.set_aspect("equal")
