@@ -77,7 +77,7 @@ HISTORY_POINTS = 400
 """At most this many points of each per-iteration history are kept in comparison.json."""
 
 CSV_FIELDS = (
-    "structure", "size_requested", "n_vertices", "n_edges", "n_free", "method", "start", "status", "converged",
+    "structure", "size_requested", "n_vertices", "n_edges", "n_free", "method", "start", "backend", "status", "converged",
     "timed_out", "time_s", "iterations", "residual_max_rel", "min_force_density", "min_force", "max_force",
     "n_tension_edges", "deviation_max", "deviation_rms", "height_deviation_max", "plan_deviation_max", "rise",
     "rms_ratio_to_update", "time_ratio_to_update", "objective", "solver_time_s", "message",
@@ -175,7 +175,7 @@ def _ipopt_result(network, out, start, t0):
                         loads=loads, supports=network.supports)
 
 
-def _warm_up(method: str) -> float:
+def _warm_up(method: str, backend: str = "auto") -> float:
     """Run ``method`` once on a 5 x 5 pavilion vault so imports and first-call set-up stay out of the timing."""
     from .structures import load_structure
     from .thrust import ThrustNetwork, form_find
@@ -183,7 +183,7 @@ def _warm_up(method: str) -> float:
     net = ThrustNetwork.from_structure(load_structure("pavilion-vault", size=25))
     try:
         if method == "update":
-            form_find(net)
+            form_find(net, backend=backend)
         elif method == "ipopt":
             from .baseline import ipopt_form_find
             ipopt_form_find(net.mesh, net.mesh.vertices, net.support_mask, net.vertex_loads())
@@ -221,7 +221,7 @@ def run_variant(spec: dict) -> dict:
                 "seeds": {k: v.get("seed") for k, v in st.spec.items() if isinstance(v, dict) and "seed" in v}})
     tl = spec.get("time_limit")
     if spec.get("warm_up", True):
-        row["warm_up_s"] = _warm_up(method)
+        row["warm_up_s"] = _warm_up(method, spec.get("backend", "auto"))
     state_in = spec.get("state_in")
     prior = None
     if state_in and Path(state_in).is_file():
@@ -230,7 +230,9 @@ def run_variant(spec: dict) -> dict:
     history = {}
     t0 = time.perf_counter()
     if method == "update":
-        result = form_find(net, tol=spec.get("tol", 1e-6), max_iters=spec.get("max_iters", 5000), time_limit=tl)
+        result = form_find(net, tol=spec.get("tol", 1e-6), max_iters=spec.get("max_iters", 5000), time_limit=tl,
+                           backend=spec.get("backend", "auto"))
+        row["backend"] = result.extra.get("backend")
         if spec.get("state_out"):
             np.savez(spec["state_out"], vertices=result.vertices, weights=result.weights, rise=result.rise)
         for key in ("residual", "change", "distance", "deviation", "time"):
@@ -398,7 +400,7 @@ def _add_ratios(rows) -> None:
 
 
 def compare(structures, sizes=None, methods=("update", "ipopt"), time_limit=None, outdir=None, warm_start=True,
-            *, tol=1e-6, max_iters=5000, tna_options=None, command=None, progress=None) -> dict:
+            *, tol=1e-6, max_iters=5000, backend="auto", tna_options=None, command=None, progress=None) -> dict:
     """Run every structure and size through every method; return (and with ``outdir`` write) the comparison.
 
     Parameters
@@ -421,6 +423,8 @@ def compare(structures, sizes=None, methods=("update", "ipopt"), time_limit=None
     tol, max_iters : float, int
         The update's stopping tolerance and iteration cap (IPOPT uses ``min(tol, 1e-9)``, as
         ``form_find(method="ipopt")``).
+    backend : str
+        The update's factorisation backend (``auto``, ``pardiso``, ``qdldl``, ``splu``, ...; recorded per row).
     tna_options : dict, optional
         Keyword arguments of :func:`formfind.tna.tna_form_find` (``alpha``, ``kmax``, ...).
     command : str, optional
@@ -471,7 +475,7 @@ def compare(structures, sizes=None, methods=("update", "ipopt"), time_limit=None
                 for method, start in plan:
                     spec = {"structure": name, "size": size, "method": method, "start": start,
                             "time_limit": None if time_limit is None else float(time_limit), "tol": float(tol),
-                            "max_iters": int(max_iters), "tna": tna_options,
+                            "max_iters": int(max_iters), "backend": str(backend), "tna": tna_options,
                             "state_out": str(state) if method == "update" else None,
                             "state_in": str(state) if method != "update" else None}
                     row = _run_isolated(spec, hard, env)
@@ -484,7 +488,7 @@ def compare(structures, sizes=None, methods=("update", "ipopt"), time_limit=None
         "machine": _machine(),
         "options": {"structures": names, "sizes": sizes, "methods": methods, "variants": [list(v) for v in plan],
                     "time_limit": time_limit, "hard_timeout": hard, "warm_start": bool(warm_start), "tol": tol,
-                    "max_iters": max_iters, "tna_options": tna_options},
+                    "max_iters": max_iters, "backend": backend, "tna_options": tna_options},
         "reproducibility": "catalogue meshes are generated deterministically (noise seeds per row under 'seeds'); "
                            "no other randomness; each variant runs in its own process",
         "total_s": time.perf_counter() - t_start,
@@ -607,8 +611,7 @@ def write_comparison(result: dict, outdir) -> Path:
                     k: [float("nan") if x is None else x for x in v] for k, v in entry.items() if v}
         if hist:
             plot_convergence(tmp / "convergence.png", hist, keys=("residual", "change"),
-                             title="update: residual of each exact state and change per iteration; "
-                                   "IPOPT: primal infeasibility (scaled)")
+                             title="update: residual and change; IPOPT: inf_pr")
             files.append("convergence.png")
         result["files"] = files
         (tmp / "comparison.json").write_text(json.dumps(result, indent=1, default=str) + "\n")
@@ -652,6 +655,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
                              "it)); default none")
     parser.add_argument("--tol", type=float, default=1e-6, help="the update's tolerance (default 1e-6)")
     parser.add_argument("--max-iters", type=int, default=5000, help="the update's iteration cap (default 5000)")
+    parser.add_argument("--backend", default="auto",
+                        help="the update's factorisation backend (default auto; see formfind solve --help)")
     parser.add_argument("--tna-alpha", type=float, default=None, help="compas_tna alpha (default 100: plan kept)")
     parser.add_argument("--tna-kmax", type=int, default=None,
                         help="compas_tna horizontal iterations (default 500)")
@@ -690,7 +695,7 @@ def main(args) -> int:
     quiet = bool(args.quiet)
     result = compare(args.structures, sizes=_parse_sizes(args.sizes), methods=methods, time_limit=args.time_limit,
                      outdir=args.out, warm_start=not args.no_warm_start, tol=args.tol, max_iters=args.max_iters,
-                     tna_options=tna, command=command,
+                     backend=args.backend, tna_options=tna, command=command,
                      progress=None if quiet else (lambda line: print(line, file=sys.stderr, flush=True)))
     if args.json:
         print(json.dumps(result, default=str))
