@@ -37,6 +37,8 @@ __all__ = ["IterationOptions", "Evaluation", "IterationOutcome", "iterate_weight
 
 ACCEL_METHODS = ("anderson", "none")
 SAFEGUARD_GROWTH = 3.0   # an accelerated step is rejected if it multiplies the fixed-point residual by more
+STALL_ITERATIONS = 1000  # accelerated iterations without a new best residual before falling back to plain
+ROUNDING_CHANGE = 64 * np.finfo(float).eps   # a relative step this small is rounding noise
 VERIFY_STEPS = 8         # plain steps at most to verify an accelerated convergence claim
 
 
@@ -188,6 +190,8 @@ def iterate_weights(evaluate: Callable[[np.ndarray], Evaluation], u0: np.ndarray
     if iterates is not None:
         pass
     drift = np.zeros(len(u), dtype=np.int64)
+    prev_floored = np.zeros(len(u), dtype=bool)
+    best_rnorm, best_k, stalled_at = rnorm, 0, None
     verifying = 0          # > 0: plain steps taken to verify an accelerated convergence claim
     plain_ratios: list[float] = []
     accel_on = options.accel == "anderson"
@@ -197,18 +201,25 @@ def iterate_weights(evaluate: Callable[[np.ndarray], Evaluation], u0: np.ndarray
             break
         candidate, accelerated = g, False
         if accel_on and verifying == 0 and len(mem_u) >= 2:
-            dR = np.column_stack([(mem_g[i + 1] - mem_u[i + 1]) - (mem_g[i] - mem_u[i])
-                                  for i in range(len(mem_u) - 1)])
-            dG = np.column_stack([mem_g[i + 1] - mem_g[i] for i in range(len(mem_u) - 1)])
-            gamma, *_ = np.linalg.lstsq(dR, r, rcond=1e-12)
-            cand = g - dG @ gamma
+            U = np.asarray(mem_u)   # (k, m) rows: iterates; small k, so the stack is cheap
+            Gm = np.asarray(mem_g)
+            dG = np.diff(Gm, axis=0)
+            dR = dG - np.diff(U, axis=0)
+            # least squares min |r - dR^T gamma| through the small Gram matrix (k-1 x k-1), Tikhonov-regularised
+            # least squares min |r - dR^T gamma| over the edges above the floor (floored edges sit at a bound)
+            alive = u > float(u.max()) + np.log(options.weight_floor) + 1e-9
+            gamma, *_ = np.linalg.lstsq(dR[:, alive].T, r[alive], rcond=1e-10)
+            cand = g - gamma @ dG
             if np.isfinite(cand).all():
                 step = np.clip(cand - u, -options.max_log_step, options.max_log_step)
                 cand = u + step
                 lfloor = float(cand.max()) + np.log(options.weight_floor)
                 candidate, accelerated = np.maximum(cand, lfloor), True
+        pushed = False
         if accel_on and verifying == 0:
-            candidate = _push_drifting(candidate, u, r, drift, options)
+            pushed_candidate = _push_drifting(candidate, u, r, drift, options)
+            pushed = pushed_candidate is not candidate
+            candidate = pushed_candidate
         try:
             ev_new = run(candidate)
             g_new = _fixed_point_map(ev_new, options.weight_floor)
@@ -234,6 +245,13 @@ def iterate_weights(evaluate: Callable[[np.ndarray], Evaluation], u0: np.ndarray
             rn_new = float(np.linalg.norm(r_new))
             accelerated = False
         k += 1
+        if accel_on:
+            if rn_new < best_rnorm * (1.0 - 1e-3):
+                best_rnorm, best_k = rn_new, k
+            elif k - best_k > STALL_ITERATIONS:
+                # Anderson stopped reducing the fixed-point residual: fall back to the plain update for good
+                accel_on, verifying, stalled_at = False, 0, k
+                ratios = []
         change = float(np.abs(ev_new.x - ev.x).max() / diag)
         ratio = change / prev_change if (prev_change is not None and prev_change > 0) else None
         if ratio is not None:
@@ -242,13 +260,19 @@ def iterate_weights(evaluate: Callable[[np.ndarray], Evaluation], u0: np.ndarray
         # drift counter: consecutive iterations with a clearly negative residual (edge shrinking away)
         drift = np.where(r_new < -1e-3, drift + 1, 0)
         u, g, r, rnorm, ev = candidate, g_new, r_new, rn_new, ev_new
+        floored = u <= float(u.max()) + np.log(options.weight_floor) + 1e-9
+        if pushed or not np.array_equal(floored, prev_floored):
+            # the map changed where the floor binds (or edges were pushed): old secants no longer describe it
+            mem_u, mem_g = [], []
+        prev_floored = floored
         mem_u.append(u.copy())
         mem_g.append(g.copy())
         if len(mem_u) > options.memory + 1:
             mem_u.pop(0)
             mem_g.pop(0)
-        if change == 0.0:
-            dist = 0.0
+        if change <= ROUNDING_CHANGE:
+            # steps at the rounding level: the ratio of two rounding errors says nothing about contraction
+            dist = 100.0 * change
         elif not accel_on:
             if len(ratios) >= 2:
                 rho = max(ratios[-3:])
@@ -277,7 +301,9 @@ def iterate_weights(evaluate: Callable[[np.ndarray], Evaluation], u0: np.ndarray
             if stop:
                 status, message = "stopped", f"stopped by the callback at iteration {k}"
                 break
-        if accel_on and verifying:
+        if change <= ROUNDING_CHANGE and dist <= options.tol and k >= 2:
+            converged, status = True, "converged"
+        elif accel_on and verifying:
             verifying += 1
             settled = len(plain_ratios) >= 3 and abs(plain_ratios[-1] - plain_ratios[-2]) <= 0.05 * plain_ratios[-1]
             if len(plain_ratios) >= 2 and dist <= options.tol and (settled or verifying > VERIFY_STEPS):
@@ -298,5 +324,8 @@ def iterate_weights(evaluate: Callable[[np.ndarray], Evaluation], u0: np.ndarray
     if status == "max_iters":
         message = (f"did not converge in {k} iterations: estimated distance to the fixed point {dist:.3g} > tol "
                    f"{options.tol:g}; raise --max-iters or loosen --tol")
+    if stalled_at is not None:
+        message += (f" (Anderson acceleration stagnated and was switched off at iteration {stalled_at}; "
+                    f"plain steps after that)")
     history = {key: np.asarray(val) for key, val in hist.items()}
     return IterationOutcome(ev, converged, status, message, k, n_eval, rejected, history, iterates, float(dist))

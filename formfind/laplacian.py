@@ -164,9 +164,11 @@ class LaplacianSystem:
         b = np.asarray(b, dtype=np.float64)
         x = self._fact.solve(b)
         if refine:
+            # one step of iterative refinement when the direct solve is short of 1e-14 relative; the scale
+            # bound uses |K| |x| <= 2 max(diag) max|x| (a Laplacian's absolute row sum is twice its diagonal)
             r = b - self.matvec(x)
-            bn = np.abs(b).max() if b.size else 0.0
-            scale = max(bn, float(self.matvec(np.abs(x), absolute=True).max()) if x.size else 0.0)
+            scale = max(float(np.abs(b).max()) if b.size else 0.0,
+                        2.0 * float(self._data[self._diag_slot].max()) * (float(np.abs(x).max()) if x.size else 0.0))
             if scale > 0 and np.abs(r).max() > 1e-14 * scale:
                 x = x + self._fact.solve(r)
         self.timings["solve"] += time.perf_counter() - t0

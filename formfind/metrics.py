@@ -17,6 +17,7 @@ __all__ = [
     "laplacian_apply",
     "equilibrium_defect",
     "residual_max_rel",
+    "ResidualEvaluator",
     "deviations",
     "axial_forces",
     "reactions",
@@ -64,6 +65,44 @@ def equilibrium_defect(x, w, edges, target) -> np.ndarray:
     return laplacian_apply(x, w, edges) - target
 
 
+class ResidualEvaluator:
+    """CONTRACT.md residual for a fixed network (edges, free set), evaluated many times.
+
+    Precomputes the signed vertex-edge incidence ``D`` (n, m) so that ``sum_j w_ij (x_j - x_i) = D @ (w e)``
+    and ``sum_j |w_ij (x_j - x_i)| = |D| @ |w e|`` are two sparse products (no per-call index work).
+    :func:`residual_max_rel` is this class applied once: one implementation for every method.
+    """
+
+    def __init__(self, edges: np.ndarray, n_vertices: int, free: np.ndarray):
+        import scipy.sparse as sp
+        edges = np.asarray(edges, dtype=np.int64)
+        m = len(edges)
+        self.edges = edges
+        self.free = np.flatnonzero(np.asarray(free, dtype=bool))
+        rows = np.concatenate([edges[:, 0], edges[:, 1]])
+        cols = np.concatenate([np.arange(m), np.arange(m)])
+        vals = np.concatenate([np.ones(m), -np.ones(m)])
+        D = sp.csr_matrix((vals, (rows, cols)), shape=(int(n_vertices), m))
+        self._D = D[self.free]
+        self._absD = abs(self._D)
+
+    def __call__(self, x: np.ndarray, w: np.ndarray, target: np.ndarray) -> float:
+        if self.free.size == 0:
+            return 0.0
+        x = np.asarray(x, dtype=np.float64)
+        w = np.asarray(w, dtype=np.float64)
+        if not (np.isfinite(x).all() and np.isfinite(w).all()):
+            return float("inf")
+        ev = (x[self.edges[:, 1]] - x[self.edges[:, 0]]) * w[:, None]
+        lap = self._D @ ev
+        r = np.linalg.norm(lap - np.asarray(target, dtype=np.float64)[self.free], axis=1)
+        scale = np.maximum(np.linalg.norm(np.asarray(target)[self.free], axis=1),
+                           self._absD @ np.linalg.norm(ev, axis=1))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            rel = np.where(scale > 0, r / np.where(scale > 0, scale, 1.0), np.where(r > 0, np.inf, 0.0))
+        return float(rel.max())
+
+
 def residual_max_rel(x: np.ndarray, w: np.ndarray, edges: np.ndarray, free: np.ndarray,
                      target: np.ndarray) -> float:
     """CONTRACT.md residual: ``max_i |r_i| / max(|g_i|, sum_j |w_ij (x_j - x_i)|)`` over free vertices.
@@ -78,21 +117,12 @@ def residual_max_rel(x: np.ndarray, w: np.ndarray, edges: np.ndarray, free: np.n
     -------
     float
         The worst relative equilibrium defect (0 for an exact state; target ``<= 1e-9``). ``inf`` when a
-        free vertex has a defect but nothing to compare it with, ``nan`` never (non-finite input gives ``inf``).
+        free vertex has a defect but nothing to compare it with or the input is not finite; never NaN.
     """
     free = np.asarray(free, dtype=bool)
     if not free.any():
         return 0.0
-    x = np.asarray(x, dtype=np.float64)
-    w = np.asarray(w, dtype=np.float64)
-    if not (np.isfinite(x).all() and np.isfinite(w).all()):
-        return float("inf")
-    r = np.linalg.norm(equilibrium_defect(x, w, edges, target)[free], axis=1)
-    scale = np.maximum(np.linalg.norm(np.asarray(target)[free], axis=1),
-                       laplacian_apply(x, w, edges, absolute=True)[free])
-    with np.errstate(divide="ignore", invalid="ignore"):
-        rel = np.where(scale > 0, r / np.where(scale > 0, scale, 1.0), np.where(r > 0, np.inf, 0.0))
-    return float(rel.max())
+    return ResidualEvaluator(edges, len(free), free)(x, w, target)
 
 
 def deviations(x: np.ndarray, x_input: np.ndarray, diagonal: float | None = None) -> dict:

@@ -312,6 +312,8 @@ def perfect_laplacian(mesh: PolygonMesh, fixed=None, rhs="auto", w0=None, option
         w[active] = wa
         return w
 
+    residual = metrics.ResidualEvaluator(mesh.edges, n, free)
+
     def evaluate(u):
         w = np.exp(u)
         if normalise:
@@ -322,7 +324,7 @@ def perfect_laplacian(mesh: PolygonMesh, fixed=None, rhs="auto", w0=None, option
         length = np.linalg.norm(ev_vec, axis=1)
         if np.any(length <= 0) or not np.isfinite(length).all():
             raise NumericalBreakdown("an edge collapsed to zero length")
-        res = metrics.residual_max_rel(x, full_w(w), mesh.edges, free, g)
+        res = residual(x, full_w(w), g)
         return Evaluation(x=x, w=w, f=np.log(length / len_hat), residual=res)
 
     if w0 is None:

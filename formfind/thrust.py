@@ -235,6 +235,8 @@ def form_find(network: ThrustNetwork, options: ThrustOptions | None = None, call
         w[active] = wa
         return w
 
+    residual = metrics.ResidualEvaluator(mesh.edges, n, free)
+
     def evaluate(u):
         w = np.exp(u)
         system.factor(full_w(w))
@@ -253,9 +255,8 @@ def form_find(network: ThrustNetwork, options: ThrustOptions | None = None, call
         x[free_idx, 2] = z_h + t * z_p
         w_used = w / t
         target = np.zeros((n, 3))
-        target[:, 2] = -F
-        target[held] = 0.0
-        res = metrics.residual_max_rel(x, full_w(w_used), mesh.edges, free, target)
+        target[free_idx, 2] = -F[free_idx]
+        res = residual(x, full_w(w_used), target)
         d = x[edges_act[:, 1]] - x[edges_act[:, 0]]
         length = np.linalg.norm(d, axis=1)
         if np.any(length <= 0):

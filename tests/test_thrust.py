@@ -126,9 +126,9 @@ def test_doubling_loads_doubles_forces_same_shape():
 
 def test_rise_option_sets_the_rise():
     net = grid_vault(n=7)
-    r = form_find(net, rise=3.0, tol=1e-8)
+    r = form_find(net, rise=4.0, tol=1e-8)
     assert r.converged
-    assert abs(r.rise - 3.0) < 1e-9
+    assert abs(r.rise - 4.0) < 1e-9
 
 
 def test_flat_input_needs_rise_and_then_moves_plan_by_planar_update():
