@@ -1,0 +1,149 @@
+"""Masonry assessment (Heyman's safe theorem): classical arch, catalogue vaults, certificates, errors, CLI."""
+import argparse
+import json
+
+import numpy as np
+import pytest
+
+from formfind import assess as A
+from formfind.errors import OptionError, SupportError
+from formfind.metrics import residual_max_rel
+
+
+def _exact(vault, st):
+    """Independent check of a state: CONTRACT residual, loads, bounds at its beta (to 1e-9)."""
+    target = np.zeros((vault.n, 3))
+    target[:, 2] = -vault.loads
+    free = vault.free
+    assert residual_max_rel(st.vertices, st.weights, vault.mesh.edges, free, target) <= 1e-9
+    assert np.allclose(st.vertices[:, :2], vault.mesh.vertices[:, :2])  # the plan is kept
+    zl, zu, _ = vault.bounds(st.beta)
+    z = st.vertices[:, 2]
+    b = free.copy()
+    if vault.support_heights == "free":
+        b[vault.supports] = True
+    assert np.all(z[b] >= zl[b] - 1e-9) and np.all(z[b] <= zu[b] + 1e-9)
+    act = st.weights[vault.mesh.edges[:, 0] != vault.mesh.edges[:, 1]]
+    assert np.all(act >= vault.q_min - 1e-9) and np.all(act <= vault.q_max + 1e-9)
+    assert st.bounds_ok and st.excursion_max <= 1e-9
+
+
+def test_semicircular_arch_min_thickness_matches_milankovitch():
+    ratio, st, vault = A.arch_min_thickness(n_voussoirs=60)
+    assert abs(ratio / 0.1075 - 1.0) < 0.02
+    assert st.status == "ok" and st.residual_max_rel <= 1e-9 and st.bounds_ok
+    # the network lies on the joints of the thinnest arch, within to 1e-9 (independent check of the joints)
+    a, b = vault.joint_ends(st.beta)
+    x = st.vertices
+    e = vault.mesh.edges[vault.joints["edge"]]
+    for P, sign in ((a, 1.0), (b, -1.0)):
+        t = (P[:, 0] - x[e[:, 0], 0]) / (x[e[:, 1], 0] - x[e[:, 0], 0])
+        h = (1 - t) * x[e[:, 0], 2] + t * x[e[:, 1], 2]
+        assert np.all(sign * (P[:, 2] - h) <= 1e-9)
+    # a thinner arch cannot stand: min thrust finds nothing, feasibility says where and by how much
+    thin = A.semicircular_arch(60, 1.0, 0.97 * ratio)
+    fe = A.feasibility(thin, A.AssessOptions(pattern="fixed"))
+    assert fe.status == "infeasible" and fe.excursion_max > 1e-6
+    assert 0 <= fe.worst_vertex < thin.n and "vertex" in fe.message
+    assert fe.residual_max_rel <= 1e-9  # the least-excursion network itself is an exact equilibrium
+    mt = A.min_thickness(thin, A.AssessOptions(pattern="fixed"))
+    assert mt.beta > 1.0
+
+
+def test_arch_thrust_extremes_and_edge_bounds():
+    arch = A.semicircular_arch(48, 1.0, 0.15)
+    opts = A.AssessOptions(pattern="fixed")
+    lo, hi = A.thrust_extremes(arch, opts)
+    fe = A.feasibility(arch, opts)
+    for st in (lo, hi):
+        assert st.status == "ok" and st.residual_max_rel <= 1e-9 and st.bounds_ok
+    assert lo.thrust <= fe.thrust + 1e-9 <= hi.thrust + 2e-9
+    assert lo.thrust < 0.95 * hi.thrust
+    # an upper force-density bound below the max-thrust state's caps the thrust
+    qmax = 0.9 * hi.weights.max()
+    capped = A.Vault(arch.mesh, arch.supports, arch.loads, arch.z_lower, arch.z_upper, q_max=qmax,
+                     joints=arch.joints)
+    hi2 = A.thrust_extremes(capped, opts)[1]
+    assert hi2.status == "ok" and hi2.weights.max() <= qmax + 1e-9 and hi2.thrust < hi.thrust
+
+
+@pytest.fixture(scope="module")
+def pavilion():
+    return A.vault_from_structure("pavilion-vault", size=64, thickness=0.3)
+
+
+def test_catalogue_vault_extremes_bracket_every_feasible_network(pavilion):
+    v = pavilion
+    st = A.assess(v, load_cases=("asym:2", "point:2,0:15"))
+    lo, hi, fe = st["min_thrust"][1], st["max_thrust"][1], st["feasible"][1]
+    for key, (_, s, vv) in st.items():
+        if s.status == "ok":
+            _exact(vv, s)
+    assert fe.status == "ok" and lo.status == "ok" and hi.status == "ok"
+    # any feasible network: the feasibility state, the exact LP states of other patterns, the min-thickness state
+    fixed = A.AssessOptions(pattern="fixed")
+    others = [fe, A.feasibility(v, fixed)]
+    for s in others:
+        if s.status == "ok":
+            assert lo.thrust <= s.thrust * (1 + 1e-9) and s.thrust <= hi.thrust * (1 + 1e-9)
+    assert lo.thrust < hi.thrust
+    mt = st["min_thickness"][1]
+    assert mt.status == "ok" and 0 < mt.beta < 1.0
+    _exact(v, mt)
+
+
+def test_too_thin_vault_is_reported_with_the_place(pavilion):
+    mt = A.min_thickness(pavilion)
+    thin = A.vault_from_structure("pavilion-vault", size=64, thickness=0.3 * mt.beta * 0.5)
+    fe = A.feasibility(thin)
+    assert fe.status == "infeasible" and fe.excursion_max > 1e-6
+    k = fe.worst_vertex
+    zl, zu, _ = thin.bounds(1.0)
+    z = fe.vertices[k, 2]
+    assert max(zl[k] - z, z - zu[k]) == pytest.approx(fe.excursion_max, rel=1e-9, abs=1e-12)
+    assert f"vertex {k}" in fe.message and fe.residual_max_rel <= 1e-9
+    assert A.min_thickness(thin, A.AssessOptions(pattern="fixed")).beta > 1.0
+
+
+def test_dome_states_exact():
+    v = A.vault_from_structure("dome-quad", size=80, thickness=0.25, offset="normal")
+    lo, hi = A.thrust_extremes(v)
+    for s in (lo, hi):
+        assert s.status == "ok"
+        _exact(v, s)
+    assert lo.thrust < hi.thrust
+
+
+def test_errors():
+    arch = A.semicircular_arch(20, 1.0, 0.2)
+    with pytest.raises(OptionError, match="load case"):
+        A.load_case_loads(arch, "wind:3")
+    with pytest.raises(OptionError, match="n_voussoirs"):
+        A.semicircular_arch(2)
+    with pytest.raises(SupportError, match="no supports"):
+        A.Vault(arch.mesh, [], arch.loads, arch.z_lower, arch.z_upper)
+    with pytest.raises(OptionError, match="pattern"):
+        A.AssessOptions(pattern="best")
+    with pytest.raises(OptionError, match="q_min <= q_max"):
+        A.Vault(arch.mesh, arch.supports, arch.loads, arch.z_lower, arch.z_upper, q_min=1.0, q_max=0.5)
+    with pytest.raises(OptionError, match="pattern='fixed'"):
+        A.feasibility(A.semicircular_arch(20, 1.0, 0.05))  # joints: the LPs only, said so
+
+
+def test_cli_main_writes_states_and_table(tmp_path):
+    p = argparse.ArgumentParser()
+    A.add_arguments(p)
+    out = tmp_path / "arch"
+    rc = A.main(p.parse_args(["semicircular-arch", "--size", "30", "--thickness", "0.15", "--load-case",
+                              "point:0.5,0:0.5", "-o", str(out), "--quiet"]))
+    assert rc == 0
+    doc = json.loads((out / "assess.json").read_text())
+    keys = [r["key"] for r in doc["states"]]
+    assert keys == ["feasible", "min_thrust", "max_thrust", "min_thickness", "case-1"]
+    assert "| self-weight: minimum thrust | ok |" in (out / "assess.md").read_text()
+    for k in keys:
+        assert (out / k / "result.json").exists() and (out / k / "section.png").exists()
+    r = json.loads((out / "min_thrust" / "result.json").read_text())
+    assert r["residual_max_rel"] <= 1e-9
+    with pytest.raises(OptionError, match="thickness"):
+        A.main(p.parse_args(["semicircular-arch", "--thickness", "-1"]))
