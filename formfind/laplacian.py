@@ -123,7 +123,13 @@ class LaplacianSystem:
         t1 = time.perf_counter()
         if not np.isfinite(data).all():
             raise NumericalBreakdown("non-finite weights in the Laplacian")
-        self._fact.factor(data)
+        try:
+            self._fact.factor(data)
+        except NumericalBreakdown:
+            raise
+        except Exception as exc:  # backends raise their own types (qdldl RuntimeError, cholespy ValueError)
+            raise NumericalBreakdown(f"{self.backend_name} factorisation failed: {exc} (a free vertex whose "
+                                     f"weights are all zero makes the system singular)") from None
         t2 = time.perf_counter()
         self.timings["assembly"] += t1 - t0
         self.timings["factorisation"] += t2 - t1
@@ -162,7 +168,10 @@ class LaplacianSystem:
         """Solve ``K_ff X = b`` for (n_free, k) ``b`` with one step of iterative refinement when it helps."""
         t0 = time.perf_counter()
         b = np.asarray(b, dtype=np.float64)
-        x = self._fact.solve(b)
+        try:
+            x = self._fact.solve(b)
+        except Exception as exc:
+            raise NumericalBreakdown(f"{self.backend_name} solve failed: {exc}") from None
         if refine:
             # one step of iterative refinement when the direct solve is short of 1e-14 relative; the scale
             # bound uses |K| |x| <= 2 max(diag) max|x| (a Laplacian's absolute row sum is twice its diagonal)

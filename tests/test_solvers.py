@@ -186,11 +186,7 @@ def test_isolated_free_vertex_is_an_error_not_nan(backend):
         pytest.fail(f"{backend} returned positions for a singular system (vertex {v} isolated) without an error")
 
 
-@pytest.mark.parametrize("backend", [
-    pytest.param(b, marks=pytest.mark.xfail(reason=f"solvers.py lets {b}'s own exception through untyped "
-                                                   f"(RuntimeError/ValueError, not NumericalBreakdown)",
-                                            strict=False)) if b in ("qdldl", "cholespy") else b
-    for b in INSTALLED])
+@pytest.mark.parametrize("backend", INSTALLED)
 def test_isolated_free_vertex_is_numerical_breakdown(backend):
     mesh, fixed = _case("grid")
     v = int(np.flatnonzero(~fixed)[0])
