@@ -20,7 +20,8 @@ from formfind.mesh import PolygonMesh
 from formfind.param import (boundary_positions, face_distortion, harmonic_map, parameterize, uv_flipped_faces,
                             write_param_folder)
 
-FAST = dict(max_iters=200)
+FAST = dict(max_iters=80)      # any iterate has positive weights: the guarantee does not need convergence
+FULL = dict(max_iters=400)      # distortion is compared at the converged weights
 
 
 # ------------------------------------------------------------------------------------------------ test meshes
@@ -137,7 +138,8 @@ def test_distortion_within_small_factor_of_cotan_on_well_shaped_meshes(boundary)
     1.2-1.8x worse in conformal distortion on the same meshes.
     """
     for name, make in WELL_SHAPED.items():
-        r = parameterize(make(), boundary=boundary, **FAST)
+        r = parameterize(make(), boundary=boundary, **FULL)
+        assert r.perfect.converged, name
         p, c, u = (r.maps[k].distortion for k in ("perfect", "cotan", "uniform"))
         assert p["conformal_mean"] <= 1.02 * c["conformal_mean"], name
         assert p["area_log_mean"] <= 1.25 * c["area_log_mean"] + 1e-3, name
