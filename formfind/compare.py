@@ -77,8 +77,8 @@ HISTORY_POINTS = 400
 """At most this many points of each per-iteration history are kept in comparison.json."""
 
 CSV_FIELDS = (
-    "structure", "size_requested", "n_vertices", "n_edges", "n_free", "method", "start", "backend", "status", "converged",
-    "timed_out", "time_s", "iterations", "residual_max_rel", "min_force_density", "min_force", "max_force",
+    "structure", "size_requested", "n_vertices", "n_edges", "n_free", "method", "start", "backend", "status",
+    "converged", "timed_out", "time_s", "iterations", "residual_max_rel", "min_force_density", "min_force", "max_force",
     "n_tension_edges", "deviation_max", "deviation_rms", "height_deviation_max", "plan_deviation_max", "rise",
     "rms_ratio_to_update", "time_ratio_to_update", "objective", "solver_time_s", "message",
 )
@@ -400,7 +400,8 @@ def _add_ratios(rows) -> None:
 
 
 def compare(structures, sizes=None, methods=("update", "ipopt"), time_limit=None, outdir=None, warm_start=True,
-            *, tol=1e-6, max_iters=5000, backend="auto", tna_options=None, command=None, progress=None) -> dict:
+            *, tol=1e-6, max_iters=5000, backend="auto", tna_options=None, warm_up=True, command=None,
+            progress=None) -> dict:
     """Run every structure and size through every method; return (and with ``outdir`` write) the comparison.
 
     Parameters
@@ -427,6 +428,9 @@ def compare(structures, sizes=None, methods=("update", "ipopt"), time_limit=None
         The update's factorisation backend (``auto``, ``pardiso``, ``qdldl``, ``splu``, ...; recorded per row).
     tna_options : dict, optional
         Keyword arguments of :func:`formfind.tna.tna_form_find` (``alpha``, ``kmax``, ...).
+    warm_up : bool
+        Run each method once on a 25-vertex vault in its process before the timed run (default True; False
+        only saves time where the timings do not matter).
     command : str, optional
         The command line recorded in the output (default: this process's ``sys.argv``).
     progress : callable, optional
@@ -476,6 +480,7 @@ def compare(structures, sizes=None, methods=("update", "ipopt"), time_limit=None
                     spec = {"structure": name, "size": size, "method": method, "start": start,
                             "time_limit": None if time_limit is None else float(time_limit), "tol": float(tol),
                             "max_iters": int(max_iters), "backend": str(backend), "tna": tna_options,
+                            "warm_up": bool(warm_up),
                             "state_out": str(state) if method == "update" else None,
                             "state_in": str(state) if method != "update" else None}
                     row = _run_isolated(spec, hard, env)

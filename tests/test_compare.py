@@ -17,8 +17,8 @@ from formfind.errors import OptionError
 def small(tmp_path_factory):
     """Two small structures through update and IPOPT (cold and warm), written to a folder."""
     out = tmp_path_factory.mktemp("cmp") / "small"
-    res = cmp.compare(["pavilion-vault", "hex-shell"], sizes=[100], methods=("update", "ipopt"), time_limit=120,
-                      outdir=out, command="pytest small")
+    res = cmp.compare(["pavilion-vault", "hex-shell"], sizes=[64], methods=("update", "ipopt"), time_limit=120,
+                      outdir=out, command="pytest small", warm_up=False)
     return res, out
 
 
@@ -65,7 +65,7 @@ def test_warm_ipopt_is_at_least_as_close_as_the_update(small):
 def test_time_limit_gives_an_honest_row(tmp_path):
     out = tmp_path / "tl"
     res = cmp.compare(["pavilion-vault"], sizes=[400], methods=("ipopt",), warm_start=False, time_limit=0.02,
-                      outdir=out)
+                      outdir=out, warm_up=False)
     (row,) = res["rows"]
     assert row["method"] == "ipopt" and row["converged"] is False and row["timed_out"] is True
     assert row["status"] in ("Maximum_WallTime_Exceeded", "killed")
