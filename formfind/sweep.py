@@ -135,6 +135,11 @@ EXTRA_METRICS = ("residual_max_rel", "deviation_rms", "height_deviation_max", "p
 PARAMETER_NAMES = ("structure", "size", "thickness", "unit_weight", "live_load", "supports", "rise")
 _NUMERIC_COLUMNS = ("iterations", "time_s", "deviation_max", "max_force", "total_thrust", "reaction_sum_x",
                     "reaction_sum_y", "reaction_sum_z", "total_load", "wall_s")
+_UNITS = {"total_thrust": "kN", "max_force": "kN", "min_force": "kN", "total_load": "kN", "time_s": "s",
+          "wall_s": "s", "reaction_sum_x": "kN", "reaction_sum_y": "kN", "reaction_sum_z": "kN", "rise": "m",
+          "max_horizontal_reaction": "kN", "deviation_max": "of diagonal", "deviation_rms": "of diagonal",
+          "height_deviation_max": "of diagonal", "plan_deviation_max": "of diagonal",
+          "min_force_density": "kN/m", "max_force_density": "kN/m"}
 _TOP_FIELDS = ("name", "description", "base", "parameters", "sampling", "method", "metrics", "output", "plot")
 _BASE_FIELDS = ("structure", "size", "generator", "parameters", "supports", "loads", "units", "noise", "plan_noise",
                 "description", "source", "tags", "name")
@@ -1335,9 +1340,9 @@ def plot_sweep(path, rows: list[dict], parameters: list[str], metrics: list[str]
             if i == nr - 1:
                 ax.set_xlabel(p)
             if j == 0:
-                ax.set_ylabel(m)
+                ax.set_ylabel(f"{m} ({_UNITS[m]})" if m in _UNITS else m)
             ax.grid(True, alpha=0.3)
-            if i == 0 and j == nc - 1 and others and 1 < len(groups) <= 8:
+            if i == 0 and others and 1 < len(groups) <= 8:  # colours differ per column: one legend each
                 ax.legend(fontsize=6, loc="best")
     if title:
         fig.suptitle(title)
