@@ -25,6 +25,24 @@ EXAMPLES = {
 }
 
 
+# Subcommands that live in their own modules: (module, help, example). Their options are registered only when
+# the subcommand is the one being run, so `formfind --help` does not import them.
+PLUGINS = {
+    "bench": ("formfind.bench", "benchmark against the factorisation floor and peers",
+              "formfind bench --sizes 1e3,1e4 -o bench-out"),
+    "assess": ("formfind.assess", "masonry assessment: thrust within the thickness, extreme thrusts, "
+               "minimum thickness", "formfind assess pavilion-vault --thickness 0.3 -o out/assess"),
+    "compare": ("formfind.compare", "the same structures through several methods, side by side",
+                "formfind compare pavilion-vault cross-vault --sizes 200 -o out/compare"),
+    "sweep": ("formfind.sweep", "parameter sweeps on one machine or a Dask cluster",
+              "formfind sweep examples/sweep_vaults.toml -o out/sweep"),
+    "param": ("formfind.param", "flip-free parameterization of a disc-like polygon mesh",
+              "formfind param mesh.obj -o out/param"),
+    "schema": ("formfind.schema", "JSON schemas of structure specs and results: write or validate",
+               "formfind schema out/vault"),
+}
+
+
 class _Parser(argparse.ArgumentParser):
     def error(self, message):  # usage errors: one line, exit 2
         sys.stderr.write(f"formfind: error: {message} (see formfind --help)\n")
@@ -50,7 +68,7 @@ def _common(p, solver=True):
         p.add_argument("--resume", metavar="OUTDIR", help="start from the force densities saved in OUTDIR")
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(command: str | None = None) -> argparse.ArgumentParser:
     parser = _Parser(prog="formfind", description="Compression-only form finding from polygon meshes by perfect "
                      "Laplacians (Herholz et al.). Example: " + EXAMPLES["solve"],
                      formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -74,7 +92,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("solve", help="thrust network of a structure (self-supporting form finding)",
                        description=f"Thrust network under dead load (eq. 12). Example: {EXAMPLES['solve']}")
-    p.add_argument("structure", help="catalogue name, spec .toml, mesh (.obj/.off/.ply) or .sss file")
+    p.add_argument("structure", help="catalogue name, spec .toml, .sss file, or a mesh (.obj .off .ply .stl .vtk "
+                   ".vtu .vtp, COMPAS .json, Rhino .3dm, .dxf)")
     p.add_argument("--size", type=int, default=None, help="target vertex count (catalogue structures)")
     p.add_argument("--method", choices=["update", "ipopt"], default="update",
                    help="multiplicative update (main) or the CasADi/IPOPT baseline")
@@ -98,13 +117,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--view", choices=["iso", "top", "front"], default="iso")
     p.add_argument("--show", action="store_true", help="interactive viewer (needs a display)")
 
-    try:
-        from . import bench
-        p = sub.add_parser("bench", help="benchmark against the factorisation floor and peers",
-                           description=f"Benchmark. Example: {EXAMPLES['bench']}")
-        bench.add_arguments(p)
-    except ImportError:  # pragma: no cover
-        pass
+    import importlib.util
+    for name, (module, help_text, example) in PLUGINS.items():
+        if importlib.util.find_spec(module) is None:  # a feature not installed in this build
+            continue
+        p = sub.add_parser(name, help=help_text, description=f"{help_text}. Example: {example}")
+        if name == command:  # import the module (and its dependencies) only when it is the command run
+            import importlib
+            importlib.import_module(module).add_arguments(p)
     return parser
 
 
@@ -141,6 +161,18 @@ def _resume_weights(args, mesh):
     return w
 
 
+MESH_SUFFIXES = (".obj", ".off", ".ply", ".stl", ".vtk", ".vtu", ".vtp", ".json", ".3dm", ".dxf", ".msh")
+
+
+def _read_any_mesh(path, args):
+    """Our own OBJ/OFF/PLY reader, or formfind.formats for STL, VTK, COMPAS JSON, Rhino .3dm, DXF, meshio."""
+    if Path(path).suffix.lower() in (".obj", ".off", ".ply"):
+        from .io import read_mesh
+        return read_mesh(path, units=args.units)
+    from .formats import read_mesh_file
+    return read_mesh_file(path, units=args.units).mesh
+
+
 def _network_from_args(args):
     """ThrustNetwork and the input path from the STRUCTURE argument."""
     from .loads import LoadCase
@@ -161,10 +193,9 @@ def _network_from_args(args):
                         unit_weight=20.0 if args.unit_weight is None else args.unit_weight,
                         live_load=args.live_load or 0.0, given=net_in.loads)
         return ThrustNetwork(net_in.mesh, supports, case, name=path.stem), path, net_in.flat
-    if suffix in (".obj", ".off", ".ply"):
-        from .io import read_mesh
+    if suffix in MESH_SUFFIXES:
         from .supports import resolve_supports
-        mesh = read_mesh(path, units=args.units)
+        mesh = _read_any_mesh(path, args)
         supports = resolve_supports(mesh, args.supports or "outer")
         case = LoadCase(thickness=0.1 if args.thickness is None else args.thickness,
                         unit_weight=20.0 if args.unit_weight is None else args.unit_weight,
@@ -245,10 +276,9 @@ def cmd_structures(args):
 
 
 def cmd_perfect(args):
-    from .io import read_mesh
     from .perfect import perfect_laplacian
     from .supports import resolve_supports
-    mesh = read_mesh(args.input, units=args.units)
+    mesh = _read_any_mesh(args.input, args)
     fixed = resolve_supports(mesh, args.fixed or "boundary-all") if args.fixed or mesh.boundary_loops else None
     w0 = _resume_weights(args, mesh)
     cb, bar = _progress(args, args.max_iters)
@@ -302,8 +332,9 @@ def cmd_render(args):
 
 
 def main(argv=None) -> int:
-    parser = build_parser()
     argv = list(sys.argv[1:] if argv is None else argv)
+    command = next((a for a in argv if not a.startswith("-")), None)
+    parser = build_parser(command)
     args = parser.parse_args(argv)
     args.argv = argv
     if args.command is None:
@@ -311,9 +342,9 @@ def main(argv=None) -> int:
         return 2
     handlers = {"demo": cmd_demo, "solve": cmd_solve, "structures": cmd_structures, "perfect": cmd_perfect,
                 "dual": cmd_dual, "render": cmd_render}
-    if args.command == "bench":
-        from . import bench
-        handler = bench.main
+    if args.command in PLUGINS:
+        import importlib
+        handler = importlib.import_module(PLUGINS[args.command][0]).main
     else:
         handler = handlers[args.command]
     try:

@@ -120,6 +120,11 @@ class FormFindingResult:
             out[key] = val
         return out
 
+    def _repr_html_(self) -> str:
+        """Jupyter: a picture of the network and the figures (formfind.notebook)."""
+        from .notebook import result_html
+        return result_html(self)
+
     def __repr__(self) -> str:
         s = self.summary()
         return (f"<{type(self).__name__} {self.kind}/{self.method}: {self.status}, {self.iterations} iterations, "
