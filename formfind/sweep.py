@@ -50,7 +50,7 @@ Spec fields (TOML shown; JSON has the same structure)::
                          update_loads, rise, fixed_plan, backend, ridge)
     [output]      table  diagrams (true), vtp (true): what the variant folders contain; thumbnail (true),
                          thumbnail_view ("iso"), thumbnail_backend ("matplotlib": fast, no GL needed on workers),
-                         thumbnail_size ([360, 270] pixels)
+                         thumbnail_size ([480, 360] pixels)
     [plot]        table  metrics (["total_thrust", "deviation_max"]) against every swept parameter;
                          contact_sheet_max (64) thumbnails on the contact sheet
 
@@ -144,7 +144,7 @@ _TOP_FIELDS = ("name", "description", "base", "parameters", "sampling", "method"
 _BASE_FIELDS = ("structure", "size", "generator", "parameters", "supports", "loads", "units", "noise", "plan_noise",
                 "description", "source", "tags", "name")
 _OUTPUT_DEFAULTS = {"diagrams": True, "vtp": True, "thumbnail": True, "thumbnail_view": "iso",
-                    "thumbnail_backend": "matplotlib", "thumbnail_size": [360, 270]}
+                    "thumbnail_backend": "matplotlib", "thumbnail_size": [480, 360]}
 _PLOT_DEFAULTS = {"metrics": ["total_thrust", "deviation_max"], "contact_sheet_max": 64}
 _METHOD_SKIP = ("record_iterates",)
 _MAX_VARIANTS = 1_000_000
