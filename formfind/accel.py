@@ -105,6 +105,7 @@ class IterationOutcome:
     history: dict
     iterates: list | None
     distance_estimate: float
+    diverged_edges: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
 
 
 def _fixed_point_map(ev: Evaluation, floor: float):
@@ -127,6 +128,16 @@ def _push_drifting(candidate, u, r, drift, options):
     out = candidate.copy()
     out[mask] = np.maximum(out[mask] - options.max_log_step, candidate.max() + np.log(options.weight_floor))
     return out
+
+
+GROWTH_TOL = 1e-4      # a log-weight still rising by more than this per iteration has not settled
+MAX_LOG_SPREAD = float(np.log(1e13))   # largest / median force density beyond this: diverging forces
+
+
+def _growing_edges(u, r, options):
+    """Edges above the floor whose log-weight still rises by more than ``GROWTH_TOL`` per iteration."""
+    alive = u > float(u.max()) + np.log(options.weight_floor) + 1e-9
+    return np.flatnonzero(alive & (r > GROWTH_TOL))
 
 
 def iterate_weights(evaluate: Callable[[np.ndarray], Evaluation], u0: np.ndarray, diagonal: float,
@@ -192,6 +203,7 @@ def iterate_weights(evaluate: Callable[[np.ndarray], Evaluation], u0: np.ndarray
     drift = np.zeros(len(u), dtype=np.int64)
     prev_floored = np.zeros(len(u), dtype=bool)
     best_rnorm, best_k, stalled_at = rnorm, 0, None
+    diverged_edges = np.zeros(0, dtype=np.int64)
     verifying = 0          # > 0: plain steps taken to verify an accelerated convergence claim
     plain_ratios: list[float] = []
     accel_on = options.accel == "anderson"
@@ -318,8 +330,29 @@ def iterate_weights(evaluate: Callable[[np.ndarray], Evaluation], u0: np.ndarray
             else:
                 converged, status = True, "converged"
         if converged:
+            growing = _growing_edges(u, r, options)
+            if growing.size:
+                # the positions settled but some force densities keep growing: there is no fixed point with
+                # finite forces (e.g. a straight free edge between supports, a flat arch)
+                converged = False
+                status = "diverged"
+                message = (f"no equilibrium with finite forces: the force densities of {growing.size} edges keep "
+                           f"growing (by a factor {np.exp(r[growing].max()):.4g} per iteration) while the "
+                           f"positions settle; the supports cannot carry the load compression-only near this "
+                           f"shape (add supports, or give a rise)")
+                diverged_edges = growing
+                break
             message = (f"converged in {k} iterations: estimated distance to the fixed point {dist:.3g} "
                        f"<= tol {options.tol:g}")
+            break
+        spread = float(u.max() - np.median(u))
+        if spread > MAX_LOG_SPREAD:
+            status = "diverged"
+            diverged_edges = np.flatnonzero(u > float(u.max()) - 1.0)
+            message = (f"no equilibrium with finite forces: at iteration {k} the largest force density is "
+                       f"{np.exp(spread):.3g} times the median and still growing ({diverged_edges.size} edges); "
+                       f"the supports cannot carry the load compression-only near this shape (add supports, "
+                       f"or give a rise)")
             break
     if status == "max_iters":
         message = (f"did not converge in {k} iterations: estimated distance to the fixed point {dist:.3g} > tol "
@@ -328,4 +361,5 @@ def iterate_weights(evaluate: Callable[[np.ndarray], Evaluation], u0: np.ndarray
         message += (f" (Anderson acceleration stagnated and was switched off at iteration {stalled_at}; "
                     f"plain steps after that)")
     history = {key: np.asarray(val) for key, val in hist.items()}
-    return IterationOutcome(ev, converged, status, message, k, n_eval, rejected, history, iterates, float(dist))
+    return IterationOutcome(ev, converged, status, message, k, n_eval, rejected, history, iterates, float(dist),
+                            diverged_edges)

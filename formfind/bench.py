@@ -414,12 +414,9 @@ def _run_peers(net, res, our_time, time_limit, diag) -> dict:
         peers["compas_tna"] = {"skipped": "compas_tna not installed"}
     else:
         try:
-            from . import baseline
-            if not hasattr(baseline, "form_find_tna"):
-                raise ImportError("formfind.baseline has no form_find_tna adapter yet")
-            from .thrust import form_find
+            from .tna import tna_form_find
             t0 = time.perf_counter()
-            out = form_find(net, method="tna", time_limit=time_limit)
+            out = tna_form_find(net)
             t = time.perf_counter() - t0
             peers["compas_tna"] = {"time_s": t, "converged": bool(out.converged), "status": out.status,
                                    "speed_ratio": t / our_time if our_time > 0 else None}

@@ -268,10 +268,10 @@ def cmd_structures(args):
     infos = list_structures()
     if args.json:
         print(json.dumps([{"name": i.name, "description": i.description, "tags": list(i.tags),
-                           "default_size": i.default_size} for i in infos]))
+                           "default_size": i.size} for i in infos]))
     else:
         for i in infos:
-            print(f"{i.name:24s} {i.default_size:6d}  {i.description}")
+            print(f"{i.name:24s} {i.size:6d}  {i.description}")
     return 0
 
 

@@ -27,6 +27,8 @@ from .errors import FormfindWarning, MeshError
 
 __all__ = ["PolygonMesh", "faces_to_offsets"]
 
+MAX_COORDINATE = 1e100  # beyond this, squared lengths and areas overflow float64
+
 
 def faces_to_offsets(faces) -> tuple[np.ndarray, np.ndarray]:
     """Convert faces given as a list of index sequences or an ``(f, d)`` array to offsets + indices.
@@ -341,6 +343,11 @@ class PolygonMesh:
             i = int(np.flatnonzero(bad)[0])
             raise MeshError(f"vertex {i} has a non-finite coordinate {self.vertices[i].tolist()}; "
                             f"fix or remove it ({int(bad.sum())} such vertices)")
+        huge = (np.abs(self.vertices) > MAX_COORDINATE).any(axis=1)
+        if huge.any():
+            i = int(np.flatnonzero(huge)[0])
+            raise MeshError(f"vertex {i} has a coordinate beyond {MAX_COORDINATE:g} ({self.vertices[i].tolist()}): "
+                            f"squared lengths would overflow; check the file's units or scale the model")
         if self.face_offsets.size == 0 or self.face_offsets[0] != 0 or np.any(np.diff(self.face_offsets) < 0) \
                 or self.face_offsets[-1] != self.face_indices.size:
             raise MeshError("face offsets are inconsistent with face indices; build the mesh with from_faces")
