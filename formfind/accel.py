@@ -56,6 +56,8 @@ class IterationOptions:
     max_log_step : largest change of a log-weight in one accelerated step.
     time_limit : seconds, or None.
     record_iterates : keep the positions of every accepted iterate (for figures and the viewer).
+    detect_divergence : thrust networks: refuse a convergence claim while force densities still grow, and stop
+        when the largest force density exceeds 1e13 times the median (no equilibrium with finite forces).
     """
 
     tol: float = 1e-6
@@ -66,6 +68,7 @@ class IterationOptions:
     max_log_step: float = 4.0
     time_limit: float | None = None
     record_iterates: bool = False
+    detect_divergence: bool = False
 
     def __post_init__(self):
         if not (np.isfinite(self.tol) and self.tol > 0):
@@ -330,7 +333,7 @@ def iterate_weights(evaluate: Callable[[np.ndarray], Evaluation], u0: np.ndarray
             else:
                 converged, status = True, "converged"
         if converged:
-            growing = _growing_edges(u, r, options)
+            growing = _growing_edges(u, r, options) if options.detect_divergence else np.zeros(0, dtype=np.int64)
             if growing.size:
                 # the positions settled but some force densities keep growing: there is no fixed point with
                 # finite forces (e.g. a straight free edge between supports, a flat arch)
@@ -346,7 +349,7 @@ def iterate_weights(evaluate: Callable[[np.ndarray], Evaluation], u0: np.ndarray
                        f"<= tol {options.tol:g}")
             break
         spread = float(u.max() - np.median(u))
-        if spread > MAX_LOG_SPREAD:
+        if options.detect_divergence and spread > MAX_LOG_SPREAD:
             status = "diverged"
             diverged_edges = np.flatnonzero(u > float(u.max()) - 1.0)
             message = (f"no equilibrium with finite forces: at iteration {k} the largest force density is "

@@ -13,7 +13,8 @@ splu     ``scipy.sparse.linalg.splu`` (SuperLU)           no
 cholespy ``cholespy`` (PyPI)                              no
 ======== ================================================ ======================================
 
-``"auto"`` picks the fastest installed one in the order pardiso, cholmod, splu (measured with ``formfind bench``;
+``"auto"`` uses SuperLU below ``AUTO_SMALL`` free vertices and otherwise the fastest installed one in the order
+pardiso, cholmod, splu (measured with ``formfind bench``;
 see the README). Heavy imports happen on first use.
 """
 from __future__ import annotations
@@ -223,6 +224,8 @@ class _Cholespy(Factorization):
         return out
 
 
+AUTO_SMALL = 5000  # below this many free vertices "auto" uses SuperLU
+
 _CLASSES = {"pardiso": _Pardiso, "cholmod": _Cholmod, "qdldl": _Qdldl, "splu": _Splu, "cholespy": _Cholespy}
 
 
@@ -243,7 +246,12 @@ def make_factorization(upper: sp.csr_matrix, backend: str = "auto") -> Factoriza
     upper : csr_matrix (n, n), upper triangle with diagonal of an SPD matrix.
     backend : one of :data:`BACKENDS` or ``"auto"``.
     """
-    name = default_backend() if backend == "auto" else backend
+    if backend == "auto":
+        # measured: PARDISO's call overhead dominates small systems (12 ms vs 1.8 ms for SuperLU at 50
+        # vertices, 53 ms vs 2.7 ms at 900); from ~1e4 unknowns on it wins (0.15 s vs 0.54 s at 9e4).
+        name = "splu" if upper.shape[0] < AUTO_SMALL else default_backend()
+    else:
+        name = backend
     if name not in _CLASSES:
         raise OptionError(f"unknown solver backend {backend!r}; choose one of auto, {', '.join(BACKENDS)}")
     if name not in available_backends():

@@ -127,7 +127,7 @@ class ThrustOptions:
     def iteration(self) -> IterationOptions:
         return IterationOptions(tol=self.tol, max_iters=self.max_iters, accel=self.accel, memory=self.memory,
                                 weight_floor=self.weight_floor, time_limit=self.time_limit,
-                                record_iterates=self.record_iterates)
+                                record_iterates=self.record_iterates, detect_divergence=True)
 
 
 def _prepare(network: ThrustNetwork):
