@@ -137,10 +137,23 @@ GROWTH_TOL = 1e-4      # a log-weight still rising by more than this per iterati
 MAX_LOG_SPREAD = float(np.log(1e13))   # largest / median force density beyond this: diverging forces
 
 
-def _growing_edges(u, r, options):
-    """Edges above the floor whose log-weight still rises by more than ``GROWTH_TOL`` per iteration."""
-    alive = u > float(u.max()) + np.log(options.weight_floor) + 1e-9
-    return np.flatnonzero(alive & (r > GROWTH_TOL))
+GROWTH_WINDOW = 20
+
+
+def _max_weight_growing(max_weight: list) -> bool:
+    """True when the largest force density rose at every one of the last ``GROWTH_WINDOW`` iterations, by more
+    than ``GROWTH_TOL`` per iteration on average (exponential growth: no finite fixed point)."""
+    if len(max_weight) <= GROWTH_WINDOW:
+        return False
+    mw = np.asarray(max_weight[-GROWTH_WINDOW - 1:])
+    return bool(np.all(np.diff(mw) > 0) and np.log(mw[-1] / mw[0]) / GROWTH_WINDOW > GROWTH_TOL)
+
+
+def _growing_edges(u, r, options, heavier_than: float) -> np.ndarray:
+    """Edges heavier than ``heavier_than`` times the largest force density whose log-weight still rises by
+    more than ``GROWTH_TOL`` per iteration."""
+    heavy = u > float(u.max()) + np.log(heavier_than)
+    return np.flatnonzero(heavy & (r > GROWTH_TOL))
 
 
 def iterate_weights(evaluate: Callable[[np.ndarray], Evaluation], u0: np.ndarray, diagonal: float,
@@ -332,19 +345,22 @@ def iterate_weights(evaluate: Callable[[np.ndarray], Evaluation], u0: np.ndarray
                 plain_ratios = []
             else:
                 converged, status = True, "converged"
-        if converged:
-            growing = _growing_edges(u, r, options) if options.detect_divergence else np.zeros(0, dtype=np.int64)
-            if growing.size:
-                # the positions settled but some force densities keep growing: there is no fixed point with
-                # finite forces (e.g. a straight free edge between supports, a flat arch)
-                converged = False
-                status = "diverged"
-                message = (f"no equilibrium with finite forces: the force densities of {growing.size} edges keep "
-                           f"growing (by a factor {np.exp(r[growing].max()):.4g} per iteration) while the "
-                           f"positions settle; the supports cannot carry the load compression-only near this "
-                           f"shape (add supports, or give a rise)")
-                diverged_edges = growing
+        if converged and options.detect_divergence:
+            if _max_weight_growing(hist["max_weight"]):
+                # the positions settled but the largest force densities keep growing: there is no fixed point
+                # with finite forces (e.g. a straight free edge between supports, a flat arch)
+                converged, status = False, "diverged"
+                diverged_edges = _growing_edges(u, r, options, heavier_than=1e-2)
+                message = (f"no equilibrium with finite forces: the largest force density keeps growing "
+                           f"(x{hist['max_weight'][-1] / hist['max_weight'][-GROWTH_WINDOW - 1]:.4g} over the last "
+                           f"{GROWTH_WINDOW} iterations) while the positions settle; the supports cannot carry the "
+                           f"load compression-only near this shape (add supports, or give a rise)")
                 break
+            if _growing_edges(u, r, options, heavier_than=1e-6).size:
+                # force densities still redistributing although the positions barely move: not there yet
+                converged, status = False, "max_iters"
+                verifying, plain_ratios = 0, []
+        if converged:
             message = (f"converged in {k} iterations: estimated distance to the fixed point {dist:.3g} "
                        f"<= tol {options.tol:g}")
             break

@@ -95,9 +95,11 @@ class ResidualEvaluator:
             return float("inf")
         ev = (x[self.edges[:, 1]] - x[self.edges[:, 0]]) * w[:, None]
         lap = self._D @ ev
-        r = np.linalg.norm(lap - np.asarray(target, dtype=np.float64)[self.free], axis=1)
-        scale = np.maximum(np.linalg.norm(np.asarray(target)[self.free], axis=1),
-                           self._absD @ np.linalg.norm(ev, axis=1))
+        tf = np.asarray(target, dtype=np.float64)[self.free]
+        d = lap - tf
+        r = np.sqrt(np.einsum("ij,ij->i", d, d))
+        scale = np.maximum(np.sqrt(np.einsum("ij,ij->i", tf, tf)),
+                           self._absD @ np.sqrt(np.einsum("ij,ij->i", ev, ev)))
         with np.errstate(divide="ignore", invalid="ignore"):
             rel = np.where(scale > 0, r / np.where(scale > 0, scale, 1.0), np.where(r > 0, np.inf, 0.0))
         return float(rel.max())
