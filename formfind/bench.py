@@ -22,7 +22,7 @@ For each structure and size the benchmark measures
   wall-time ratios peer / formfind.
 
 Structures: ``vault`` (catalogue ``pavilion-vault``, a quad grid), ``dome`` (``dome-tri``, triangles), ``shell``
-(``hex-shell``, hexagons) and ``planar`` (a seeded perturbed planar quad grid, perfect Laplacian with the
+(``hex-shell``, hexagons) and ``planar`` (a graded planar tensor-product quad grid, perfect Laplacian with the
 boundary fixed; run by default, ``--no-planar`` drops it). Sizes are target vertex counts; the row records the
 actual count.
 
@@ -192,18 +192,21 @@ def machine_info(openblas_note: str) -> dict:
 
 # ================================================================================================ problems
 def _planar_grid(size: int):
-    """A planar quad grid of exactly ``k*k`` vertices (``k = round(sqrt(size))``) on [0, 10]², the interior
-    perturbed in plan by a seeded 25 % of the spacing (so the perfect Laplacian has something to do)."""
+    """A planar quad grid of exactly ``k*k`` vertices (``k = round(sqrt(size))``) on [0, 10]², graded
+    non-uniformly in x and y (``s + 0.15 sin(2 pi s)``).
+
+    A tensor-product grid is a regular subdivision (the convex lift ``z = phi(x) + psi(y)`` has planar quads), so
+    a perfect Laplacian exists and the fixed point is the input itself; with non-uniform spacing the update
+    from ``w = 1`` has real work to do. (A randomly perturbed quad grid is not regular: its weights vanish in a
+    slow cascade, Section 3.3, and it measures that cascade rather than the solver.)
+    """
     import numpy as np
     from .mesh import PolygonMesh
     k = max(3, int(round(math.sqrt(size))))
-    g = np.linspace(0.0, 10.0, k)
+    s = np.linspace(0.0, 1.0, k)
+    g = 10.0 * (s + 0.15 * np.sin(2.0 * np.pi * s))
     xx, yy = np.meshgrid(g, g)
     v = np.column_stack([xx.ravel(), yy.ravel(), np.zeros(k * k)])
-    h = g[1] - g[0]
-    rng = np.random.default_rng(12345)
-    interior = ((xx > 0) & (xx < 10) & (yy > 0) & (yy < 10)).ravel()
-    v[interior, :2] += rng.uniform(-0.25, 0.25, size=(int(interior.sum()), 2)) * h
     i, j = np.meshgrid(np.arange(k - 1), np.arange(k - 1))
     a = (j * k + i).ravel()
     quads = np.column_stack([a, a + 1, a + 1 + k, a + k]).astype(np.int64)
@@ -297,7 +300,7 @@ def run_case(spec: dict) -> dict:
         from .perfect import perfect_laplacian
         mesh = _planar_grid(size)
         fixed = mesh.boundary_vertex_mask.copy()
-        source = "generated planar grid (perturbed interior)"
+        source = "generated planar grid (graded tensor product, a regular subdivision)"
 
         def runner(accel, max_iters, time_limit=tl):
             return perfect_laplacian(mesh, fixed=fixed, tol=spec["tol"], max_iters=max_iters, accel=accel,
