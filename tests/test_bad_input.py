@@ -1,0 +1,501 @@
+"""Bad input (issue 8): every error of the issue's list, through the Python API and through the command line.
+
+Each error is checked for its type and for a message that names the offender (vertex, face, edge, field, file
+and line) and the fix. On the command line (``formfind.cli.main``) every such error is exit code 2, exactly one
+line on stderr, no traceback, and no output folder (nor a temporary sibling) left behind. The warnings of the
+issue (unreferenced vertices, inconsistent orientation, a non-convex fixed boundary for the planar method) are
+checked last; those that do not reach result.json / report.html today are strict xfails naming the gap.
+"""
+from __future__ import annotations
+
+import json
+import warnings
+
+import numpy as np
+import pytest
+
+from formfind.cli import main
+from formfind.errors import (FileFormatError, FormfindWarning, LoadError, MeshError, OptionError, SpecError,
+                             SupportError)
+from formfind.io import read_mesh
+from formfind.loads import LoadCase
+from formfind.mesh import PolygonMesh
+from formfind.perfect import perfect_laplacian
+from formfind.structures import load_structure
+from formfind.supports import resolve_supports
+from formfind.thrust import ThrustNetwork, form_find
+
+
+# ---------------------------------------------------------------------------------------------------- fixtures
+def grid(nx=4, ny=4, rise=1.0):
+    """(nx*ny, 3) vertices of a vault-like quad grid on [0, 1]^2 and its CCW quad faces."""
+    xs, ys = np.meshgrid(np.linspace(0, 1, nx), np.linspace(0, 1, ny), indexing="ij")
+    V = np.column_stack([xs.ravel(), ys.ravel(), rise * 16 * (xs * (1 - xs) * ys * (1 - ys)).ravel()])
+    F = [[i * ny + j, (i + 1) * ny + j, (i + 1) * ny + j + 1, i * ny + j + 1]
+         for i in range(nx - 1) for j in range(ny - 1)]
+    return V, F
+
+
+V, F = grid()
+BOUNDARY = np.flatnonzero(PolygonMesh.from_faces(V, F).boundary_vertex_mask)
+
+
+def obj_text(V, F, lines=()):
+    out = [f"v {float(x)!r} {float(y)!r} {float(z)!r}" for x, y, z in np.asarray(V)]
+    out += ["f " + " ".join(str(int(i) + 1) for i in f) for f in F]
+    out += [f"l {a + 1} {b + 1}" for a, b in lines]
+    return "\n".join(out) + "\n"
+
+
+def sss_text(V, F, loads=None, pinned=None):
+    """A .sss file (y up in the file: z -> -y)."""
+    n = len(V)
+    loads = np.zeros(n) if loads is None else loads
+    pinned = np.zeros(n, dtype=int) if pinned is None else pinned
+    out = [f"v {float(x)!r} {float(-z)!r} {float(y)!r} {float(ld)!r} {int(p)} 0"
+           for (x, y, z), ld, p in zip(np.asarray(V), loads, pinned)]
+    out += [f"f {len(f)} " + " ".join(str(int(i)) for i in f) for f in F]
+    return "\n".join(out) + "\n"
+
+
+def network(V=V, F=F, supports=BOUNDARY, **loads):
+    return ThrustNetwork(PolygonMesh.from_faces(V, F), supports, LoadCase(**loads))
+
+
+def cli_refuses(tmp_path, capsys, args, *needles):
+    """Run the CLI; assert exit 2, one line on stderr holding every needle, no traceback, nothing left."""
+    out = tmp_path / "result"
+    before = {p.name for p in tmp_path.iterdir()}
+    capsys.readouterr()
+    try:
+        code = main([*args, "-o", str(out), "--no-pictures"])
+    except SystemExit as exc:  # argparse usage errors
+        code = exc.code
+    err = capsys.readouterr().err
+    assert code == 2, err
+    assert err.count("\n") == 1 and err.endswith("\n"), err
+    assert "Traceback" not in err
+    for needle in needles:
+        assert needle in err, (needle, err)
+    assert not out.exists()
+    assert {p.name for p in tmp_path.iterdir()} == before, "a refused run left something behind"
+    return err
+
+
+def write(tmp_path, name, text):
+    p = tmp_path / name
+    if isinstance(text, bytes):
+        p.write_bytes(text)
+    else:
+        p.write_text(text)
+    return p
+
+
+# ---------------------------------------------------------------------------------------------------- mesh
+def test_empty_mesh(tmp_path, capsys):
+    with pytest.raises(MeshError, match=r"the mesh is empty \(no vertices\); give a mesh with vertices"):
+        PolygonMesh.from_faces(np.zeros((0, 3)), [])
+    with pytest.raises(MeshError, match=r"no faces and no edges; give faces"):
+        PolygonMesh.from_faces(V, [])
+    p = write(tmp_path, "empty.obj", "")
+    with pytest.raises(FileFormatError, match=r"empty\.obj: the file is empty; give a file that contains a mesh"):
+        read_mesh(p)
+    cli_refuses(tmp_path, capsys, ["solve", str(p)], "empty.obj", "the file is empty")
+    p = write(tmp_path, "comments.obj", "# only a comment\n")
+    cli_refuses(tmp_path, capsys, ["solve", str(p)], "comments.obj", "contains no vertex records", "give a mesh")
+
+
+@pytest.mark.parametrize("value,label", [(np.nan, "nan"), (np.inf, "inf"), (-np.inf, "-inf")])
+def test_non_finite_coordinates(tmp_path, capsys, value, label):
+    bad = V.copy()
+    bad[3, 1] = value
+    with pytest.raises(MeshError, match=rf"vertex 3 has a non-finite coordinate \[0.0, {label}, 0.0\]; "
+                                        rf"fix or remove it"):
+        PolygonMesh.from_faces(bad, F)
+    text = obj_text(V, F).splitlines()
+    text[3] = f"v 0.0 {label} 0.0"
+    p = write(tmp_path, "nonfinite.obj", "\n".join(text) + "\n")
+    cli_refuses(tmp_path, capsys, ["solve", str(p)], "nonfinite.obj:4:", f"'{label}' is not a finite number",
+                "fix the value")
+
+
+def test_index_out_of_range(tmp_path, capsys):
+    with pytest.raises(MeshError, match=r"face 9 refers to vertex 99, out of range 0\.\.15; fix the face's indices"):
+        PolygonMesh.from_faces(V, F + [[0, 1, 99]])
+    with pytest.raises(MeshError, match=r"line edge 0 \[0, 40\] refers to a vertex out of range 0\.\.15; fix"):
+        PolygonMesh.from_faces(V, F, lines=[[0, 40]])
+    p = write(tmp_path, "range.obj", obj_text(V, F + [[0, 1, 99]]))
+    cli_refuses(tmp_path, capsys, ["solve", str(p)], "range.obj:26:", "vertex 100, out of range 1..16",
+                "fix the index")
+
+
+def test_face_with_repeated_vertex(tmp_path, capsys):
+    faces = F[:-1] + [[10, 14, 10, 11]]
+    with pytest.raises(MeshError, match=r"face 8 visits vertex 10 more than once; .*split it into simple polygons"):
+        PolygonMesh.from_faces(V, faces)
+    p = write(tmp_path, "repeat.obj", obj_text(V, faces))
+    cli_refuses(tmp_path, capsys, ["solve", str(p)], "repeat.obj", "face 8 visits vertex 10 more than once",
+                "split it")
+
+
+def test_face_with_fewer_than_three_vertices(tmp_path, capsys):
+    with pytest.raises(MeshError, match=r"face 9 has 2 vertices; a face needs at least three .*use a line edge"):
+        PolygonMesh.from_faces(V, F + [[0, 1]])
+    p = write(tmp_path, "two.obj", obj_text(V, F) + "f 1 2\n")
+    cli_refuses(tmp_path, capsys, ["solve", str(p)], "two.obj:26:", "face record has 2 vertices",
+                "use an 'l' record")
+
+
+def test_zero_length_edge(tmp_path, capsys):
+    bad = V.copy()
+    bad[5] = bad[4]
+    with pytest.raises(MeshError, match=r"edge \(4, 5\) has zero length \(vertices 4 and 5 coincide\); merge the"):
+        PolygonMesh.from_faces(bad, F)
+    p = write(tmp_path, "zero.obj", obj_text(bad, F))
+    cli_refuses(tmp_path, capsys, ["solve", str(p)], "zero.obj", "edge (4, 5) has zero length", "merge the two")
+
+
+def test_duplicate_edges():
+    with pytest.raises(MeshError, match=r"line edge 0 \[0, 5\] is a duplicate edge .*; remove it"):
+        PolygonMesh.from_faces(V, F, lines=[[0, 5], [5, 0]])
+    with pytest.raises(MeshError, match=r"line edge 0 \[0, 1\] is a duplicate edge \(given twice, or also a face "
+                                        r"edge\); remove it"):
+        PolygonMesh.from_faces(V, F, lines=[[0, 1]])
+
+
+@pytest.mark.xfail(strict=True, reason="the OBJ/OFF/PLY/.sss readers merge duplicate line edges silently "
+                   "(io._extra_edges keeps the first occurrence), so a file with a duplicate edge runs (exit 0) "
+                   "with no error and no warning; the issue asks for exit 2 naming the edge")
+def test_duplicate_edges_in_a_file_are_refused(tmp_path, capsys):
+    p = write(tmp_path, "dupedge.obj", obj_text(V, F, lines=[(0, 5), (0, 5)]))
+    cli_refuses(tmp_path, capsys, ["solve", str(p)], "dupedge.obj", "duplicate edge")
+
+
+def test_duplicate_faces(tmp_path, capsys):
+    faces = F + [F[2][::-1]]
+    with pytest.raises(MeshError, match=r"faces 2 and 9 are duplicates \(same vertices\); remove one of them"):
+        PolygonMesh.from_faces(V, faces)
+    p = write(tmp_path, "dupface.obj", obj_text(V, faces))
+    cli_refuses(tmp_path, capsys, ["solve", str(p)], "dupface.obj", "faces 2 and 9 are duplicates", "remove one")
+
+
+def test_non_manifold_edge(tmp_path, capsys):
+    Vn = np.vstack([V, [[0.5, 0.5, 1.0]]])
+    faces = F + [[5, 6, 16]]
+    with pytest.raises(MeshError, match=r"edge \(5, 6\) is non-manifold: it is shared by 3 faces \[1, 4, 9\]; an "
+                                        r"edge may border at most two faces"):
+        PolygonMesh.from_faces(Vn, faces)
+    p = write(tmp_path, "nonmanifold.obj", obj_text(Vn, faces))
+    cli_refuses(tmp_path, capsys, ["solve", str(p)], "nonmanifold.obj", "edge (5, 6) is non-manifold",
+                "at most two faces")
+
+
+# ---------------------------------------------------------------------------------------------------- supports
+def two_components():
+    V2 = np.vstack([V, V + [5.0, 0.0, 0.0]])
+    F2 = F + [[a + 16 for a in f] for f in F]
+    return V2, F2
+
+
+def test_component_without_support(tmp_path, capsys):
+    V2, F2 = two_components()
+    net = network(V2, F2, BOUNDARY)
+    with pytest.raises(SupportError, match=r"connected component 1 \(containing vertex 16\) has no support: the "
+                                           r"system would be singular; add a support there"):
+        form_find(net)
+    with pytest.raises(SupportError, match=r"component 1 \(containing vertex 16\) has no fixed vertex.*fix at least"):
+        perfect_laplacian(net.mesh, fixed=BOUNDARY)
+    p = write(tmp_path, "twoparts.obj", obj_text(V2, F2))
+    cli_refuses(tmp_path, capsys, ["solve", str(p), "--supports", "near:0,0,0:0.5"],
+                "connected component 1 (containing vertex 16) has no support", "add a support")
+
+
+def test_no_supports(tmp_path, capsys):
+    with pytest.raises(SupportError, match=r"no supports: the system would be singular; give supports "
+                                           r"\(--supports RULE"):
+        form_find(network(supports=[]))
+    with pytest.raises(SupportError, match=r"the support list is empty; give at least one vertex index"):
+        resolve_supports(PolygonMesh.from_faces(V, F), [])
+    p = write(tmp_path, "nopins.sss", sss_text(V, F))
+    cli_refuses(tmp_path, capsys, ["solve", str(p)], "no supports", "--supports RULE")
+    p = write(tmp_path, "vault.obj", obj_text(V, F))
+    cli_refuses(tmp_path, capsys, ["solve", str(p), "--supports", "below:-5"],
+                "support rule 'below:-5' selects no vertex", "widen the rule")
+
+
+def test_all_vertices_supported(tmp_path, capsys):
+    with pytest.raises(SupportError, match=r"every vertex is supported: nothing to find; free some vertices"):
+        form_find(network(supports=np.arange(16)))
+    with pytest.raises(SupportError, match=r"every vertex is fixed: nothing to solve for; free some vertices"):
+        perfect_laplacian(PolygonMesh.from_faces(V, F), fixed=np.arange(16))
+    p = write(tmp_path, "vault.obj", obj_text(V, F))
+    cli_refuses(tmp_path, capsys, ["solve", str(p), "--supports", "box:-1,-1,-1,2,2,2"],
+                "every vertex is supported", "free some vertices")
+
+
+def test_supports_given_as_unknown_indices(tmp_path, capsys):
+    mesh = PolygonMesh.from_faces(V, F)
+    with pytest.raises(SupportError, match=r"support 99 is not a vertex of the mesh \(valid 0\.\.15\); fix the"):
+        ThrustNetwork(mesh, [0, 99])
+    with pytest.raises(SupportError, match=r"support -1 is not a vertex"):
+        ThrustNetwork(mesh, [-1, 3])
+    with pytest.raises(SupportError, match=r"vertex index 99 is out of range \(the mesh has vertices 0\.\.15; "
+                                           r"indices are 0-based\)"):
+        resolve_supports(mesh, [0, 99])
+    with pytest.raises(SupportError, match=r"fixed vertex 16 does not exist \(valid 0\.\.15\)"):
+        perfect_laplacian(mesh, fixed=[0, 16])
+    p = write(tmp_path, "vault.obj", obj_text(V, F))
+    cli_refuses(tmp_path, capsys, ["solve", str(p), "--supports", "0,3,99"], "vertex index 99 is out of range",
+                "0-based")
+    s = write(tmp_path, "supports.txt", "0\n3\n77\n")
+    cli_refuses(tmp_path, capsys, ["solve", str(p), "--supports", f"file:{s}"], "supports.txt:3:",
+                "vertex index 77 is out of range")
+
+
+# ---------------------------------------------------------------------------------------------------- loads
+@pytest.mark.parametrize("field,value,flag,needle", [
+    ("thickness", -1.0, "--thickness", "thickness must be a finite number >= 0 (m), got -1.0"),
+    ("thickness", np.nan, "--thickness", "thickness must be a finite number >= 0 (m), got nan"),
+    ("thickness", np.inf, "--thickness", "thickness must be a finite number >= 0 (m), got inf"),
+    ("unit_weight", -2.0, "--unit-weight", "unit_weight must be a finite number >= 0, got -2.0"),
+    ("unit_weight", np.inf, "--unit-weight", "unit_weight must be a finite number >= 0, got inf"),
+    ("unit_weight", np.nan, "--unit-weight", "unit_weight must be a finite number >= 0, got nan"),
+    ("live_load", -1.0, "--live-load", "live_load must be a finite number >= 0, got -1.0"),
+])
+def test_negative_or_non_finite_thickness_unit_weight_loads(tmp_path, capsys, field, value, flag, needle):
+    with pytest.raises(LoadError, match=needle.replace("(", r"\(").replace(")", r"\)")):
+        form_find(network(**{field: value}))
+    p = write(tmp_path, "vault.obj", obj_text(V, F))
+    cli_refuses(tmp_path, capsys, ["solve", str(p), flag, str(value)], needle)
+
+
+@pytest.mark.parametrize("value", [-2.0, np.inf, np.nan])
+def test_negative_or_non_finite_point_loads(tmp_path, capsys, value):
+    pl = np.zeros(16)
+    pl[5] = value
+    with pytest.raises(LoadError, match=rf"point_loads at vertex 5 is {value}; loads must be finite and >= 0"):
+        form_find(network(point_loads=pl))
+    with pytest.raises(LoadError, match=r"point_loads has shape \(3,\); give one value per vertex \(16\)"):
+        form_find(network(point_loads=np.ones(3)))
+    if np.isfinite(value):  # a .sss file stores finite loads (non-finite values are a format error)
+        pinned = np.isin(np.arange(16), BOUNDARY)
+        p = write(tmp_path, "loads.sss", sss_text(V, F, loads=pl, pinned=pinned))
+        cli_refuses(tmp_path, capsys, ["solve", str(p)], "loads at vertex 5 is -2.0", "finite and >= 0")
+
+
+def test_zero_total_load(tmp_path, capsys):
+    with pytest.raises(LoadError, match=r"the total load is zero: a thrust network needs a load \(thickness and "
+                                        r"unit weight > 0"):
+        form_find(network(thickness=0.0))
+    p = write(tmp_path, "vault.obj", obj_text(V, F))
+    cli_refuses(tmp_path, capsys, ["solve", str(p), "--unit-weight", "0"], "the total load is zero",
+                "thickness and unit weight > 0")
+
+
+# ---------------------------------------------------------------------------------------------------- options
+def test_unknown_option_names(tmp_path, capsys):
+    net = network()
+    with pytest.raises(OptionError, match=r"unknown option\(s\) bogus for ThrustOptions; valid: accel, backend"):
+        form_find(net, bogus=3)
+    with pytest.raises(OptionError, match=r"unknown option\(s\) frobnicate for PerfectOptions; valid: accel"):
+        perfect_laplacian(net.mesh, frobnicate=True)
+    with pytest.raises(OptionError, match=r"unknown accel 'andersen'; choose one of anderson, none"):
+        form_find(net, accel="andersen")
+    with pytest.raises(OptionError, match=r"unknown method 'newton'; choose update or ipopt"):
+        form_find(net, method="newton")
+    with pytest.raises(OptionError, match=r"unknown solver backend 'mumps'; choose one of auto"):
+        form_find(net, backend="mumps")
+    with pytest.raises(OptionError, match=r"unknown support rule 'outter'.*did you mean 'outer'"):
+        resolve_supports(net.mesh, "outter")
+    p = write(tmp_path, "vault.obj", obj_text(V, F))
+    cli_refuses(tmp_path, capsys, ["solve", str(p), "--bogus", "3"], "unrecognized arguments: --bogus",
+                "formfind --help")
+    cli_refuses(tmp_path, capsys, ["solve", str(p), "--supports", "outter"], "unknown support rule 'outter'",
+                "did you mean 'outer'")
+    cli_refuses(tmp_path, capsys, ["solve", str(p), "--backend", "mumps"], "unknown solver backend 'mumps'")
+
+
+# ---------------------------------------------------------------------------------------------------- files
+FILES = {
+    "truncated.off": ("OFF\n16 9 0\n" + "".join(f"{x!r} {y!r} {z!r}\n" for x, y, z in V[:10].tolist()),
+                      ["truncated.off:12:", "declares 16 vertices but the file has only 10", "truncated"]),
+    "truncated.obj": (obj_text(V, F)[:-7], ["truncated.obj:25:", "face record has 2 vertices"]),
+    "truncated.ply": (b"ply\nformat ascii 1.0\nelement vertex 4\nproperty float x\nproperty float y\n"
+                      b"property float z\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n"
+                      b"0 0 0\n1 0 0\n1 1 0\n", ["truncated.ply:", "vertex"]),
+    "binary.obj": (b"\x00\x01\x02v 1 2 3\n\xff\xfe", ["binary.obj:1:", "binary data", "check the file"]),
+    "binary.ply": (b"ply\nformat binary_little_endian 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
+                   b"property float z\nend_header\n\x00\x00", ["binary.ply:", "byte 115", "truncated"]),
+    "ply-content.off": ("ply\nformat ascii 1.0\nelement vertex 3\n", ["ply-content.off:1:", "not an OFF header",
+                                                                     "starts with 'OFF'"]),
+    "off-content.ply": ("OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n", ["off-content.ply:1:",
+                                                                     "does not start with 'ply'"]),
+    # unknown word records are skipped (as every OBJ reader does): the whole file is the problem, no line
+    "stl-content.obj": ("solid x\nfacet normal 0 0 1\n", ["stl-content.obj:", "contains no vertex records"]),
+    "garbled.sss": ("v 0 0 0 0 1 0\nv 1 0 0 zero 1 0\n", ["garbled.sss:2:", "'zero' is not a number"]),
+}
+
+
+@pytest.mark.parametrize("name", sorted(FILES))
+def test_truncated_binary_or_wrong_format_file(tmp_path, capsys, name):
+    data, needles = FILES[name]
+    p = write(tmp_path, name, data)
+    with pytest.raises(FileFormatError) as info:
+        if name.endswith(".sss"):
+            from formfind.io import read_sss
+            read_sss(p)
+        else:
+            read_mesh(p)
+    msg = str(info.value)
+    assert info.value.path == str(p)
+    for needle in needles:
+        assert needle in msg, (needle, msg)
+    # the line, the byte offset in binary data, or a whole-file problem
+    assert info.value.line is not None or "byte" in msg or "contains no" in msg
+    cli_refuses(tmp_path, capsys, ["solve", str(p)], *needles)
+
+
+# ---------------------------------------------------------------------------------------------------- specs
+SPEC = """name = "my-vault"
+description = "a test spec"
+generator = "pavilion-vault"
+supports = "outer"
+size = 60
+
+[parameters]
+span = 6.0
+rise = 1.5
+
+[loads]
+thickness = 0.1
+unit_weight = 20.0
+"""
+
+
+@pytest.mark.parametrize("edit,needles", [
+    (lambda s: s.replace('generator = "pavilion-vault"\n', ""),
+     ["field 'generator' is missing", "a spec needs name, description, generator"]),
+    (lambda s: s.replace("size = 60", 'size = "big"'), ["field 'size' must be an integer vertex count >= 10",
+                                                       "got"]),
+    (lambda s: s.replace("thickness = 0.1", 'thickness = "thick"'),
+     ["field 'loads.thickness' must be a number (m)", "write e.g. thickness = 0.1"]),
+    (lambda s: s.replace("size = 60", "sise = 60\nsize = 60"), ["field 'sise' is not a spec field",
+                                                                "valid fields"]),
+    (lambda s: s.replace("rise = 1.5", "rise = [1.5]"), ["field 'parameters.rise' must be a number"]),
+    (lambda s: s.replace('supports = "outer"', "supports = 3"), ["field 'supports' must be a support rule"]),
+    (lambda s: s + "oops = = 1\n", ["not valid TOML", "fix the syntax"]),
+], ids=["missing-generator", "size-string", "thickness-string", "unknown-field", "rise-list", "supports-int",
+        "syntax"])
+def test_spec_with_missing_or_mistyped_field(tmp_path, capsys, edit, needles):
+    p = write(tmp_path, "my-vault.toml", edit(SPEC))
+    with pytest.raises(SpecError) as info:
+        load_structure(p)
+    for needle in [str(p)] + needles:
+        assert needle in str(info.value), (needle, str(info.value))
+    cli_refuses(tmp_path, capsys, ["solve", str(p)], "my-vault.toml", *needles)
+
+
+def test_valid_spec_runs(tmp_path):
+    """The spec the bad ones are made from is good: the errors above come from the edits."""
+    p = write(tmp_path, "my-vault.toml", SPEC)
+    assert load_structure(p).mesh.n_vertices >= 30
+    assert main(["solve", str(p), "-o", str(tmp_path / "ok"), "--no-pictures", "--quiet"]) == 0
+
+
+def test_flat_input_without_rise(tmp_path, capsys):
+    flat = V.copy()
+    flat[:, 2] = 0.0
+    with pytest.raises(OptionError, match=r"the input is flat \(a form diagram in plan\): give the target rise "
+                                          r"with --rise H"):
+        form_find(network(flat))
+    with pytest.raises(OptionError, match=r"rise must be a positive number of metres, got -1"):
+        form_find(network(flat), rise=-1.0)
+    p = write(tmp_path, "flat.obj", obj_text(flat, F))
+    cli_refuses(tmp_path, capsys, ["solve", str(p)], "the input is flat", "--rise H")
+    assert main(["solve", str(p), "--rise", "0.3", "-o", str(tmp_path / "ok"), "--no-pictures", "--quiet"]) == 0
+
+
+# ---------------------------------------------------------------------------------------------------- warnings
+def unreferenced_vault():
+    return np.vstack([V, [[3.0, 3.0, 3.0]]]), F
+
+
+def test_unreferenced_vertex_warns_and_stays_inert():
+    Vu, Fu = unreferenced_vault()
+    with pytest.warns(FormfindWarning, match=r"1 unreferenced vertices \(first: 16\) are kept as inert vertices"):
+        mesh = PolygonMesh.from_faces(Vu, Fu)
+    r = form_find(ThrustNetwork(mesh, BOUNDARY), tol=1e-8)
+    assert r.converged and r.residual_max_rel <= 1e-9
+    assert np.array_equal(r.vertices[16], Vu[16]) and r.loads[16] == 0.0 and r.fixed[16]
+    assert not np.any(r.mesh.edges == 16)
+
+
+def test_inconsistent_orientation_is_reoriented_with_a_warning():
+    Fo = [f if k != 4 else f[::-1] for k, f in enumerate(F)]
+    with pytest.warns(FormfindWarning, match=r"faces were inconsistently oriented; 1 faces re-oriented "
+                                             r"\(first: face 4\)"):
+        mesh = PolygonMesh.from_faces(V, Fo)
+    he = mesh.halfedges
+    assert len({tuple(h) for h in he.tolist()}) == len(he)  # every directed half-edge once: consistent
+    with pytest.raises(MeshError, match=r"inconsistently oriented; re-orient them"):
+        PolygonMesh.from_faces(V, Fo, fix_orientation=False)
+    ref = form_find(network(), tol=1e-8)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", FormfindWarning)
+        r = form_find(ThrustNetwork(PolygonMesh.from_faces(V, Fo), BOUNDARY), tol=1e-8)
+    assert r.converged and np.allclose(r.vertices, ref.vertices, atol=1e-9)
+
+
+@pytest.mark.xfail(strict=True, reason="mesh-validation warnings (unreferenced vertices, re-oriented faces) are "
+                   "Python warnings only: PolygonMesh keeps no record of them and neither form_find nor the CLI "
+                   "collects them, so result.json 'warnings' and report.html do not list them")
+@pytest.mark.parametrize("kind", ["unreferenced", "re-oriented"])
+def test_mesh_warnings_reach_result_json_and_report(tmp_path, kind):
+    if kind == "unreferenced":
+        Vw, Fw = unreferenced_vault()
+    else:
+        Vw, Fw = V, [f if k != 4 else f[::-1] for k, f in enumerate(F)]
+    p = write(tmp_path, "warned.obj", obj_text(Vw, Fw))
+    out = tmp_path / "out"
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", FormfindWarning)
+        assert main(["solve", str(p), "-o", str(out), "--no-pictures", "--quiet"]) == 0
+    res = json.loads((out / "result.json").read_text())
+    assert any(kind in w for w in res["warnings"]), res["warnings"]
+    assert kind in (out / "report.html").read_text()
+
+
+def l_shaped_plan():
+    """A planar L-shaped quad mesh (non-convex fixed boundary), interior vertices jittered."""
+    n = 5
+    P = np.array([[x, y, 0.0] for x in np.linspace(0, 2, n) for y in np.linspace(0, 2, n)])
+    quads = [[i * n + j, (i + 1) * n + j, (i + 1) * n + j + 1, i * n + j + 1]
+             for i in range(n - 1) for j in range(n - 1) if not (i >= 2 and j >= 2)]
+    used = np.unique(np.concatenate(quads))
+    remap = -np.ones(n * n, dtype=np.int64)
+    remap[used] = np.arange(len(used))
+    mesh = PolygonMesh.from_faces(P[used], [remap[q] for q in quads])
+    inner = ~mesh.boundary_vertex_mask
+    Q = mesh.vertices.copy()
+    Q[inner, :2] += np.random.default_rng(0).uniform(-0.1, 0.1, (int(inner.sum()), 2))
+    return mesh.with_vertices(Q)
+
+
+def test_planar_method_records_flips():
+    """Today's behaviour: the planar perfect Laplacian records flipped and degenerate faces (none here)."""
+    r = perfect_laplacian(l_shaped_plan(), tol=1e-9)
+    assert r.planar and r.converged
+    assert r.extra["flipped_faces"] == [] and r.extra["degenerate_faces"] == []
+    assert r.summary()["flipped_faces"] == []
+
+
+@pytest.mark.xfail(strict=True, reason="perfect_laplacian warns about a non-convex boundary only when a face "
+                   "actually flips; a non-convex fixed boundary (Tutte's guarantee void) gives no warning")
+def test_planar_method_warns_about_a_non_convex_fixed_boundary(tmp_path):
+    mesh = l_shaped_plan()
+    r = perfect_laplacian(mesh, tol=1e-9)
+    assert any("convex" in w for w in r.warnings), r.warnings
+    p = write(tmp_path, "L.obj", obj_text(mesh.vertices, [f.tolist() for f in mesh.faces]))
+    out = tmp_path / "out"
+    assert main(["perfect", str(p), "-o", str(out), "--no-pictures", "--quiet"]) == 0
+    assert any("convex" in w for w in json.loads((out / "result.json").read_text())["warnings"])
