@@ -365,7 +365,7 @@ def iterate_weights(evaluate: Callable[[np.ndarray], Evaluation], u0: np.ndarray
                        f"<= tol {options.tol:g}")
             break
         spread = float(u.max() - np.median(u))
-        if options.detect_divergence and spread > MAX_LOG_SPREAD:
+        if options.detect_divergence and spread > MAX_LOG_SPREAD and _max_weight_growing(hist["max_weight"]):
             status = "diverged"
             diverged_edges = np.flatnonzero(u > float(u.max()) - 1.0)
             message = (f"no equilibrium with finite forces: at iteration {k} the largest force density is "

@@ -467,7 +467,7 @@ def read_obj(path, units: str = "m", validate: bool = True) -> PolygonMesh:
             seg_line = np.repeat(np.asarray(l_line, dtype=np.int64), ldegs)[:-1][keep]
             raise FileFormatError(path, f"line record joins vertex {int(lines[r, 0]) + 1} to itself; remove the "
                                         f"repeated index", line=int(seg_line[r]))
-        lines = _extra_edges(offsets, idx, lines)
+        lines = _extra_edges(offsets, idx, lines, path)
     else:
         lines = np.zeros((0, 2), dtype=np.int64)
     if offsets[-1] == 0 and len(lines) == 0 and validate:
@@ -594,7 +594,7 @@ def read_off(path, units: str = "m", validate: bool = True) -> PolygonMesh:
     _check_degrees(path, fdeg_f, fline_f)
     offsets = np.zeros(len(fdeg_f) + 1, dtype=np.int64)
     np.cumsum(fdeg_f, out=offsets[1:])
-    lines = _extra_edges(offsets, idx, lines)
+    lines = _extra_edges(offsets, idx, lines, path)
     return _build(path, vertices, offsets, idx, lines, validate)
 
 
@@ -996,7 +996,7 @@ def read_ply(path, units: str = "m", validate: bool = True) -> PolygonMesh:
             r = int(np.flatnonzero(e[:, 0] == e[:, 1])[0])
             raise FileFormatError(path, f"edge {r} joins vertex {int(e[r, 0])} to itself; remove it",
                                   line=None if elines is None else int(elines[r]))
-        lines = _extra_edges(offsets, idx, e)
+        lines = _extra_edges(offsets, idx, e, path)
     if nf == 0 and len(lines) == 0 and validate:
         raise FileFormatError(path, "contains vertices but no faces or edges; give a 'face' element")
     return _build(path, vertices, offsets, idx, lines, validate)
@@ -1012,8 +1012,12 @@ def _face_edge_keys(offsets: np.ndarray, idx: np.ndarray, nv: int) -> np.ndarray
     return np.unique(np.minimum(a, b) * nv + np.maximum(a, b))
 
 
-def _extra_edges(offsets: np.ndarray, idx: np.ndarray, edges: np.ndarray) -> np.ndarray:
-    """The edges (canonical, unique, first-occurrence order) that are not edges of the faces."""
+def _extra_edges(offsets: np.ndarray, idx: np.ndarray, edges: np.ndarray, path=None) -> np.ndarray:
+    """The edges (canonical, first-occurrence order) that are not edges of the faces.
+
+    Edge records that repeat a face edge are dropped (exporters write every edge of a mesh as a line). An edge
+    given twice that belongs to no face is a duplicate edge: :class:`FileFormatError` naming it.
+    """
     if edges.size == 0:
         return np.zeros((0, 2), dtype=np.int64)
     nv = int(max(edges.max(), idx.max() if idx.size else 0)) + 1
@@ -1021,10 +1025,15 @@ def _extra_edges(offsets: np.ndarray, idx: np.ndarray, edges: np.ndarray) -> np.
     keys = e[:, 0] * nv + e[:, 1]
     fkeys = _face_edge_keys(offsets, idx, nv)
     new = ~np.isin(keys, fkeys) & (e[:, 0] != e[:, 1])
-    _, first = np.unique(keys, return_index=True)
+    uniq, first, counts = np.unique(keys[new], return_index=True, return_counts=True)
+    if np.any(counts > 1):
+        i, j = e[new][first[np.flatnonzero(counts > 1)[0]]].tolist()
+        raise FileFormatError(path if path is not None else "<edges>",
+                              f"edge ({i}, {j}) is given twice (0-based vertex indices); remove the duplicate "
+                              f"edge record")
     keep = np.zeros(len(e), dtype=bool)
-    keep[first] = True
-    return e[new & keep]
+    keep[np.flatnonzero(new)[first]] = True
+    return e[keep]
 
 
 # ====================================================================================================== .sss
@@ -1188,7 +1197,7 @@ def read_sss(path, units: str = "m", validate: bool = True) -> SSSNetwork:
             raise FileFormatError(path, f"edge record joins vertex {int(e[r, 0])} to itself; remove it",
                                   line=int(e_line[r]))
     e = np.sort(e, axis=1) if e.size else np.zeros((0, 2), dtype=np.int64)
-    lines = _extra_edges(offsets, idx, e)
+    lines = _extra_edges(offsets, idx, e, path)
     if len(degs) == 0 and len(lines) == 0 and validate:
         raise FileFormatError(path, "contains vertices but no 'f' faces or 'e' edges; give the network's faces")
     mesh = _build(path, vertices, offsets, idx, lines, validate)

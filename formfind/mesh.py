@@ -75,6 +75,7 @@ class PolygonMesh:
     face_offsets: np.ndarray
     face_indices: np.ndarray
     lines: np.ndarray = field(default_factory=lambda: np.zeros((0, 2), dtype=np.int64))
+    validation_warnings: tuple = ()
 
     def __post_init__(self):
         v = np.asarray(self.vertices, dtype=np.float64)
@@ -128,7 +129,7 @@ class PolygonMesh:
         v = np.asarray(vertices, dtype=np.float64)
         if v.shape != self.vertices.shape:
             raise MeshError(f"new vertices have shape {v.shape}, expected {self.vertices.shape}")
-        return PolygonMesh(v, self.face_offsets, self.face_indices, self.lines)
+        return PolygonMesh(v, self.face_offsets, self.face_indices, self.lines, self.validation_warnings)
 
     # ------------------------------------------------------------------ basic sizes
     @property
@@ -428,6 +429,7 @@ class PolygonMesh:
             raise MeshError(f"edge ({i}, {j}) is non-manifold: it is shared by {int(cnt[k])} faces {faces}; "
                             f"an edge may border at most two faces")
         mesh = self
+        notes: list[str] = []
         # orientation
         if idx.size:
             he = self.halfedges
@@ -435,11 +437,20 @@ class PolygonMesh:
             if np.any(directed > 1):
                 if not fix_orientation:
                     raise MeshError("faces are inconsistently oriented; re-orient them or pass fix_orientation")
-                mesh = self._reoriented()
+                with warnings.catch_warnings(record=True) as caught:
+                    warnings.simplefilter("always")
+                    mesh = self._reoriented()
+                for w in caught:
+                    notes.append(str(w.message))
+                    warnings.warn(str(w.message), FormfindWarning, stacklevel=3)
         unref = ~mesh.referenced
         if unref.any():
-            warnings.warn(f"{int(unref.sum())} unreferenced vertices (first: {int(np.flatnonzero(unref)[0])}) "
-                          f"are kept as inert vertices", FormfindWarning, stacklevel=3)
+            msg = (f"{int(unref.sum())} unreferenced vertices (first: {int(np.flatnonzero(unref)[0])}) "
+                   f"are kept as inert vertices")
+            notes.append(msg)
+            warnings.warn(msg, FormfindWarning, stacklevel=3)
+        # the warnings travel with the mesh into every result (result.json, report.html)
+        object.__setattr__(mesh, "validation_warnings", tuple(self.validation_warnings) + tuple(notes))
         return mesh
 
     def _reoriented(self) -> "PolygonMesh":

@@ -204,6 +204,34 @@ def existence_lp(mesh: PolygonMesh, fixed: np.ndarray, target: np.ndarray | None
     return {"verdict": "nonnegative", "min_weight": tmin, "zero_edges": zero.tolist()}
 
 
+def _nonconvex_fixed_loops(mesh: PolygonMesh, fixed: np.ndarray) -> list[str]:
+    """Warnings for fixed boundary loops that are not convex in their plane (Tutte's guarantee is then void)."""
+    out = []
+    v = mesh.vertices
+    c = v[mesh.referenced] - v[mesh.referenced].mean(axis=0)
+    basis = np.linalg.svd(c, full_matrices=False)[2][:2]
+    for loop in mesh.boundary_loops:
+        if len(loop) < 4 or not fixed[loop].all():
+            continue
+        p = v[loop] @ basis.T
+        a = np.roll(p, -1, axis=0) - p
+        b = np.roll(a, -1, axis=0)
+        turn = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+        scale = np.linalg.norm(a, axis=1) * np.linalg.norm(b, axis=1)
+        sign = np.sign(_shoelace2(p))
+        reflex = np.flatnonzero(turn * sign < -1e-12 * scale)
+        if reflex.size:
+            vtx = int(loop[(reflex[0] + 1) % len(loop)])
+            out.append(f"the fixed boundary loop through vertex {vtx} is not convex ({reflex.size} reflex "
+                       f"vertices, first {vtx}): Tutte's guarantee against flipped faces is void; flips are "
+                       f"checked and reported")
+    return out
+
+
+def _shoelace2(p: np.ndarray) -> float:
+    return 0.5 * float(np.dot(p[:, 0], np.roll(p[:, 1], -1)) - np.dot(np.roll(p[:, 0], -1), p[:, 1]))
+
+
 def _default_fixed(mesh: PolygonMesh) -> np.ndarray:
     fixed = mesh.boundary_vertex_mask.copy()
     if not fixed.any():
@@ -352,7 +380,9 @@ def perfect_laplacian(mesh: PolygonMesh, fixed=None, rhs="auto", w0=None, option
                                      w_max=1.0 if not np.any(g) else 1e6)
         except Exception as exc:  # the LP is a report, never a reason to lose the result
             existence = {"verdict": None, "min_weight": None, "zero_edges": [], "error": str(exc)}
-    warnings_ = []
+    warnings_ = list(mesh.validation_warnings)
+    if planar:
+        warnings_ += _nonconvex_fixed_loops(mesh, fixed_mask)
     extra = {"backend": system.backend_name, "rejected_steps": outcome.rejected_steps,
              "timings": {k: float(v) for k, v in system.timings.items()}}
     if planar:

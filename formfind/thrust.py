@@ -217,11 +217,11 @@ def form_find(network: ThrustNetwork, options: ThrustOptions | None = None, call
     flat = z_span <= 1e-12 * max(diag, 1e-300)
     if flat and opts.rise is None:
         raise OptionError("the input is flat (a form diagram in plan): give the target rise with --rise H (m)")
-    warnings_ = []
+    warnings_ = list(mesh.validation_warnings)
     if opts.fixed_plan:
         return _fixed_plan(network, opts, t0, loads0, flat)
     if flat:
-        return _flat_moving_plan(network, opts, t0, loads0, callback)
+        return _flat_moving_plan(network, opts, t0, loads0, callback, w0)
 
     system = LaplacianSystem(n, mesh.edges, supp, inert=~mesh.referenced, backend=opts.backend)
     active = system.active
@@ -348,12 +348,12 @@ def _result_from_state(network, opts, t0, x, w, loads, held, status, message, it
                         loads=loads, supports=network.supports)
 
 
-def _flat_moving_plan(network, opts, t0, loads, callback):
+def _flat_moving_plan(network, opts, t0, loads, callback, w0=None):
     """Flat input: planar perfect Laplacian on the plan (supports fixed), then the vertical solve at the rise."""
     mesh = network.mesh
     supp = network.support_mask
     plan_mesh = mesh.with_vertices(np.column_stack([mesh.vertices[:, :2], np.zeros(mesh.n_vertices)]))
-    pres = perfect_laplacian(plan_mesh, fixed=supp, rhs="zero", normalise=True,
+    pres = perfect_laplacian(plan_mesh, fixed=supp, rhs="zero", normalise=True, w0=w0,
                              options=PerfectOptions(tol=opts.tol, max_iters=opts.max_iters, accel=opts.accel,
                                                     memory=opts.memory, weight_floor=opts.weight_floor,
                                                     time_limit=opts.time_limit, backend=opts.backend,

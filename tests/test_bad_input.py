@@ -163,9 +163,6 @@ def test_duplicate_edges():
         PolygonMesh.from_faces(V, F, lines=[[0, 1]])
 
 
-@pytest.mark.xfail(strict=True, reason="the OBJ/OFF/PLY/.sss readers merge duplicate line edges silently "
-                   "(io._extra_edges keeps the first occurrence), so a file with a duplicate edge runs (exit 0) "
-                   "with no error and no warning; the issue asks for exit 2 naming the edge")
 def test_duplicate_edges_in_a_file_are_refused(tmp_path, capsys):
     p = write(tmp_path, "dupedge.obj", obj_text(V, F, lines=[(0, 5), (0, 5)]))
     cli_refuses(tmp_path, capsys, ["solve", str(p)], "dupedge.obj", "duplicate edge")
@@ -446,9 +443,6 @@ def test_inconsistent_orientation_is_reoriented_with_a_warning():
     assert r.converged and np.allclose(r.vertices, ref.vertices, atol=1e-9)
 
 
-@pytest.mark.xfail(strict=True, reason="mesh-validation warnings (unreferenced vertices, re-oriented faces) are "
-                   "Python warnings only: PolygonMesh keeps no record of them and neither form_find nor the CLI "
-                   "collects them, so result.json 'warnings' and report.html do not list them")
 @pytest.mark.parametrize("kind", ["unreferenced", "re-oriented"])
 def test_mesh_warnings_reach_result_json_and_report(tmp_path, kind):
     if kind == "unreferenced":
@@ -489,8 +483,6 @@ def test_planar_method_records_flips():
     assert r.summary()["flipped_faces"] == []
 
 
-@pytest.mark.xfail(strict=True, reason="perfect_laplacian warns about a non-convex boundary only when a face "
-                   "actually flips; a non-convex fixed boundary (Tutte's guarantee void) gives no warning")
 def test_planar_method_warns_about_a_non_convex_fixed_boundary(tmp_path):
     mesh = l_shaped_plan()
     r = perfect_laplacian(mesh, tol=1e-9)

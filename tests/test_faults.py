@@ -178,10 +178,6 @@ def test_extreme_start_weights_are_detected(vault):
         form_find(vault, w0=w0)
 
 
-@pytest.mark.xfail(strict=True, reason="starting from weights of 1e-300 on every other active edge (underflowing "
-                   "weights), the run reports status 'diverged' - 'no equilibrium with "
-                   "finite forces' - for a vault that converges from w = 1; the divergence test mistakes the "
-                   "start's spread of weights for growth")
 def test_tiny_start_weights_do_not_fake_a_divergence(vault):
     r1 = form_find(vault, tol=1e-8)
     assert r1.converged
@@ -307,8 +303,6 @@ def test_resume_with_another_mesh_is_refused(tmp_path, capsys):
     assert code == 2 and "resume with the same input" in err and not (tmp_path / "x").exists()
 
 
-@pytest.mark.xfail(strict=True, reason="form_find ignores w0 for flat input (thrust._flat_moving_plan is not "
-                   "passed w0), so a resumed flat run starts again from w = 1")
 def test_resume_of_a_flat_input_starts_from_the_saved_weights():
     rng = np.random.default_rng(3)
     n = 7

@@ -166,9 +166,12 @@ f -5/1 -2 -1//3 -4/2/1
 
 def test_line_records_repeating_face_edges_are_dropped(tmp_path):
     # exporters often write every edge as an 'l' record besides the faces
-    text = TRI_OBJ + "v 1 1 1\nl 1 2\nl 2 1 3\nl 3 4\nl 4 3\n"
+    text = TRI_OBJ + "v 1 1 1\nl 1 2\nl 2 1 3\nl 3 4\n"
     m = read_obj(write(tmp_path, "all.obj", text))
     assert m.lines.tolist() == [[2, 3]]
+    # an edge of no face given twice is a duplicate edge (issue 8): refused, naming the edge
+    with pytest.raises(FileFormatError, match=r"edge \(2, 3\) is given twice"):
+        read_obj(write(tmp_path, "dup.obj", text + "l 4 3\n"))
     off = TRI_OFF.replace("3 1 0", "4 3 0").replace("3 0 1 2\n", "1 1 1\n3 0 1 2\n2 1 0\n2 2 3\n")
     m = read_off(write(tmp_path, "all.off", off))
     assert m.lines.tolist() == [[2, 3]] and m.n_faces == 1
