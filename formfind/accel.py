@@ -236,7 +236,10 @@ def iterate_weights(evaluate: Callable[[np.ndarray], Evaluation], u0: np.ndarray
             # least squares min |r - dR^T gamma| through the small Gram matrix (k-1 x k-1), Tikhonov-regularised
             # least squares min |r - dR^T gamma| over the edges above the floor (floored edges sit at a bound)
             alive = u > float(u.max()) + np.log(options.weight_floor) + 1e-9
-            gamma, *_ = np.linalg.lstsq(dR[:, alive].T, r[alive], rcond=1e-10)
+            if alive.all():   # the common case: no masked copy of the history
+                gamma, *_ = np.linalg.lstsq(dR.T, r, rcond=1e-10)
+            else:
+                gamma, *_ = np.linalg.lstsq(dR[:, alive].T, r[alive], rcond=1e-10)
             cand = g - gamma @ dG
             if np.isfinite(cand).all():
                 step = np.clip(cand - u, -options.max_log_step, options.max_log_step)

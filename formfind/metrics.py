@@ -93,13 +93,21 @@ class ResidualEvaluator:
         w = np.asarray(w, dtype=np.float64)
         if not (np.isfinite(x).all() and np.isfinite(w).all()):
             return float("inf")
-        ev = (x[self.edges[:, 1]] - x[self.edges[:, 0]]) * w[:, None]
-        lap = self._D @ ev
+        e = x[self.edges[:, 1]] - x[self.edges[:, 0]]
+        return self.from_edge_vectors(e, np.sqrt(np.einsum("ij,ij->i", e, e)), w, target)
+
+    def from_edge_vectors(self, e: np.ndarray, length: np.ndarray, w: np.ndarray, target: np.ndarray) -> float:
+        """The same residual from precomputed edge vectors ``e = x_j - x_i`` (m, 3) and their lengths (m,)
+        (a solver that already has them for eq. 8 saves a gather and a norm per iteration)."""
+        if self.free.size == 0:
+            return 0.0
+        if not (np.isfinite(e).all() and np.isfinite(w).all()):
+            return float("inf")
+        lap = self._D @ (e * w[:, None])
         tf = np.asarray(target, dtype=np.float64)[self.free]
         d = lap - tf
         r = np.sqrt(np.einsum("ij,ij->i", d, d))
-        scale = np.maximum(np.sqrt(np.einsum("ij,ij->i", tf, tf)),
-                           self._absD @ np.sqrt(np.einsum("ij,ij->i", ev, ev)))
+        scale = np.maximum(np.sqrt(np.einsum("ij,ij->i", tf, tf)), self._absD @ (np.abs(w) * length))
         with np.errstate(divide="ignore", invalid="ignore"):
             rel = np.where(scale > 0, r / np.where(scale > 0, scale, 1.0), np.where(r > 0, np.inf, 0.0))
         return float(rel.max())

@@ -340,7 +340,7 @@ def perfect_laplacian(mesh: PolygonMesh, fixed=None, rhs="auto", w0=None, option
         w[active] = wa
         return w
 
-    residual = metrics.ResidualEvaluator(mesh.edges, n, free)
+    residual = metrics.ResidualEvaluator(edges_act, n, free)   # inactive edges carry no force
 
     def evaluate(u):
         w = np.exp(u)
@@ -349,10 +349,10 @@ def perfect_laplacian(mesh: PolygonMesh, fixed=None, rhs="auto", w0=None, option
         system.factor(full_w(w))
         x = system.solve(x_hat, g)
         ev_vec = x[edges_act[:, 1]] - x[edges_act[:, 0]]
-        length = np.linalg.norm(ev_vec, axis=1)
+        length = np.sqrt(np.einsum("ij,ij->i", ev_vec, ev_vec))
         if np.any(length <= 0) or not np.isfinite(length).all():
             raise NumericalBreakdown("an edge collapsed to zero length")
-        res = residual(x, full_w(w), g)
+        res = residual.from_edge_vectors(ev_vec, length, w, g)
         return Evaluation(x=x, w=w, f=np.log(length / len_hat), residual=res)
 
     if w0 is None:

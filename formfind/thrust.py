@@ -235,7 +235,7 @@ def form_find(network: ThrustNetwork, options: ThrustOptions | None = None, call
         w[active] = wa
         return w
 
-    residual = metrics.ResidualEvaluator(mesh.edges, n, free)
+    residual = metrics.ResidualEvaluator(edges_act, n, free)   # inactive edges carry no force
 
     def evaluate(u):
         w = np.exp(u)
@@ -256,11 +256,11 @@ def form_find(network: ThrustNetwork, options: ThrustOptions | None = None, call
         w_used = w / t
         target = np.zeros((n, 3))
         target[free_idx, 2] = -F[free_idx]
-        res = residual(x, full_w(w_used), target)
         d = x[edges_act[:, 1]] - x[edges_act[:, 0]]
-        length = np.linalg.norm(d, axis=1)
+        length = np.sqrt(np.einsum("ij,ij->i", d, d))
         if np.any(length <= 0):
             raise NumericalBreakdown("an edge collapsed to zero length")
+        res = residual.from_edge_vectors(d, length, w_used, target)
         state["t"] = t
         return Evaluation(x=x, w=w_used, f=np.log(length / len_hat), residual=res,
                           extra={"loads": F, "target": target})
