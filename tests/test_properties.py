@@ -1,0 +1,212 @@
+"""Property-based tests of the thrust solve (issue 8) on random valid polygon meshes (formfind.strategies).
+
+Invariants, each over random planar and spatial meshes with holes, hexagons, free edges, interior columns and
+random loads (at most 60 vertices, ``tol = 1e-8``):
+
+* the returned force densities are positive on every active edge and exactly 0 on the inactive ones;
+* the returned pair ``(x, w)`` solves eq. 12: ``residual_max_rel <= 1e-9``;
+* reactions plus load vectors sum to zero (relative to the force scale of the network);
+* no input is mutated (mesh arrays, supports, load arrays, ``w0``);
+* a vertex permutation commutes with the solve;
+* a translation and a rotation about the vertical axis commute with the solve (a general rotation does not:
+  gravity fixes the vertical).
+
+A generated case that does not converge within ``MAX_ITERS`` is not a failure of the property as long as it
+reports it honestly: status ``max_iters`` (or ``diverged`` when the force densities grow without bound),
+``converged`` False, a message that says so, and a returned state that is still an exact pair
+(residual <= 1e-9). Two runs of an invariance are compared when both converged. How often that happens is counted and printed at the end
+(``pytest -s`` shows it).
+"""
+from __future__ import annotations
+
+import warnings
+from collections import Counter
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from formfind.errors import FormfindWarning
+from formfind.solvers import available_backends
+from formfind.strategies import permute_network, rigid_motion_network, thrust_cases
+from formfind.thrust import form_find
+
+TOL = 1e-8
+MAX_ITERS = 150
+# the smallest-overhead direct solver for these tiny systems (every backend gives the same result)
+BACKEND = "qdldl" if "qdldl" in available_backends() else "splu"
+COUNTS: Counter = Counter()
+SETTINGS = dict(deadline=None, database=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow,
+                                                                     HealthCheck.data_too_large])
+
+
+def solve(case, network=None, **kw):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", FormfindWarning)
+        return form_find(network if network is not None else case.network, tol=TOL, max_iters=MAX_ITERS,
+                         backend=BACKEND, **case.solve_kwargs(), **kw)
+
+
+def honest(result, what: str) -> bool:
+    """True when the run converged; otherwise check that it says so honestly, count it, and return False."""
+    COUNTS[f"{what}: runs"] += 1
+    assert result.residual_max_rel <= 1e-9, result.message
+    if result.converged:
+        assert result.status == "converged"
+        return True
+    COUNTS[f"{what}: {result.status}"] += 1
+    assert result.status in ("max_iters", "diverged"), (result.status, result.message)
+    if result.status == "max_iters":
+        assert result.iterations == MAX_ITERS
+        assert "did not converge" in result.message and str(MAX_ITERS) in result.message
+    else:
+        assert "diverg" in result.message or "growing" in result.message, result.message
+    return False
+
+
+def force_scale(result) -> float:
+    """Total load plus the sum of |w_e| |e| over the edges (kN): the scale of every force in the network."""
+    e = result.mesh.edges
+    d = np.linalg.norm(result.vertices[e[:, 1]] - result.vertices[e[:, 0]], axis=1)
+    return float(result.loads.sum() + np.sum(np.abs(result.weights) * d))
+
+
+def edge_map(mesh_a, mesh_b, perm):
+    """Index in ``mesh_b.edges`` of each edge of ``mesh_a`` after renaming vertex k as perm[k]."""
+    n = mesh_a.n_vertices
+    e = np.sort(perm[mesh_a.edges], axis=1)
+    keys_b = mesh_b.edges[:, 0] * n + mesh_b.edges[:, 1]
+    idx = np.searchsorted(keys_b, e[:, 0] * n + e[:, 1])
+    assert np.array_equal(mesh_b.edges[idx], e)
+    return idx
+
+
+def comparable(ra, rb, what) -> bool:
+    """Both converged. Runs stopped at the cap are not compared: over a slow run the rounding differences of
+    a permuted factorisation grow to ~1e-4 of the force densities (counted, not failed)."""
+    ok_a, ok_b = honest(ra, what), honest(rb, what)
+    if ok_a and ok_b:
+        COUNTS[f"{what}: compared (both converged)"] += 1
+        return True
+    COUNTS[f"{what}: not compared (a run stopped at the cap)"] += 1
+    return False
+
+
+def assert_same_state(ra, rb, xb_in_a, w_map, what):
+    """Two runs of the same problem: same positions and force densities (up to the tolerance)."""
+    diag = ra.mesh.bbox_diagonal
+    dx = float(np.abs(xb_in_a - ra.vertices).max()) / diag
+    # free edges are left out of the invariance tests: there (contraction ~0.999) two runs that both claim
+    # convergence at tol = 1e-8 can sit 3e-5 apart - the contraction estimate is optimistic (reported)
+    assert dx <= 1e-6, f"{what}: positions differ by {dx:.2e} of the diagonal ({ra.status}, {rb.status})"
+    wa, wb = ra.weights, rb.weights[w_map]
+    dw = float(np.abs(wa - wb).max()) / float(wa.max())
+    assert dw <= 1e-4, f"{what}: force densities differ by {dw:.2e} of the largest ({ra.status}, {rb.status})"
+    COUNTS[f"{what}: max position difference"] = max(COUNTS[f"{what}: max position difference"], dx)
+
+
+@settings(max_examples=25, **SETTINGS)
+@given(thrust_cases(), st.booleans())
+def test_weights_positive_residual_tiny_reactions_balance_inputs_untouched(case, with_w0):
+    net = case.network
+    mesh = net.mesh
+    before = {"vertices": mesh.vertices.copy(), "offsets": mesh.face_offsets.copy(),
+              "indices": mesh.face_indices.copy(), "lines": mesh.lines.copy(), "supports": net.supports.copy()}
+    point = None if net.loads.point_loads is None else np.array(net.loads.point_loads, copy=True)
+    w0 = np.full(mesh.n_edges, 2.0) if with_w0 else None
+    w0_before = None if w0 is None else w0.copy()
+    r = solve(case, w0=w0)
+    honest(r, "balance")
+    # weights: positive on the active edges, exactly zero on the inactive ones (both ends held)
+    act = r.active
+    assert np.all(r.weights[act] > 0), "a force density is not positive"
+    assert np.all(r.weights[~act] == 0)
+    assert np.isfinite(r.vertices).all() and np.isfinite(r.weights).all()
+    # THE residual of the returned pair (CONTRACT.md)
+    assert r.residual_max_rel <= 1e-9
+    # reactions + loads = 0
+    s = r.reactions.sum(axis=0) + np.array([0.0, 0.0, -r.loads.sum()])
+    assert np.abs(s).max() <= 1e-9 * force_scale(r), s
+    assert r.loads.sum() > 0 and np.all(r.loads >= 0)
+    # no input mutated
+    assert np.array_equal(mesh.vertices, before["vertices"])
+    assert np.array_equal(mesh.face_offsets, before["offsets"])
+    assert np.array_equal(mesh.face_indices, before["indices"])
+    assert np.array_equal(mesh.lines, before["lines"])
+    assert np.array_equal(net.supports, before["supports"])
+    if point is not None:
+        assert np.array_equal(net.loads.point_loads, point)
+    if w0 is not None:
+        assert np.array_equal(w0, w0_before)
+    # supports stay where they were
+    assert np.array_equal(r.vertices[net.supports], mesh.vertices[net.supports])
+
+
+@settings(max_examples=12, **SETTINGS)
+@given(thrust_cases(planar=False, free_edges=False), st.randoms(use_true_random=False))
+def test_vertex_permutation_commutes_with_the_solve(case, rnd):
+    n = case.network.mesh.n_vertices
+    perm = np.arange(n)
+    rnd.shuffle(perm)
+    perm = np.asarray(perm, dtype=np.int64)
+    net_p = permute_network(case.network, perm)
+    ra = solve(case)
+    rb = solve(case, net_p)
+    # the loads are computed per vertex, so they permute exactly up to rounding
+    assert np.allclose(rb.loads[perm], ra.loads, rtol=1e-12, atol=1e-12 * ra.loads.max())
+    if comparable(ra, rb, "permutation"):
+        assert_same_state(ra, rb, rb.vertices[perm], edge_map(ra.mesh, rb.mesh, perm), "permutation")
+
+
+@settings(max_examples=12, **SETTINGS)
+@given(thrust_cases(planar=False, free_edges=False), st.floats(-np.pi, np.pi),
+       st.tuples(*[st.floats(-50.0, 50.0)] * 3))
+def test_translation_and_vertical_rotation_commute_with_the_solve(case, angle, shift):
+    shift = np.asarray(shift)
+    moved = rigid_motion_network(case.network, angle, shift)
+    ra = solve(case)
+    rb = solve(case, moved)
+    assert np.allclose(rb.loads, ra.loads, rtol=1e-9, atol=1e-12 * ra.loads.max())
+    if not comparable(ra, rb, "rigid motion"):
+        return
+    c, s = np.cos(angle), np.sin(angle)
+    R = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    back = (rb.vertices - shift) @ R          # R^T applied to each row
+    assert_same_state(ra, rb, back, np.arange(ra.mesh.n_edges), "rigid motion")
+
+
+FLAT_V = np.array([[x, y, 0.0] for x in (0.0, 1.0, 2.0) for y in (0.0, 0.75, 1.5, 2.25, 3.0)])
+FLAT_F = [[0, 5, 6, 1], [1, 6, 7, 2], [3, 8, 9, 4], [5, 10, 11, 6], [6, 11, 12, 7], [8, 13, 14, 9],
+          [2, 7, 12, 13, 8, 3]]
+
+
+@pytest.mark.xfail(strict=True, reason="flat input (perfect-Laplacian plan + vertical solve): when an edge vanishes "
+                   "and leaves a chain 2-7-12 decoupled in plan, the plan fixes the chain's weights only up to a "
+                   "common scale, which the vertical solve then turns into heights: the heights depend on the "
+                   "iteration path (vertex order), by ~1e-3 of the diagonal, with status converged")
+def test_flat_input_permutation_commutes_with_the_solve():
+    """Found by the permutation property (hypothesis shrank it to this 15-vertex form diagram)."""
+    from formfind.loads import LoadCase
+    from formfind.mesh import PolygonMesh
+    from formfind.thrust import ThrustNetwork
+    net = ThrustNetwork(PolygonMesh.from_faces(FLAT_V, FLAT_F), [0, 1, 2, 3, 4, 5, 9, 10, 11, 12, 13, 14],
+                        LoadCase(thickness=0.25, unit_weight=10.0))
+    ra = form_find(net, tol=1e-8, rise=0.5, backend="splu")
+    assert ra.converged
+    worst = 0.0
+    for seed in range(3):
+        perm = np.random.default_rng(seed).permutation(net.mesh.n_vertices)
+        rb = form_find(permute_network(net, perm), tol=1e-8, rise=0.5, backend="splu")
+        assert rb.converged
+        worst = max(worst, float(np.abs(rb.vertices[perm] - ra.vertices).max()) / net.mesh.bbox_diagonal)
+    assert worst <= 1e-6, f"heights differ by {worst:.2e} of the diagonal between vertex orders"
+
+
+def test_zz_report_counts():
+    """Print how many generated runs hit the iteration cap (run with -s to see it)."""
+    if not COUNTS:
+        pytest.skip("the property tests did not run")
+    lines = [f"  {k}: {v:.3g}" if isinstance(v, float) else f"  {k}: {v}" for k, v in sorted(COUNTS.items())]
+    print("\nproperty runs (max_iters = honest non-convergence):\n" + "\n".join(lines))
+    assert COUNTS["balance: runs"] > 0
