@@ -247,8 +247,12 @@ def form_find(network: ThrustNetwork, options: ThrustOptions | None = None, call
         z_h, z_p = sol[:, 2], sol[:, 3]
         t = _solve_scale(z_h, z_p, z_hat, free_idx, supp_z_min, opts.rise)
         if not (t > 0 and np.isfinite(t)):
-            raise NumericalBreakdown("the best thrust scale is not positive: the input's free vertices do not "
-                                     "rise above the support-driven surface; give --rise H")
+            msg = ("the best thrust scale is not positive: the input's free vertices do not rise above the surface "
+                   "the supports define (free vertices hang below their supports); lower the supports or give "
+                   "--rise H")
+            if state["t"] is None:  # the input itself: bad input, not a numerical fault
+                raise SupportError(msg)
+            raise NumericalBreakdown(msg)
         x = x_hat.copy()
         x[free_idx, 0] = sol[:, 0]
         x[free_idx, 1] = sol[:, 1]
@@ -290,6 +294,7 @@ def form_find(network: ThrustNetwork, options: ThrustOptions | None = None, call
     w = full_w(ev.w)
     F = ev.extra["loads"]
     flips = flipped_faces(mesh, ev.x) if mesh.n_faces else {"flipped": [], "degenerate": []}
+    warnings_ += _force_spread_warnings(w, active)
     if flips["flipped"]:
         warnings_.append(f"{len(flips['flipped'])} faces flipped in plan (first: face {flips['flipped'][0]})")
     extra = {"backend": system.backend_name, "rejected_steps": outcome.rejected_steps,
@@ -302,6 +307,25 @@ def form_find(network: ThrustNetwork, options: ThrustOptions | None = None, call
         time_s=time.perf_counter() - t0, history=outcome.history, evaluations=outcome.evaluations,
         iterates=outcome.iterates, options=_options_dict(opts), warnings=warnings_, extra=extra,
         loads=F, supports=network.supports)
+
+
+FORCE_SPREAD_WARNING = 1e8
+
+
+def _force_spread_warnings(w: np.ndarray, active: np.ndarray) -> list[str]:
+    """A warning when the largest force density is beyond 1e8 times the median (a free vertex on a straight line
+    between supports, a flat arch: near-infinite forces)."""
+    wa = w[active]
+    wa = wa[wa > 0]
+    if wa.size == 0:
+        return []
+    spread = float(wa.max() / np.median(wa))
+    if spread <= FORCE_SPREAD_WARNING:
+        return []
+    k = int(np.flatnonzero(active)[np.argmax(w[active])])
+    return [f"the largest force density ({float(wa.max()):.3g} kN/m, edge {k}) is {spread:.3g} times the median: "
+            f"the network is near a state with no finite-force equilibrium (e.g. a free vertex on a straight line "
+            f"between supports); check the supports"]
 
 
 def _options_dict(opts) -> dict:
@@ -338,6 +362,7 @@ def _result_from_state(network, opts, t0, x, w, loads, held, status, message, it
     flips = flipped_faces(network.mesh, x) if network.mesh.n_faces else {"flipped": []}
     extra = dict(extra, flipped_faces=flips["flipped"])
     res = metrics.residual_max_rel(x, w, network.mesh.edges, ~held, target)
+    warnings_ = list(warnings_) + _force_spread_warnings(w, metrics.active_edge_mask(network.mesh.edges, held))
     converged = status == "converged" and res <= 1e-9
     if status == "converged" and not converged:
         status, message = "breakdown", f"final residual {res:.2e} above 1e-9"
