@@ -66,6 +66,8 @@ def _common(p, solver=True):
         p.add_argument("--time-limit", type=float, default=None, help="seconds")
         p.add_argument("--no-pictures", action="store_true", help="skip the PNG pictures")
         p.add_argument("--resume", metavar="OUTDIR", help="start from the force densities saved in OUTDIR")
+        p.add_argument("--record-iterates", action="store_true",
+                       help="save every iterate's positions (iterates.npz) for the viewer: formfind render OUTDIR --show")
 
 
 def build_parser(command: str | None = None) -> argparse.ArgumentParser:
@@ -248,7 +250,8 @@ def cmd_solve(args, default_out=None):
     try:
         result = form_find(net, method=args.method, accel=args.accel, tol=args.tol, max_iters=args.max_iters,
                            backend=args.backend, time_limit=args.time_limit, update_loads=args.update_loads,
-                           rise=args.rise, fixed_plan=args.fixed_plan, callback=cb, w0=w0)
+                           rise=args.rise, fixed_plan=args.fixed_plan, callback=cb, w0=w0,
+                           record_iterates=args.record_iterates)
     finally:
         if bar is not None:
             bar.close()
@@ -284,7 +287,8 @@ def cmd_perfect(args):
     cb, bar = _progress(args, args.max_iters)
     try:
         result = perfect_laplacian(mesh, fixed=fixed, w0=w0, tol=args.tol, max_iters=args.max_iters,
-                                   accel=args.accel, backend=args.backend, time_limit=args.time_limit, callback=cb)
+                                   accel=args.accel, backend=args.backend, time_limit=args.time_limit, callback=cb,
+                                   record_iterates=args.record_iterates)
     finally:
         if bar is not None:
             bar.close()
@@ -323,7 +327,9 @@ def cmd_render(args):
     f = axial_forces(x, w, mesh.edges)["force"]
     supports = np.flatnonzero(fixed & mesh.referenced)
     if args.show:
-        viz.show_iterations(mesh, [x])
+        recorded = Path(args.outdir) / "iterates.npz"
+        iterates = list(np.load(recorded)["iterates"]) if recorded.exists() else [mesh.vertices, x]
+        viz.show_iterations(mesh, iterates)   # a slider from the input to the result
         return 0
     out = Path(args.outdir) / f"network_{args.view}.png"
     r = viz.render_network(out, mesh, x, f, supports, view=args.view)

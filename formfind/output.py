@@ -163,6 +163,10 @@ def write_result_folder(result: FormFindingResult, outdir, command: str | None =
             files.append("reactions.csv")
         np.savez(tmp / "state.npz", vertices=result.vertices, weights=result.weights, fixed=result.fixed)
         files.append("state.npz")
+        if result.iterates:
+            # positions of every accepted iterate, for the viewer's slider (formfind render OUTDIR --show)
+            np.savez(tmp / "iterates.npz", iterates=np.stack([result.mesh.vertices] + list(result.iterates)))
+            files.append("iterates.npz")
         if vtp:
             try:
                 _write_vtp(tmp / "network.vtp", result)

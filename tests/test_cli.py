@@ -90,3 +90,15 @@ def test_demo_writes_a_picture(tmp_path):
     out = tmp_path / "demo"
     assert main(["demo", "--size", "150", "-o", str(out)]) == 0
     assert (out / "network.png").stat().st_size > 1000
+
+
+def test_record_iterates_feeds_the_viewer(tmp_path):
+    out = tmp_path / "it"
+    assert main(["solve", "pavilion-vault", "--size", "100", "--record-iterates", "-o", str(out),
+                 "--no-pictures", "--quiet"]) == 0
+    its = np.load(out / "iterates.npz")["iterates"]
+    res = json.loads((out / "result.json").read_text())
+    assert its.shape[0] == res["iterations"] + 2  # the input, the first solve (w = 1), then every iterate
+    state = np.load(out / "state.npz")
+    np.testing.assert_array_equal(its[-1], state["vertices"])
+    assert "iterates.npz" in res["files"]
