@@ -1292,11 +1292,8 @@ def write_assessment(states: dict, outdir, command: str | None = None, pictures:
 
 
 def _json_default(o):
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    if isinstance(o, np.generic):
-        return o.item()
-    return str(o)
+    from .output import json_default
+    return json_default(o)
 
 
 # ================================================================================================ command line

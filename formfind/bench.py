@@ -51,6 +51,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from .options import parse_sizes as _parse_sizes
+
 __all__ = ["add_arguments", "main", "run_bench", "run_case", "parse_sizes", "STRUCTURES"]
 
 STRUCTURES = {
@@ -71,22 +73,8 @@ class _UsageError(ValueError):
 
 # ================================================================================================ arguments
 def parse_sizes(text: str) -> list[int]:
-    """``"1e3,1e4,2500"`` -> ``[1000, 10000, 2500]`` (each an integer >= 10)."""
-    out = []
-    for part in str(text).split(","):
-        part = part.strip()
-        if not part:
-            continue
-        try:
-            v = float(part)
-        except ValueError:
-            raise _UsageError(f"--sizes: {part!r} is not a number; give a comma list like 1e3,1e4") from None
-        if not math.isfinite(v) or v < 10 or v != round(v):
-            raise _UsageError(f"--sizes: {part!r} must be a whole vertex count >= 10 (e.g. 1e3)")
-        out.append(int(round(v)))
-    if not out:
-        raise _UsageError("--sizes is empty; give a comma list like 1e3,1e4")
-    return out
+    """``--sizes`` as a list of target vertex counts (:func:`formfind.options.parse_sizes`)."""
+    return _parse_sizes(text, example="1e3,1e4", error=_UsageError)
 
 
 def _parse_structures(text: str) -> list[str]:

@@ -67,6 +67,7 @@ import time
 from pathlib import Path
 
 from .errors import FormfindInputError, OptionError
+from .options import parse_sizes
 
 __all__ = ["compare", "add_arguments", "main", "run_variant", "METHODS", "CSV_FIELDS", "variants"]
 
@@ -625,23 +626,8 @@ def write_comparison(result: dict, outdir) -> Path:
 
 # ================================================================================================ command line
 def _parse_sizes(text):
-    if text is None:
-        return None
-    out = []
-    for part in str(text).split(","):
-        part = part.strip()
-        if not part:
-            continue
-        try:
-            v = float(part)
-        except ValueError:
-            raise OptionError(f"--sizes: {part!r} is not a number; give a comma list like 150,1e3") from None
-        if not math.isfinite(v) or v < 10 or v != round(v):
-            raise OptionError(f"--sizes: {part!r} must be a whole vertex count >= 10 (e.g. 1e3)")
-        out.append(int(round(v)))
-    if not out:
-        raise OptionError("--sizes is empty; give a comma list like 150,1e3")
-    return out
+    """``--sizes``, or None (each structure's own default size) when it is not given."""
+    return None if text is None else parse_sizes(text, example="150,1e3")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:

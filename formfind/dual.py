@@ -775,18 +775,10 @@ def _airy_from(mesh: PolygonMesh, ig: _Integration) -> AiryLift:
 
 # ---------------------------------------------------------------------------------------------------- files
 def _atomic_write_text(path, text: str) -> Path:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as fh:
-            fh.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    return path
+    """Write ``text`` atomically (:func:`formfind.io.atomic_write_text`), creating the folder."""
+    from .io import atomic_write_text
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    return atomic_write_text(path, text)
 
 
 def _r(x) -> str:

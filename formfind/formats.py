@@ -240,17 +240,7 @@ def _finish(path, vertices, offsets, idx, lines, scale: float, validate: bool) -
     lines = _extra_lines(offsets, idx, lines, len(v))
     if scale != 1.0:
         v = v * scale
-    mesh = PolygonMesh(v, offsets, idx, lines)
-    if validate:
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always")
-            try:
-                mesh = mesh.validate()
-            except MeshError as exc:
-                raise MeshError(f"{path}: {exc}") from None
-        for w in caught:
-            warnings.warn(f"{path}: {w.message}", w.category, stacklevel=4)
-    return mesh
+    return _io._build(path, v, offsets, idx, lines, validate)   # validate, naming the file
 
 
 def _edge_values(mesh: PolygonMesh, pairs: np.ndarray, values: np.ndarray) -> np.ndarray:

@@ -296,6 +296,19 @@ class PolygonMesh:
         adj = sp.csr_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(n, n))
         return connected_components(adj, directed=False)
 
+    def unheld_components(self, held: np.ndarray) -> list[tuple[int, int]]:
+        """Connected components with referenced vertices but none of them in ``held`` (n,) bool.
+
+        Returns ``[(component, first vertex), ...]``: a Laplace system with such a component is singular.
+        """
+        ncomp, labels = self.component_labels
+        ref = self.referenced
+        has = np.zeros(ncomp, dtype=bool)
+        has[labels[np.asarray(held, dtype=bool) & ref]] = True
+        comp_ref = np.zeros(ncomp, dtype=bool)
+        comp_ref[labels[ref]] = True
+        return [(int(c), int(np.flatnonzero((labels == c) & ref)[0])) for c in np.flatnonzero(comp_ref & ~has)]
+
     def face_plan_areas(self, vertices=None) -> np.ndarray:
         """(f,) signed shoelace areas of the faces projected to the xy plane (m²)."""
         v = self.vertices if vertices is None else np.asarray(vertices)

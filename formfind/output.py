@@ -77,16 +77,16 @@ def _reactions_csv(result: ThrustResult) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _json_default(o):
+def json_default(o):
+    """``json.dumps(..., default=json_default)``: numpy arrays as lists, numpy scalars as Python numbers."""
     if isinstance(o, np.ndarray):
         return o.tolist()
-    if isinstance(o, (np.floating,)):
-        return float(o)
-    if isinstance(o, (np.integer,)):
-        return int(o)
-    if isinstance(o, (np.bool_,)):
-        return bool(o)
+    if isinstance(o, np.generic):
+        return o.item()
     return str(o)
+
+
+_json_default = json_default
 
 
 def _write_vtp(path: Path, result: FormFindingResult) -> None:

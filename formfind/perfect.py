@@ -19,6 +19,7 @@ from .accel import Evaluation, IterationOptions, iterate_weights
 from .errors import NumericalBreakdown, OptionError, SupportError
 from .laplacian import LaplacianSystem
 from .mesh import PolygonMesh
+from .options import make_options  # noqa: F401  (re-exported: formfind.perfect.make_options)
 from .results import PerfectResult
 
 __all__ = ["PerfectOptions", "perfect_laplacian", "mean_curvature_normal", "existence_lp", "flipped_faces",
@@ -51,18 +52,6 @@ class PerfectOptions:
         return IterationOptions(tol=self.tol, max_iters=self.max_iters, accel=self.accel, memory=self.memory,
                                 weight_floor=self.weight_floor, time_limit=self.time_limit,
                                 record_iterates=self.record_iterates)
-
-
-def make_options(cls, options=None, **kwargs):
-    """Build a frozen options dataclass from an instance and/or keyword arguments; unknown names raise."""
-    names = set(cls.__dataclass_fields__)
-    unknown = sorted(set(kwargs) - names)
-    if unknown:
-        raise OptionError(f"unknown option(s) {', '.join(unknown)} for {cls.__name__}; valid: "
-                          f"{', '.join(sorted(names))}")
-    base = asdict(options) if options is not None else {}
-    base.update(kwargs)
-    return cls(**base)
 
 
 def is_planar(vertices: np.ndarray, rel_tol: float = 1e-10) -> bool:
@@ -246,15 +235,10 @@ def _check_fixed(mesh: PolygonMesh, fixed: np.ndarray) -> None:
         raise SupportError("no fixed vertex: the system would be singular; fix some vertices (--fixed RULE)")
     if (fixed | ~ref).all():
         raise SupportError("every vertex is fixed: nothing to solve for; free some vertices")
-    ncomp, labels = mesh.component_labels
-    has = np.zeros(ncomp, dtype=bool)
-    has[labels[fixed & ref]] = True
-    comp_ref = np.zeros(ncomp, dtype=bool)
-    comp_ref[labels[ref]] = True
-    bad = np.flatnonzero(comp_ref & ~has)
-    if bad.size:
-        v = int(np.flatnonzero((labels == bad[0]) & ref)[0])
-        raise SupportError(f"connected component {int(bad[0])} (containing vertex {v}) has no fixed vertex: the "
+    bad = mesh.unheld_components(fixed)
+    if bad:
+        c, v = bad[0]
+        raise SupportError(f"connected component {c} (containing vertex {v}) has no fixed vertex: the "
                            f"system would be singular; fix at least one of its vertices")
 
 

@@ -1080,11 +1080,8 @@ def _commit(outdir: Path, spec: SweepSpec, variant: Variant, ret: dict, command:
 
 
 def _json_default(o):
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    if isinstance(o, np.generic):
-        return o.item()
-    return str(o)
+    from .output import json_default
+    return json_default(o)
 
 
 def _lost_task(exc: BaseException) -> dict:

@@ -36,7 +36,8 @@ from .errors import LoadError, NumericalBreakdown, OptionError, SupportError
 from .laplacian import LaplacianSystem
 from .loads import LoadCase, vertex_loads
 from .mesh import PolygonMesh
-from .perfect import PerfectOptions, flipped_faces, make_options, perfect_laplacian
+from .options import make_options
+from .perfect import PerfectOptions, flipped_faces, perfect_laplacian
 from .results import ThrustResult
 
 __all__ = ["ThrustNetwork", "ThrustOptions", "form_find"]
@@ -139,15 +140,10 @@ def _prepare(network: ThrustNetwork):
                            "(--supports RULE, e.g. outer)")
     if (supp | ~ref).all():
         raise SupportError("every vertex is supported: nothing to find; free some vertices")
-    ncomp, labels = mesh.component_labels
-    has = np.zeros(ncomp, dtype=bool)
-    has[labels[supp & ref]] = True
-    comp_ref = np.zeros(ncomp, dtype=bool)
-    comp_ref[labels[ref]] = True
-    bad = np.flatnonzero(comp_ref & ~has)
-    if bad.size:
-        v = int(np.flatnonzero((labels == bad[0]) & ref)[0])
-        raise SupportError(f"connected component {int(bad[0])} (containing vertex {v}) has no support: the "
+    bad = mesh.unheld_components(supp)
+    if bad:
+        c, v = bad[0]
+        raise SupportError(f"connected component {c} (containing vertex {v}) has no support: the "
                            f"system would be singular; add a support there")
     return supp
 

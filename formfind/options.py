@@ -1,0 +1,40 @@
+"""Option handling shared by every method and command: frozen option dataclasses and size lists."""
+from __future__ import annotations
+
+import math
+from dataclasses import asdict
+
+from .errors import OptionError
+
+__all__ = ["make_options", "parse_sizes"]
+
+
+def make_options(cls, options=None, **kwargs):
+    """Build a frozen options dataclass from an instance and/or keyword arguments; unknown names raise."""
+    names = set(cls.__dataclass_fields__)
+    unknown = sorted(set(kwargs) - names)
+    if unknown:
+        raise OptionError(f"unknown option(s) {', '.join(unknown)} for {cls.__name__}; valid: "
+                          f"{', '.join(sorted(names))}")
+    base = asdict(options) if options is not None else {}
+    base.update(kwargs)
+    return cls(**base)
+
+
+def parse_sizes(text: str, example: str = "1e3,1e4", error=OptionError) -> list[int]:
+    """``"1e3,1e4"`` -> ``[1000, 10000]``: target vertex counts (whole numbers >= 10); ``error`` on bad input."""
+    out = []
+    for part in str(text).split(","):
+        part = part.strip()
+        if not part:
+            continue
+        try:
+            v = float(part)
+        except ValueError:
+            raise error(f"--sizes: {part!r} is not a number; give a comma list like {example}") from None
+        if not math.isfinite(v) or v < 10 or v != round(v):
+            raise error(f"--sizes: {part!r} must be a whole vertex count >= 10 (e.g. 1e3)")
+        out.append(int(round(v)))
+    if not out:
+        raise error(f"--sizes is empty; give a comma list like {example}")
+    return out
