@@ -33,7 +33,7 @@ import numpy as np
 
 from .errors import NumericalBreakdown, OptionError
 
-__all__ = ["IterationOptions", "Evaluation", "IterationOutcome", "iterate_weights", "ACCEL_METHODS"]
+__all__ = ["IterationOptions", "Evaluation", "IterationOutcome", "iterate_weights", "AndersonMemory", "ACCEL_METHODS"]
 
 ACCEL_METHODS = ("anderson", "none")
 SAFEGUARD_GROWTH = 3.0   # an accelerated step is rejected if it multiplies the fixed-point residual by more
@@ -117,6 +117,86 @@ def _fixed_point_map(ev: Evaluation, floor: float):
     return np.maximum(lw + ev.f, lfloor)
 
 
+GRAM_CUTOFF = 1e-12   # eigenvalues of the scaled Gram matrix below this (singular values below 1e-6) are dropped
+
+
+class AndersonMemory:
+    """The last ``capacity`` secant pairs of the fixed-point map on log-weights, for Anderson (type II) steps.
+
+    Stores ``dG_i = G(u_{i+1}) - G(u_i)`` and ``dR_i = dG_i - (u_{i+1} - u_i)`` as rows of two preallocated
+    (capacity, m) arrays and keeps their Gram matrix ``dR dR^T`` up to date: a push costs ``capacity`` dot
+    products, an extrapolation one more set of them plus a (capacity x capacity) eigen-solve, so nothing on the
+    hot path copies the history or factorises a tall (m x capacity) matrix.
+
+    Entries of ``dR`` outside the ``alive`` mask (edges held at the weight floor, which sit at a bound) are
+    zeroed, so the least squares ``min |r - dR^T gamma|`` runs over the alive edges only; a push with a
+    different mask starts a new window.
+    """
+
+    def __init__(self, m: int, capacity: int):
+        self.capacity = int(capacity)
+        self.dG = np.empty((self.capacity, m))
+        self.dR = np.empty((self.capacity, m))
+        self.gram = np.zeros((self.capacity, self.capacity))
+        self.size = 0
+        self._head = 0
+        self._last_u = None
+        self._last_g = None
+        self._alive = None
+
+    def clear(self) -> None:
+        """Forget every pair and the last point."""
+        self.size = self._head = 0
+        self._last_u = self._last_g = None
+
+    def restart(self, u: np.ndarray, g: np.ndarray) -> None:
+        """Forget every pair; ``(u, g)`` is the base point of the next secant."""
+        self.size = self._head = 0
+        self._last_u, self._last_g = u.copy(), g.copy()
+
+    def push(self, u: np.ndarray, g: np.ndarray, alive: np.ndarray) -> None:
+        """Add the point ``(u, G(u))`` (m,) log-weights; ``alive`` (m,) bool marks edges above the floor."""
+        if self._alive is not None and not np.array_equal(alive, self._alive):
+            self.size = self._head = 0
+            self._last_u = None
+        if self._last_u is not None:
+            slot = self._head
+            np.subtract(g, self._last_g, out=self.dG[slot])
+            dr = self.dR[slot]
+            np.subtract(self.dG[slot], u, out=dr)
+            dr += self._last_u
+            if not alive.all():
+                dr[~alive] = 0.0
+            self._head = (self._head + 1) % self.capacity
+            self.size = min(self.size + 1, self.capacity)
+            dots = self.dR[:self.size] @ dr
+            self.gram[slot, :self.size] = dots
+            self.gram[:self.size, slot] = dots
+        self._last_u, self._last_g = u, g      # the caller never writes into its iterates
+        self._alive = alive
+
+    def extrapolate(self) -> np.ndarray:
+        """Anderson candidate ``g - gamma @ dG`` at the last pushed point ``(u, g)``, with
+        ``gamma = argmin |r - dR^T gamma|`` (alive edges, ``r = g - u``) solved through the column-scaled Gram
+        matrix, eigenvalues below ``GRAM_CUTOFF`` dropped (a truncated pseudo-inverse, like ``lstsq``'s rcond)."""
+        k = self.size
+        g = self._last_g
+        dR, dG = self.dR[:k], self.dG[:k]
+        gram = self.gram[:k, :k]
+        b = dR @ (g - self._last_u)
+        scale = np.sqrt(np.diag(gram))
+        use = scale > 0
+        gamma = np.zeros(k)
+        if use.any():
+            s = scale[use]
+            evals, evecs = np.linalg.eigh(gram[np.ix_(use, use)] / np.outer(s, s))
+            keep = evals > GRAM_CUTOFF * max(float(evals.max()), 0.0)
+            if keep.any():
+                vk = evecs[:, keep]
+                gamma[use] = (vk @ ((vk.T @ (b[use] / s)) / evals[keep])) / s
+        return g - gamma @ dG
+
+
 DRIFT_STEPS = 8           # an edge whose residual stayed negative this long is vanishing (Section 3.3)
 
 
@@ -156,9 +236,33 @@ def _growing_edges(u, r, options, heavier_than: float) -> np.ndarray:
     return np.flatnonzero(heavy & (r > GROWTH_TOL))
 
 
+def single_threaded_vector_blas():
+    """Context in which numpy's and scipy's OpenBLAS run on one thread (MKL, which PARDISO uses, keeps its own).
+
+    The iteration's BLAS calls are level 1 and 2 on vectors of length m (dot products, norms, the Anderson
+    products): far too small to gain from threads, and on a loaded machine OpenBLAS's worker threads wait for a
+    core, which turned a 0.01 ms dot product of 1e5 numbers into 8-12 ms (measured on the 2-core machine with
+    other jobs running). :mod:`threadpoolctl` switches the thread count of the loaded library and restores it.
+    """
+    from threadpoolctl import ThreadpoolController
+    return ThreadpoolController().select(internal_api="openblas").limit(limits=1)
+
+
 def iterate_weights(evaluate: Callable[[np.ndarray], Evaluation], u0: np.ndarray, diagonal: float,
                     options: IterationOptions, callback: Callable | None = None,
                     deviation: Callable[[np.ndarray], float] | None = None) -> IterationOutcome:
+    """Run the (accelerated) multiplicative update from log-weights ``u0`` until the stopping rule holds.
+
+    Runs with single-threaded vector BLAS (:func:`single_threaded_vector_blas`); see :func:`_iterate_weights`
+    for the parameters.
+    """
+    with single_threaded_vector_blas():
+        return _iterate_weights(evaluate, u0, diagonal, options, callback, deviation)
+
+
+def _iterate_weights(evaluate: Callable[[np.ndarray], Evaluation], u0: np.ndarray, diagonal: float,
+                     options: IterationOptions, callback: Callable | None = None,
+                     deviation: Callable[[np.ndarray], float] | None = None) -> IterationOutcome:
     """Run the (accelerated) multiplicative update from log-weights ``u0`` until the stopping rule holds.
 
     Parameters
@@ -192,7 +296,8 @@ def iterate_weights(evaluate: Callable[[np.ndarray], Evaluation], u0: np.ndarray
     g = _fixed_point_map(ev, options.weight_floor)
     r = g - u
     rnorm = float(np.linalg.norm(r))
-    mem_u, mem_g = [u.copy()], [g.copy()]
+    memory = AndersonMemory(len(u), options.memory)
+    memory.push(u, g, u > float(u.max()) + np.log(options.weight_floor) + 1e-9)
     ratios: list[float] = []
     prev_change = None
     status, message = "max_iters", ""
@@ -228,19 +333,8 @@ def iterate_weights(evaluate: Callable[[np.ndarray], Evaluation], u0: np.ndarray
             status, message = "time_limit", f"stopped at the time limit of {options.time_limit} s"
             break
         candidate, accelerated = g, False
-        if accel_on and verifying == 0 and len(mem_u) >= 2:
-            U = np.asarray(mem_u)   # (k, m) rows: iterates; small k, so the stack is cheap
-            Gm = np.asarray(mem_g)
-            dG = np.diff(Gm, axis=0)
-            dR = dG - np.diff(U, axis=0)
-            # least squares min |r - dR^T gamma| through the small Gram matrix (k-1 x k-1), Tikhonov-regularised
-            # least squares min |r - dR^T gamma| over the edges above the floor (floored edges sit at a bound)
-            alive = u > float(u.max()) + np.log(options.weight_floor) + 1e-9
-            if alive.all():   # the common case: no masked copy of the history
-                gamma, *_ = np.linalg.lstsq(dR.T, r, rcond=1e-10)
-            else:
-                gamma, *_ = np.linalg.lstsq(dR[:, alive].T, r[alive], rcond=1e-10)
-            cand = g - gamma @ dG
+        if accel_on and verifying == 0 and memory.size >= 1:
+            cand = memory.extrapolate()
             if np.isfinite(cand).all():
                 step = np.clip(cand - u, -options.max_log_step, options.max_log_step)
                 cand = u + step
@@ -264,7 +358,7 @@ def iterate_weights(evaluate: Callable[[np.ndarray], Evaluation], u0: np.ndarray
             ok = False
         if not ok:
             rejected += 1
-            mem_u, mem_g = [u.copy()], [g.copy()]
+            memory.restart(u, g)
             candidate = g
             try:
                 ev_new = run(candidate)
@@ -291,16 +385,12 @@ def iterate_weights(evaluate: Callable[[np.ndarray], Evaluation], u0: np.ndarray
         # drift counter: consecutive iterations with a clearly negative residual (edge shrinking away)
         drift = np.where(r_new < -1e-3, drift + 1, 0)
         u, g, r, rnorm, ev = candidate, g_new, r_new, rn_new, ev_new
-        floored = u <= float(u.max()) + np.log(options.weight_floor) + 1e-9
+        floored = (u <= float(u.max()) + np.log(options.weight_floor) + 1e-9) & (r <= 0)
         if pushed or not np.array_equal(floored, prev_floored):
             # the map changed where the floor binds (or edges were pushed): old secants no longer describe it
-            mem_u, mem_g = [], []
+            memory.clear()
         prev_floored = floored
-        mem_u.append(u.copy())
-        mem_g.append(g.copy())
-        if len(mem_u) > options.memory + 1:
-            mem_u.pop(0)
-            mem_g.pop(0)
+        memory.push(u, g, ~floored)
         if change <= ROUNDING_CHANGE:
             # steps at the rounding level: the ratio of two rounding errors says nothing about contraction
             dist = 100.0 * change
@@ -367,8 +457,8 @@ def iterate_weights(evaluate: Callable[[np.ndarray], Evaluation], u0: np.ndarray
             message = (f"converged in {k} iterations: estimated distance to the fixed point {dist:.3g} "
                        f"<= tol {options.tol:g}")
             break
-        spread = float(u.max() - np.median(u))
-        if options.detect_divergence and spread > MAX_LOG_SPREAD and _max_weight_growing(hist["max_weight"]):
+        if (options.detect_divergence and _max_weight_growing(hist["max_weight"])
+                and (spread := float(u.max() - np.median(u))) > MAX_LOG_SPREAD):
             status = "diverged"
             diverged_edges = np.flatnonzero(u > float(u.max()) - 1.0)
             message = (f"no equilibrium with finite forces: at iteration {k} the largest force density is "

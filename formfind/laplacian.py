@@ -93,6 +93,16 @@ class LaplacianSystem:
         self._coupling_edges = ef
         self._coupling_fixed_end = fixed_end
         self.coupling = sp.csr_matrix((np.ones(len(ef)), (pos[free_end], np.arange(len(ef)))), shape=(nf, len(ef)))
+        # full symmetric pattern for K_ff @ x in one product: full.data = upper.data[self._full_from_upper]
+        up = pattern.tocoo()
+        strict = up.row != up.col
+        f_rows = np.concatenate([up.row, up.col[strict]])
+        f_cols = np.concatenate([up.col, up.row[strict]])
+        upper_pos = np.concatenate([np.arange(nnz), np.flatnonzero(strict)])
+        order = np.lexsort((f_cols, f_rows))
+        self._full_indices = f_cols[order].astype(np.int32)
+        self._full_indptr = np.concatenate([[0], np.cumsum(np.bincount(f_rows, minlength=nf))]).astype(np.int32)
+        self._full_from_upper = upper_pos[order]
         self.backend = backend
         self._fact: Factorization | None = None
         self._weights = None
@@ -136,21 +146,18 @@ class LaplacianSystem:
         self.n_factorisations += 1
         self._weights = w
         self._data = data
-        self._upper = self._fact.upper(data)
+        self._full = sp.csr_matrix((data[self._full_from_upper], self._full_indices, self._full_indptr),
+                                   shape=(self.n_free, self.n_free))
 
     def matrix(self) -> sp.csr_matrix:
         """The full symmetric ``K_ff`` of the last :meth:`factor` call."""
-        return self._fact.full(self._data)
+        return self._full.copy()
 
     def matvec(self, x: np.ndarray, absolute: bool = False) -> np.ndarray:
-        """``K_ff @ x`` from the stored upper triangle (``|K_ff| @ x`` with ``absolute``)."""
-        u = self._upper
+        """``K_ff @ x`` (``|K_ff| @ x`` with ``absolute``) for the last :meth:`factor` call, one sparse product."""
         if absolute:
-            u = abs(u)
-        d = self._data[self._diag_slot]
-        if absolute:
-            d = np.abs(d)
-        return u @ x + u.T @ x - (d[:, None] * x if x.ndim == 2 else d * x)
+            return abs(self._full) @ x
+        return self._full @ x
 
     def rhs(self, fixed_positions: np.ndarray, target: np.ndarray | None = None) -> np.ndarray:
         """Right-hand side ``W_fs x_s - g_f`` for the last weights.
@@ -164,26 +171,35 @@ class LaplacianSystem:
             b = b - np.asarray(target, dtype=np.float64)[self.free_index]
         return b
 
-    def solve_free(self, b: np.ndarray, refine: bool = True) -> np.ndarray:
-        """Solve ``K_ff X = b`` for (n_free, k) ``b`` with one step of iterative refinement when it helps."""
+    def solve_free(self, b: np.ndarray, refine: bool = True, return_residual: bool = False):
+        """Solve ``K_ff X = b`` for (n_free, k) ``b`` with one step of iterative refinement when it helps.
+
+        With ``return_residual`` also returns ``R = b - K_ff X`` (n_free, k) of the returned ``X``: at a free
+        vertex that is ``sum_j w_ij (x_j - x_i) - g_i``, the equilibrium defect of eq. 4 / eq. 12, which callers
+        use for the CONTRACT residual without another pass over the edges.
+        """
         t0 = time.perf_counter()
         b = np.asarray(b, dtype=np.float64)
         try:
             x = self._fact.solve(b)
         except Exception as exc:
             raise NumericalBreakdown(f"{self.backend_name} solve failed: {exc}") from None
+        r = None
+        if refine or return_residual:
+            r = b - self.matvec(x)
         if refine:
             # one step of iterative refinement when the direct solve is short of 1e-14 relative; the scale
             # bound uses |K| |x| <= 2 max(diag) max|x| (a Laplacian's absolute row sum is twice its diagonal)
-            r = b - self.matvec(x)
             scale = max(float(np.abs(b).max()) if b.size else 0.0,
                         2.0 * float(self._data[self._diag_slot].max()) * (float(np.abs(x).max()) if x.size else 0.0))
             if scale > 0 and np.abs(r).max() > 1e-14 * scale:
                 x = x + self._fact.solve(r)
+                if return_residual:
+                    r = b - self.matvec(x)
         self.timings["solve"] += time.perf_counter() - t0
         if not np.isfinite(x).all():
             raise NumericalBreakdown("the linear solve produced non-finite positions (singular system?)")
-        return x
+        return (x, r) if return_residual else x
 
     def solve(self, positions: np.ndarray, target: np.ndarray | None = None, refine: bool = True) -> np.ndarray:
         """Full positions ``(n, d)``: fixed rows copied from ``positions``, free rows solved (eq. 4)."""

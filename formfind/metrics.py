@@ -108,9 +108,38 @@ class ResidualEvaluator:
         d = lap - tf
         r = np.sqrt(np.einsum("ij,ij->i", d, d))
         scale = np.maximum(np.sqrt(np.einsum("ij,ij->i", tf, tf)), self._absD @ (np.abs(w) * length))
-        with np.errstate(divide="ignore", invalid="ignore"):
-            rel = np.where(scale > 0, r / np.where(scale > 0, scale, 1.0), np.where(r > 0, np.inf, 0.0))
-        return float(rel.max())
+        return _relative_max(r, scale)
+
+    def from_defect(self, defect: np.ndarray, w: np.ndarray, length: np.ndarray, target_norm: np.ndarray) -> float:
+        """The same residual from the defect ``r_i = sum_j w_ij (x_j - x_i) - g_i`` (n_free, 3) at the free
+        vertices (in this evaluator's free order) as a linear solve returns it (``b - K x``), the edge lengths (m,)
+        and ``|g_i|`` (n_free,): only the scale ``sum_j |w_ij| |e_ij|`` is summed over the edges."""
+        if self.free.size == 0:
+            return 0.0
+        if not (np.isfinite(defect).all() and np.isfinite(w).all()):
+            return float("inf")
+        r = np.sqrt(np.einsum("ij,ij->i", defect, defect))
+        scale = np.maximum(np.abs(target_norm), self._absD @ (np.abs(w) * length))
+        return _relative_max(r, scale)
+
+
+def edge_incidence(edges: np.ndarray, n_vertices: int):
+    """(m, n) signed incidence ``B`` (CSR) with ``B @ x = x[edges[:, 1]] - x[edges[:, 0]]``: one sparse product
+    instead of two fancy-index gathers (several times faster on (n, 3) float arrays)."""
+    import scipy.sparse as sp
+    edges = np.asarray(edges, dtype=np.int64)
+    m = len(edges)
+    rows = np.repeat(np.arange(m), 2)
+    cols = edges[:, ::-1].ravel()
+    vals = np.tile([1.0, -1.0], m)
+    return sp.csr_matrix((vals, (rows, cols)), shape=(m, int(n_vertices)))
+
+
+def _relative_max(defect_norm: np.ndarray, scale: np.ndarray) -> float:
+    with np.errstate(divide="ignore", invalid="ignore"):
+        rel = np.where(scale > 0, defect_norm / np.where(scale > 0, scale, 1.0),
+                       np.where(defect_norm > 0, np.inf, 0.0))
+    return float(rel.max()) if rel.size else 0.0
 
 
 def residual_max_rel(x: np.ndarray, w: np.ndarray, edges: np.ndarray, free: np.ndarray,

@@ -325,18 +325,32 @@ def perfect_laplacian(mesh: PolygonMesh, fixed=None, rhs="auto", w0=None, option
         return w
 
     residual = metrics.ResidualEvaluator(edges_act, n, free)   # inactive edges carry no force
+    incidence = metrics.edge_incidence(edges_act, n)           # (m_active, n): e = incidence @ x
+    free_idx = system.free_index
+    g_free = g[free_idx]
+    g_norm = np.sqrt(np.einsum("ij,ij->i", g_free, g_free))
+    # a coordinate that is constant over the referenced vertices with no load stays constant exactly (each
+    # row of eq. 4 reads sum_j w_ij (c - c) = 0): it needs no solve
+    ref = mesh.referenced
+    solved = [k for k in range(3) if np.any(g_free[:, k]) or np.ptp(x_hat[ref, k]) > 0]
 
     def evaluate(u):
         w = np.exp(u)
         if normalise:
             w = w / np.linalg.norm(w)
         system.factor(full_w(w))
-        x = system.solve(x_hat, g)
-        ev_vec = x[edges_act[:, 1]] - x[edges_act[:, 0]]
+        defect = np.zeros((len(free_idx), 3))
+        x = x_hat.copy()
+        if solved:
+            b = system.rhs(x_hat[:, solved], g[:, solved])
+            sol, lin_res = system.solve_free(b, return_residual=True)
+            x[np.ix_(free_idx, solved)] = sol
+            defect[:, solved] = lin_res      # b - K x = sum_j w_ij (x_j - x_i) - g_i at the free vertices
+        ev_vec = incidence @ x
         length = np.sqrt(np.einsum("ij,ij->i", ev_vec, ev_vec))
         if np.any(length <= 0) or not np.isfinite(length).all():
             raise NumericalBreakdown("an edge collapsed to zero length")
-        res = residual.from_edge_vectors(ev_vec, length, w, g)
+        res = residual.from_defect(defect, w, length, g_norm)
         return Evaluation(x=x, w=w, f=np.log(length / len_hat), residual=res)
 
     if w0 is None:
@@ -348,7 +362,8 @@ def perfect_laplacian(mesh: PolygonMesh, fixed=None, rhs="auto", w0=None, option
         u0 = np.log(w0[active])
 
     def deviation(x):
-        return float(np.linalg.norm(x - x_hat, axis=1).max() / (diag if diag > 0 else 1.0))
+        dx = x - x_hat
+        return float(np.sqrt(np.einsum("ij,ij->i", dx, dx).max()) / (diag if diag > 0 else 1.0))
 
     outcome = iterate_weights(evaluate, u0, diag, opts.iteration(), callback=callback, deviation=deviation)
     ev = outcome.evaluation

@@ -152,8 +152,8 @@ class _Pardiso(Factorization):
     def solve(self, rhs):
         rhs = np.asarray(rhs, dtype=np.float64)
         b = rhs.reshape(self.n, -1)
-        x = self._call(33, self._data, b)
-        return np.ascontiguousarray(x).reshape(rhs.shape)
+        x = self._call(33, self._data, b)   # Fortran order: each column contiguous
+        return x.reshape(rhs.shape, order="F")
 
     def __del__(self):
         try:

@@ -148,11 +148,12 @@ def _prepare(network: ThrustNetwork):
     return supp
 
 
-def _solve_scale(z_h, z_p, z_hat, free_idx, supp_z_min, rise):
-    """Thrust parameter t (heights z = z_h + t z_p) from the height fit or the rise."""
+def _solve_scale(z_h, z_p, z_hat_free, supp_z_min, rise):
+    """Thrust parameter t (heights z = z_h + t z_p, (n_free,) each) from the height fit to ``z_hat_free``
+    (input heights of the free vertices) or the rise."""
     if rise is None:
         den = float(z_p @ z_p)
-        t = float(z_p @ (z_hat[free_idx] - z_h)) / den if den > 0 else 0.0
+        t = float(z_p @ (z_hat_free - z_h)) / den if den > 0 else 0.0
         return t
     # max_i (z_h + t z_p) - supp_z_min = rise: convex piecewise-linear increasing in t (z_p >= 0)
     target = rise + supp_z_min
@@ -232,16 +233,22 @@ def form_find(network: ThrustNetwork, options: ThrustOptions | None = None, call
         return w
 
     residual = metrics.ResidualEvaluator(edges_act, n, free)   # inactive edges carry no force
+    incidence = metrics.edge_incidence(edges_act, n)           # (m_active, n): e = incidence @ x
+    m_all = mesh.n_edges
+    rhs = np.empty((len(free_idx), 4), order="F")
+    z_hat_free = np.ascontiguousarray(z_hat[free_idx])
 
     def evaluate(u):
         w = np.exp(u)
-        system.factor(full_w(w))
+        w_full = np.zeros(m_all)
+        w_full[active] = w
+        system.factor(w_full)
         F = state["loads"]
-        b = system.rhs(x_hat)  # W_fs x_s, 3 columns
-        rhs = np.column_stack([b, F[free_idx]])
-        sol = system.solve_free(rhs)
-        z_h, z_p = sol[:, 2], sol[:, 3]
-        t = _solve_scale(z_h, z_p, z_hat, free_idx, supp_z_min, opts.rise)
+        rhs[:, :3] = system.rhs(x_hat)  # W_fs x_s, 3 columns
+        rhs[:, 3] = F[free_idx]
+        sol, lin_res = system.solve_free(rhs, return_residual=True)
+        z_h, z_p = np.ascontiguousarray(sol[:, 2]), np.ascontiguousarray(sol[:, 3])
+        t = _solve_scale(z_h, z_p, z_hat_free, supp_z_min, opts.rise)
         if not (t > 0 and np.isfinite(t)):
             msg = ("the best thrust scale is not positive: the input's free vertices do not rise above the surface "
                    "the supports define (free vertices hang below their supports); lower the supports or give "
@@ -254,16 +261,18 @@ def form_find(network: ThrustNetwork, options: ThrustOptions | None = None, call
         x[free_idx, 1] = sol[:, 1]
         x[free_idx, 2] = z_h + t * z_p
         w_used = w / t
-        target = np.zeros((n, 3))
-        target[free_idx, 2] = -F[free_idx]
-        d = x[edges_act[:, 1]] - x[edges_act[:, 0]]
+        d = incidence @ x
         length = np.sqrt(np.einsum("ij,ij->i", d, d))
         if np.any(length <= 0):
             raise NumericalBreakdown("an edge collapsed to zero length")
-        res = residual.from_edge_vectors(d, length, w_used, target)
+        # equilibrium defect of eq. 12 with w_used = w / t from the linear residual R = b - K X of the four
+        # columns (x, y, z_h, z_p): sum_j w_used (x_j - x_i) - g_i = (R_x, R_y, R_zh + t R_zp) / t
+        defect = lin_res[:, :3] / t
+        defect[:, 2] += lin_res[:, 3]
+        res = residual.from_defect(defect, w_used, length, F[free_idx])
         state["t"] = t
         return Evaluation(x=x, w=w_used, f=np.log(length / len_hat), residual=res,
-                          extra={"loads": F, "target": target})
+                          extra={"loads": F})
 
     def on_iteration(info):
         if opts.update_loads:
@@ -279,7 +288,8 @@ def form_find(network: ThrustNetwork, options: ThrustOptions | None = None, call
         u0 = np.log(w0[active])
 
     def deviation(x):
-        return float(np.linalg.norm(x - x_hat, axis=1).max() / (diag if diag > 0 else 1.0))
+        dx = x - x_hat
+        return float(np.sqrt(np.einsum("ij,ij->i", dx, dx).max()) / (diag if diag > 0 else 1.0))
 
     outcome = iterate_weights(evaluate, u0, diag, opts.iteration(), callback=on_iteration, deviation=deviation)
     ev = outcome.evaluation
@@ -289,6 +299,8 @@ def form_find(network: ThrustNetwork, options: ThrustOptions | None = None, call
         ev = evaluate(np.log(ev.w))
     w = full_w(ev.w)
     F = ev.extra["loads"]
+    target = np.zeros((n, 3))
+    target[free_idx, 2] = -F[free_idx]
     flips = flipped_faces(mesh, ev.x) if mesh.n_faces else {"flipped": [], "degenerate": []}
     warnings_ += _force_spread_warnings(w, active)
     if flips["flipped"]:
@@ -298,7 +310,7 @@ def form_find(network: ThrustNetwork, options: ThrustOptions | None = None, call
              "timings": {k: float(v) for k, v in system.timings.items()}, "update_loads": bool(opts.update_loads)}
     return ThrustResult(
         kind="thrust", method="update" if opts.accel == "none" else f"update+{opts.accel}", mesh=mesh,
-        vertices=ev.x, weights=w, fixed=held, target=ev.extra["target"], converged=outcome.converged,
+        vertices=ev.x, weights=w, fixed=held, target=target, converged=outcome.converged,
         status=outcome.status, message=outcome.message, iterations=outcome.iterations,
         time_s=time.perf_counter() - t0, history=outcome.history, evaluations=outcome.evaluations,
         iterates=outcome.iterates, options=_options_dict(opts), warnings=warnings_, extra=extra,
@@ -341,7 +353,7 @@ def _vertical_solve(network, w, plan, loads, rise, backend):
     b = system.rhs(plan)
     sol = system.solve_free(np.column_stack([b[:, 2], loads[free_idx]]))
     supp_z_min = float(plan[supp & mesh.referenced, 2].min())
-    t = _solve_scale(sol[:, 0], sol[:, 1], plan[:, 2], free_idx, supp_z_min, rise)
+    t = _solve_scale(sol[:, 0], sol[:, 1], plan[free_idx, 2], supp_z_min, rise)
     if not (t > 0 and np.isfinite(t)):
         raise NumericalBreakdown("no positive thrust scale fits the target heights; give --rise H")
     x = np.array(plan, dtype=np.float64, copy=True)
