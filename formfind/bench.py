@@ -225,8 +225,10 @@ def _rss_mb() -> float:
     return r / 1024.0 if sys.platform != "darwin" else r / 2 ** 20
 
 
-def _time_factor(system, w, repeats=FLOOR_REPEATS, budget=60.0) -> dict:
-    """Median time of the numeric factorisation (``Factorization.factor``) of the matrix of weights ``w``."""
+def _time_factor(system, w, repeats=FLOOR_REPEATS, budget=60.0, n_rhs=4) -> dict:
+    """Median time of the numeric factorisation (``Factorization.factor``) of the matrix of weights ``w``, and of
+    one triangular solve with the method's ``n_rhs`` right-hand sides (the issue's floor: one factorisation
+    plus the triangular solves)."""
     data = system.scatter @ w
     t0 = time.perf_counter()
     system._fact.factor(data)            # warm-up (qdldl does its symbolic step on the first call)
@@ -240,22 +242,25 @@ def _time_factor(system, w, repeats=FLOOR_REPEATS, budget=60.0) -> dict:
     else:
         times = [warm]
     import numpy as np
-    b = np.ones((system.n_free, 4))
-    t0 = time.perf_counter()
-    system._fact.solve(b)
-    t_solve = time.perf_counter() - t0
+    b = np.asfortranarray(np.ones((system.n_free, n_rhs)))
+    solves = []
+    for _ in range(repeats if warm < 1.0 else 1):
+        t0 = time.perf_counter()
+        system._fact.solve(b)
+        solves.append(time.perf_counter() - t0)
     return {"factor_s": statistics.median(times), "factor_all_s": times, "warmup_s": warm,
-            "solve_4rhs_s": t_solve, "reuses_symbolic": bool(getattr(system._fact, "reuses_symbolic", False))}
+            "solve_s": statistics.median(solves), "n_rhs": int(n_rhs),
+            "reuses_symbolic": bool(getattr(system._fact, "reuses_symbolic", False))}
 
 
-def _floors(n, edges, fixed, inert, w, used: str, time_limit: float) -> dict:
+def _floors(n, edges, fixed, inert, w, used: str, time_limit: float, n_rhs: int = 4) -> dict:
     from .laplacian import LaplacianSystem
     from .solvers import available_backends
     out = {}
     for name in [used] + [b for b in available_backends() if b != used]:
         try:
             s = LaplacianSystem(n, edges, fixed, inert=inert, backend=name)
-            out[name] = _time_factor(s, w, budget=min(60.0, time_limit))
+            out[name] = _time_factor(s, w, budget=min(60.0, time_limit), n_rhs=n_rhs)
             out[name]["analysis_s"] = s.timings["analysis"]
             del s
         except Exception as exc:
@@ -328,9 +333,14 @@ def run_case(spec: dict) -> dict:
     used = res.extra.get("backend")
     diag = float(mesh.bbox_diagonal) or 1.0
     # ---------------------------------------------------------------- floor
-    floors = _floors(mesh.n_vertices, mesh.edges, fixed, inert, np.asarray(res.weights, dtype=np.float64), used, tl)
+    # right-hand sides per solve: thrust x, y, z_h, z_p; planar perfect x, y (z is constant, not solved)
+    n_rhs = 4 if kind == "thrust" else (2 if not np.ptp(mesh.vertices[mesh.referenced, 2]) else 3)
+    floors = _floors(mesh.n_vertices, mesh.edges, fixed, inert, np.asarray(res.weights, dtype=np.float64), used, tl,
+                     n_rhs=n_rhs)
     row["floor"] = floors
     fu = floors.get(used, {}).get("factor_s")
+    fs = floors.get(used, {}).get("solve_s")
+    row["floor_with_solve_s"] = fu + fs if (fu and fs is not None) else None
     good = {k: v["factor_s"] for k, v in floors.items() if "factor_s" in v}
     fastest = min(good, key=good.get) if good else None
     row["floor_used_s"] = fu
@@ -341,6 +351,8 @@ def run_case(spec: dict) -> dict:
     row["ratio_per_iteration_floor"] = per_it / fu if fu else None
     row["ratio_per_evaluation_floor"] = per_ev / fu if fu else None
     row["ratio_per_iteration_fastest_floor"] = per_it / row["floor_fastest_s"] if row["floor_fastest_s"] else None
+    row["ratio_per_iteration_floor_with_solve"] = (per_it / row["floor_with_solve_s"]
+                                                   if row["floor_with_solve_s"] else None)
     # ---------------------------------------------------------------- traced repeat (memory)
     tracemalloc.start()
     try:
@@ -495,7 +507,9 @@ def run_bench(sizes=(1000, 10000, 100000, 1000000), structures=("vault", "dome",
                                             "asserted": False},
             "notes": [note, "per-iteration time = loop wall time / accepted iterations; update = loop - assembly - "
                             "factorisation - solve; floor = median of 3 numeric factorisations of the final matrix "
-                            "after a warm-up call (splu and cholespy redo their symbolic step every call)",
+                            "after a warm-up call (splu and cholespy redo their symbolic step every call); "
+                            "floor + solve adds the median triangular solve with the method's right-hand sides "
+                            "(4 for thrust networks, 2 for a planar perfect Laplacian)",
                       "tracemalloc peak from a 10-iteration traced repeat; maxrss of the case's own process"],
             "rows": rows}
 
@@ -526,6 +540,7 @@ def _progress_line(row) -> str:
 
 TABLE_HEADER = ["structure", "n", "backend", "setup s", "iters (evals)", "status", "ms/iter",
                 "asm / fac / sol / upd ms", "total s", "floor ms", "fastest floor ms", "iter/floor",
+                "iter/(floor+solve)",
                 "plain iters", "plain/accel", "maxrss MB", "traced MB", "peers (time ratio)"]
 
 
@@ -534,7 +549,7 @@ def markdown_table(bench: dict) -> str:
     for row in bench["rows"]:
         if not row.get("ok"):
             cells = [row["structure"], str(row.get("n_vertices", row["size_requested"])), "-", "-", "-",
-                     "error: " + str(row.get("error", "?")).replace("|", "/")[:120]] + ["-"] * 11
+                     "error: " + str(row.get("error", "?")).replace("|", "/")[:120]] + ["-"] * 12
             lines.append("| " + " | ".join(cells) + " |")
             continue
         a = row["accelerated"]
@@ -559,7 +574,8 @@ def markdown_table(bench: dict) -> str:
                  f"{a['iterations']} ({a['evaluations']})", a["status"], _fmt(a["per_iteration_s"], 1e3), split,
                  _fmt(a["total_s"]), _fmt(row["floor_used_s"], 1e3),
                  f"{_fmt(row['floor_fastest_s'], 1e3)} ({fast})" if fast else "-",
-                 _fmt(row["ratio_per_iteration_floor"]), plain, ratio, _fmt(row.get("maxrss_mb"), digits=4),
+                 _fmt(row["ratio_per_iteration_floor"]), _fmt(row.get("ratio_per_iteration_floor_with_solve")),
+                 plain, ratio, _fmt(row.get("maxrss_mb"), digits=4),
                  _fmt(row.get("tracemalloc_peak_mb")), "; ".join(peers) or "-"]
         lines.append("| " + " | ".join(cells) + " |")
     m = bench["machine"]
