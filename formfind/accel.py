@@ -35,7 +35,8 @@ from .errors import NumericalBreakdown, OptionError
 
 __all__ = ["IterationOptions", "Evaluation", "IterationOutcome", "iterate_weights", "AndersonMemory", "ACCEL_METHODS"]
 
-ACCEL_METHODS = ("anderson", "none")
+ACCEL_METHODS = ("auto", "anderson", "newton", "none")
+NEWTON_AUTO_MAX_EDGES = 5000   # "auto": Newton-Krylov steps up to this many active edges, Anderson above
 SAFEGUARD_GROWTH = 3.0   # an accelerated step is rejected if it multiplies the fixed-point residual by more
 STALL_ITERATIONS = 1000  # accelerated iterations without a new best residual before falling back to plain
 ROUNDING_CHANGE = 64 * np.finfo(float).eps   # a relative step this small is rounding noise
@@ -50,7 +51,8 @@ class IterationOptions:
     ----------
     tol : estimated remaining distance to the fixed point (relative to the bbox diagonal), default 1e-6.
     max_iters : cap on accepted iterations.
-    accel : "anderson" (safeguarded Anderson acceleration on log-weights) or "none" (the plain eq. 8 update).
+    accel : "auto", "newton" (damped Newton-Krylov with Anderson fallback; needs ``Evaluation.extra["jvp"]``),
+        "anderson" (safeguarded Anderson acceleration on log-weights) or "none" (the plain eq. 8 update).
     memory : Anderson memory (number of previous steps).
     weight_floor : weights are kept >= weight_floor * max(w) (no underflow; such edges are vanishing).
     max_log_step : largest change of a log-weight in one accelerated step.
@@ -109,6 +111,7 @@ class IterationOutcome:
     iterates: list | None
     distance_estimate: float
     diverged_edges: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    stats: dict = field(default_factory=dict)
 
 
 def _fixed_point_map(ev: Evaluation, floor: float):
@@ -197,6 +200,135 @@ class AndersonMemory:
         return g - gamma @ dG
 
 
+NEWTON_KRYLOV = 40       # largest Krylov space (Jacobian-vector products, one triangular solve each) per step
+NEWTON_PAUSE = 5          # Anderson iterations after a failed Newton step (doubling up to NEWTON_PAUSE_MAX)
+NEWTON_PAUSE_MAX = 160
+NEWTON_TRIALS = 3         # damped steps tried (each one evaluation) before falling back to the plain step
+NEWTON_DAMPING_START = 0.0
+NEWTON_DAMPING_MIN = 1e-3
+NEWTON_DAMPING_FACTOR = 4.0
+NEWTON_VANISH_REL = 1e-2  # an edge lighter than this (relative) that Newton sends far down goes to the floor
+
+
+def _arnoldi(product, b: np.ndarray, kmax: int, rtol: float):
+    """Arnoldi process on ``b`` with the operator ``product`` (classical Gram-Schmidt, twice).
+
+    Returns ``(V, H, beta)``: ``V`` (k+1, n) orthonormal rows, ``H`` (k+1, k) Hessenberg with
+    ``J V[:k].T = V.T H``, ``beta = |b|``; stops when the unshifted least-squares residual is ``<= rtol beta``.
+    The Krylov space does not depend on a shift, so :func:`_shifted_solution` solves ``(J - mu I) d = b`` in it
+    for any ``mu`` at no further product.
+    """
+    n = b.size
+    beta = float(np.linalg.norm(b))
+    if not (np.isfinite(beta) and beta > 0):
+        raise NumericalBreakdown("no residual to reduce")
+    V = np.zeros((kmax + 1, n))
+    H = np.zeros((kmax + 1, kmax))
+    V[0] = b / beta
+    e1 = np.zeros(kmax + 1)
+    e1[0] = beta
+    k = 0
+    for j in range(kmax):
+        w = product(V[j])
+        if not np.isfinite(w).all():
+            if j == 0:
+                raise NumericalBreakdown("non-finite Jacobian product")
+            break
+        h = V[:j + 1] @ w
+        w -= h @ V[:j + 1]
+        h2 = V[:j + 1] @ w
+        w -= h2 @ V[:j + 1]
+        H[:j + 1, j] = h + h2
+        H[j + 1, j] = float(np.linalg.norm(w))
+        if not np.isfinite(H[:j + 2, j]).all():
+            H[:j + 2, j] = 0.0
+            if j == 0:
+                raise NumericalBreakdown("non-finite Jacobian product")
+            break
+        k = j + 1
+        y = np.linalg.lstsq(H[:j + 2, :j + 1], e1[:j + 2], rcond=None)[0]
+        res = float(np.linalg.norm(e1[:j + 2] - H[:j + 2, :j + 1] @ y))
+        if res <= rtol * beta or H[j + 1, j] <= 1e-14 * beta:
+            break
+        V[j + 1] = w / H[j + 1, j]
+    return V[:k + 1], H[:k + 1, :k], beta
+
+
+def _shifted_solution(V, H, beta, mu):
+    """``d`` in the Krylov space of ``V`` minimising ``|b - (J - mu I) d|`` (``mu >= 0`` damps the step)."""
+    k = H.shape[1]
+    Hs = H.copy()
+    Hs[:k, :k] -= mu * np.eye(k)
+    e1 = np.zeros(k + 1)
+    e1[0] = beta
+    y = np.linalg.lstsq(Hs, e1, rcond=None)[0]
+    return y @ V[:k]
+
+
+def _newton_step(run, ev, u, r, rnorm, alive, options, stats):
+    """One safeguarded, damped Newton-Krylov step on ``R(u) = G(u) - u = 0`` over the ``alive`` edges.
+
+    The evaluation ``ev`` supplies ``J v`` (``ev.extra["jvp"]``: one triangular solve with its factor, no
+    factorisation). An Arnoldi process builds the Krylov space of ``J`` on ``R`` (at most ``NEWTON_KRYLOV``
+    products, relative tolerance ``min(0.1, sqrt(|R|))``); the step solves ``(J - mu I) delta = -R`` in it,
+    a Levenberg-Marquardt damping: ``mu = 0`` is Newton's step, a large ``mu`` a short plain step (the plain
+    update is ``J ~ -I``). ``mu`` shrinks after an accepted step and grows after a rejected one, so near a
+    near-mechanism (eigenvalues of the plain map close to 1, ``J`` close to singular) the step stays where the
+    linear model holds. Edges held at the floor stay there; light edges the step sends down by more than
+    ``max_log_step`` go to the floor; the step is clipped to ``max_log_step`` per edge. A step is accepted only
+    if the fixed-point residual decreases (``|R_new| <= (1 - 1e-4) |R|``); after ``NEWTON_TRIALS`` rejections
+    the caller takes the plain step. Returns ``(candidate, evaluation, G, R, |R|)`` or None.
+    """
+    jvp = ev.extra["jvp"]
+    idx = np.flatnonzero(alive)
+    if idx.size == 0:
+        return None
+    m = len(u)
+
+    def product(va):
+        v = np.zeros(m)
+        v[idx] = va
+        stats["krylov_products"] += 1
+        return jvp(v)[idx]
+
+    try:
+        V, H, beta = _arnoldi(product, -r[idx], min(NEWTON_KRYLOV, idx.size), min(0.1, float(np.sqrt(rnorm))))
+    except (NumericalBreakdown, np.linalg.LinAlgError):
+        stats["newton_failures"] += 1
+        return None
+    rel = u - float(u.max())
+    light = rel < np.log(NEWTON_VANISH_REL)
+    mu = stats.setdefault("damping", NEWTON_DAMPING_START)
+    for _ in range(NEWTON_TRIALS):
+        delta = np.zeros(m)
+        try:
+            delta[idx] = _shifted_solution(V, H, beta, mu)
+        except np.linalg.LinAlgError:
+            break
+        if not np.isfinite(delta).all():
+            break
+        cand = u + np.clip(delta, -options.max_log_step, options.max_log_step)
+        lfloor = float(cand.max()) + np.log(options.weight_floor)
+        # light edges the linear model sends far down are vanishing (Section 3.3): they go to the floor at once
+        cand[(delta < -options.max_log_step) & light] = lfloor
+        cand = np.maximum(cand, lfloor)
+        try:
+            ev_new = run(cand)
+            g_new = _fixed_point_map(ev_new, options.weight_floor)
+            r_new = g_new - cand
+            rn_new = float(np.linalg.norm(r_new))
+        except NumericalBreakdown:
+            rn_new = np.inf
+        if rn_new <= (1.0 - 1e-4) * rnorm:
+            stats["newton_steps"] += 1
+            stats["damping"] = mu / NEWTON_DAMPING_FACTOR if mu > NEWTON_DAMPING_MIN else 0.0
+            return cand, ev_new, g_new, r_new, rn_new
+        mu = max(mu * NEWTON_DAMPING_FACTOR, NEWTON_DAMPING_MIN * NEWTON_DAMPING_FACTOR)
+    stats["damping"] = mu
+    stats["newton_failures"] += 1
+    return None
+
+
 DRIFT_STEPS = 8           # an edge whose residual stayed negative this long is vanishing (Section 3.3)
 
 
@@ -226,7 +358,9 @@ def _max_weight_growing(max_weight: list) -> bool:
     if len(max_weight) <= GROWTH_WINDOW:
         return False
     mw = np.asarray(max_weight[-GROWTH_WINDOW - 1:])
-    return bool(np.all(np.diff(mw) > 0) and np.log(mw[-1] / mw[0]) / GROWTH_WINDOW > GROWTH_TOL)
+    # still growing now: a converging Newton run also raises the largest weight at every step, but by ever less
+    return bool(np.all(np.diff(mw) > 0) and np.log(mw[-1] / mw[0]) / GROWTH_WINDOW > GROWTH_TOL
+                and np.log(mw[-1] / mw[-2]) > GROWTH_TOL)
 
 
 def _growing_edges(u, r, options, heavier_than: float) -> np.ndarray:
@@ -234,6 +368,20 @@ def _growing_edges(u, r, options, heavier_than: float) -> np.ndarray:
     more than ``GROWTH_TOL`` per iteration."""
     heavy = u > float(u.max()) + np.log(heavier_than)
     return np.flatnonzero(heavy & (r > GROWTH_TOL))
+
+
+def resolve_accel(accel: str, n_edges: int) -> str:
+    """The acceleration ``accel`` stands for on a network with ``n_edges`` active edges.
+
+    ``"auto"`` is ``"newton"`` (damped Newton-Krylov steps with Anderson steps as fallback) up to
+    ``NEWTON_AUTO_MAX_EDGES`` edges and ``"anderson"`` above: measured on the catalogue, Newton-Krylov
+    converges in 2-20x fewer iterations at 150-1000 vertices, while at 1e4 vertices its unpreconditioned
+    Krylov spaces need ~40 products per step and cost 7x Anderson's time (pavilion vault: 21.9 s vs 3.2 s).
+    An evaluation that supplies no Jacobian (``Evaluation.extra["jvp"]``) gets Anderson steps either way.
+    """
+    if accel == "auto":
+        return "newton" if n_edges <= NEWTON_AUTO_MAX_EDGES else "anderson"
+    return accel
 
 
 def single_threaded_vector_blas():
@@ -327,48 +475,67 @@ def _iterate_weights(evaluate: Callable[[np.ndarray], Evaluation], u0: np.ndarra
     diverged_edges = np.zeros(0, dtype=np.int64)
     verifying = 0          # > 0: plain steps taken to verify an accelerated convergence claim
     plain_ratios: list[float] = []
-    accel_on = options.accel == "anderson"
+    resolved = resolve_accel(options.accel, len(u))
+    accel_on = resolved in ("anderson", "newton")     # Newton falls back to Anderson steps
+    newton_on = resolved == "newton"
+    newton_stats = {"krylov_products": 0, "newton_steps": 0, "newton_failures": 0}
+    newton_wait, newton_pause = 0, NEWTON_PAUSE
     while k < options.max_iters:
         if options.time_limit is not None and time.perf_counter() - t_start > options.time_limit:
             status, message = "time_limit", f"stopped at the time limit of {options.time_limit} s"
             break
-        candidate, accelerated = g, False
-        if accel_on and verifying == 0 and memory.size >= 1:
-            cand = memory.extrapolate()
-            if np.isfinite(cand).all():
-                step = np.clip(cand - u, -options.max_log_step, options.max_log_step)
-                cand = u + step
-                lfloor = float(cand.max()) + np.log(options.weight_floor)
-                candidate, accelerated = np.maximum(cand, lfloor), True
-        pushed = False
-        if accel_on and verifying == 0:
-            pushed_candidate = _push_drifting(candidate, u, r, drift, options)
-            pushed = pushed_candidate is not candidate
-            candidate = pushed_candidate
-        try:
-            ev_new = run(candidate)
-            g_new = _fixed_point_map(ev_new, options.weight_floor)
-            r_new = g_new - candidate
-            rn_new = float(np.linalg.norm(r_new))
-            ok = (not accelerated) or rn_new < SAFEGUARD_GROWTH * rnorm
-        except NumericalBreakdown as exc:
-            if not accelerated:
-                status, message = "breakdown", f"numerical breakdown at iteration {k + 1}: {exc}"
-                break
-            ok = False
-        if not ok:
-            rejected += 1
-            memory.restart(u, g)
-            candidate = g
+        newton = None
+        if newton_on and verifying == 0 and newton_wait == 0 and ev.extra.get("jvp") is not None:
+            newton = _newton_step(run, ev, u, r, rnorm, ~prev_floored, options, newton_stats)
+            if newton is None:
+                # the linear model does not hold here: Anderson steps for a while, longer after each failure
+                newton_wait, newton_pause = newton_pause, min(2 * newton_pause, NEWTON_PAUSE_MAX)
+                newton_stats["damping"] = NEWTON_DAMPING_START
+            else:
+                newton_pause = NEWTON_PAUSE
+        elif newton_wait:
+            newton_wait -= 1
+        if newton is not None:
+            candidate, ev_new, g_new, r_new, rn_new = newton
+            accelerated, pushed = True, False
+        else:
+            candidate, accelerated = g, False
+            if accel_on and verifying == 0 and memory.size >= 1:
+                cand = memory.extrapolate()
+                if np.isfinite(cand).all():
+                    step = np.clip(cand - u, -options.max_log_step, options.max_log_step)
+                    cand = u + step
+                    lfloor = float(cand.max()) + np.log(options.weight_floor)
+                    candidate, accelerated = np.maximum(cand, lfloor), True
+            pushed = False
+            if accel_on and verifying == 0:
+                pushed_candidate = _push_drifting(candidate, u, r, drift, options)
+                pushed = pushed_candidate is not candidate
+                candidate = pushed_candidate
             try:
                 ev_new = run(candidate)
+                g_new = _fixed_point_map(ev_new, options.weight_floor)
+                r_new = g_new - candidate
+                rn_new = float(np.linalg.norm(r_new))
+                ok = (not accelerated) or rn_new < SAFEGUARD_GROWTH * rnorm
             except NumericalBreakdown as exc:
-                status, message = "breakdown", f"numerical breakdown at iteration {k + 1}: {exc}"
-                break
-            g_new = _fixed_point_map(ev_new, options.weight_floor)
-            r_new = g_new - candidate
-            rn_new = float(np.linalg.norm(r_new))
-            accelerated = False
+                if not accelerated:
+                    status, message = "breakdown", f"numerical breakdown at iteration {k + 1}: {exc}"
+                    break
+                ok = False
+            if not ok:
+                rejected += 1
+                memory.restart(u, g)
+                candidate = g
+                try:
+                    ev_new = run(candidate)
+                except NumericalBreakdown as exc:
+                    status, message = "breakdown", f"numerical breakdown at iteration {k + 1}: {exc}"
+                    break
+                g_new = _fixed_point_map(ev_new, options.weight_floor)
+                r_new = g_new - candidate
+                rn_new = float(np.linalg.norm(r_new))
+                accelerated = False
         k += 1
         if accel_on:
             if rn_new < best_rnorm * (1.0 - 1e-3):
@@ -474,4 +641,4 @@ def _iterate_weights(evaluate: Callable[[np.ndarray], Evaluation], u0: np.ndarra
                     f"plain steps after that)")
     history = {key: np.asarray(val) for key, val in hist.items()}
     return IterationOutcome(ev, converged, status, message, k, n_eval, rejected, history, iterates, float(dist),
-                            diverged_edges)
+                            diverged_edges, dict(newton_stats))

@@ -59,8 +59,9 @@ def _common(p, solver=True):
         p.add_argument("--tol", type=float, default=1e-6,
                        help="bound on the estimated distance to the fixed point, relative to the bbox diagonal")
         p.add_argument("--max-iters", type=int, default=5000, help="iteration cap")
-        p.add_argument("--accel", choices=["anderson", "none"], default="anderson",
-                       help="safeguarded Anderson acceleration on log-weights, or the plain update (eq. 8)")
+        p.add_argument("--accel", choices=["auto", "anderson", "newton", "none"], default="auto",
+                       help="auto (thrust: Newton-Krylov up to 5000 edges, else Anderson; perfect: Anderson), "
+                            "damped Newton-Krylov, safeguarded Anderson on log-weights, or the plain update (eq. 8)")
         p.add_argument("--backend", default="auto", help="sparse factorisation: auto, pardiso, cholmod, qdldl, splu")
         p.add_argument("--units", choices=["mm", "cm", "m"], default="m", help="units of the input coordinates")
         p.add_argument("--time-limit", type=float, default=None, help="seconds")

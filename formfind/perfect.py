@@ -392,7 +392,8 @@ def perfect_laplacian(mesh: PolygonMesh, fixed=None, rhs="auto", w0=None, option
             warnings_.append(f"{len(flips['flipped'])} faces flipped (first: face {flips['flipped'][0]}); "
                              f"the fixed boundary is probably not convex (Tutte's guarantee needs a convex one)")
     result = PerfectResult(
-        kind="perfect", method="update" if opts.accel == "none" else f"update+{opts.accel}", mesh=mesh,
+        kind="perfect", method="update" if opts.accel == "none" else
+        f"update+{'anderson' if opts.accel in ('auto', 'newton') else opts.accel}", mesh=mesh,
         vertices=ev.x, weights=w, fixed=held, target=g, converged=outcome.converged, status=outcome.status,
         message=outcome.message, iterations=outcome.iterations, time_s=time.perf_counter() - t0,
         history=outcome.history, evaluations=outcome.evaluations, iterates=outcome.iterates,

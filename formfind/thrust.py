@@ -31,7 +31,7 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from . import metrics
-from .accel import Evaluation, IterationOptions, iterate_weights
+from .accel import Evaluation, IterationOptions, iterate_weights, resolve_accel
 from .errors import LoadError, NumericalBreakdown, OptionError, SupportError
 from .laplacian import LaplacianSystem
 from .loads import LoadCase, vertex_loads
@@ -96,7 +96,9 @@ class ThrustOptions:
 
     method : "update" (the multiplicative update) or "ipopt" (the CasADi/IPOPT baseline of
         :mod:`formfind.baseline`: all coordinates free, or heights only with ``fixed_plan``).
-    accel : "anderson" or "none" (plain eq. 8).
+    accel : "auto" (default: "newton" up to 5000 active edges, "anderson" above), "newton" (damped
+        Newton-Krylov steps through the factor, Anderson steps where they fail), "anderson" (safeguarded
+        Anderson acceleration on log-weights) or "none" (plain eq. 8); see :func:`formfind.accel.resolve_accel`.
     tol, max_iters, memory, weight_floor, time_limit, record_iterates : see :class:`IterationOptions`.
     update_loads : recompute the self-weight from the current geometry before every solve (a fixed point).
     rise : target rise (m) = max free z - min support z; replaces the height fit. Required for flat input.
@@ -106,7 +108,7 @@ class ThrustOptions:
     """
 
     method: str = "update"
-    accel: str = "anderson"
+    accel: str = "auto"
     tol: float = 1e-6
     max_iters: int = 5000
     memory: int = 6
@@ -166,6 +168,58 @@ def _solve_scale(z_h, z_p, z_hat_free, supp_z_min, rise):
             break
         t -= gap / z_p[k]
     return t
+
+
+class _ThrustJacobian:
+    """Directional derivative of the fixed-point residual ``R(u) = G(u) - u = f(x(u)) - log t(u)`` of one
+    evaluation (eq. 8 on log-weights ``u``, eq. 12 solved with the thrust scale ``t``), for Newton-Krylov steps.
+
+    With ``dw = w * v``: ``K dX = -B_f^T (dw * (X_j - X_i))`` for the four solved columns ``X = (x, y, z_h,
+    z_p)`` (one triangular solve with the factor of this evaluation, no factorisation), then ``dt`` from the
+    height fit or the rise, ``dz = dz_h + dt z_p + t dz_p``, ``df_e = e . de / |e|^2`` and
+    ``dR = df - dt / t``. Valid only while the system still holds this evaluation's factor.
+    """
+
+    def __init__(self, system, incidence, incidence_t_free, free_idx, x_hat, w, sol, t, z_hat_free, rise, d,
+                 length):
+        self.system, self.incidence, self.bt_free = system, incidence, incidence_t_free
+        self.free_idx, self.w, self.sol, self.t = free_idx, w, sol, t
+        self.z_hat_free, self.rise, self.d, self.len2 = z_hat_free, rise, d, length * length
+        self.generation = system.n_factorisations
+        n = len(x_hat)
+        xt = np.zeros((n, 4))
+        xt[:, :3] = x_hat
+        xt[free_idx] = sol
+        self.edge_diff = incidence @ xt          # (m_active, 4): X_j - X_i of the four columns
+        z_h, z_p = sol[:, 2], sol[:, 3]
+        if rise is None:
+            self.k = None
+            self.den = float(z_p @ z_p)
+            self.num_base = z_hat_free - z_h
+        else:
+            self.k = int(np.argmax(z_h + t * z_p))
+
+    def __call__(self, v: np.ndarray) -> np.ndarray:
+        """``dR = J v`` for a direction ``v`` (m_active,) in log-weights."""
+        if self.system.n_factorisations != self.generation:
+            raise RuntimeError("stale Jacobian: the Laplacian was refactorised since this evaluation")
+        dw = self.w * v
+        b = -(self.bt_free @ (dw[:, None] * self.edge_diff))
+        dX = self.system.solve_free(b, refine=False)
+        z_p = self.sol[:, 3]
+        dz_h, dz_p = dX[:, 2], dX[:, 3]
+        t = self.t
+        if self.k is None:
+            dnum = float(dz_p @ self.num_base) - float(z_p @ dz_h)
+            dt = (dnum - t * 2.0 * float(z_p @ dz_p)) / self.den
+        else:
+            dt = -(dz_h[self.k] + t * dz_p[self.k]) / z_p[self.k]
+        dx = np.zeros((self.incidence.shape[1], 3))
+        dx[self.free_idx, 0] = dX[:, 0]
+        dx[self.free_idx, 1] = dX[:, 1]
+        dx[self.free_idx, 2] = dz_h + dt * z_p + t * dz_p
+        de = self.incidence @ dx
+        return np.einsum("ij,ij->i", self.d, de) / self.len2 - dt / t
 
 
 def form_find(network: ThrustNetwork, options: ThrustOptions | None = None, callback=None, w0=None,
@@ -234,6 +288,7 @@ def form_find(network: ThrustNetwork, options: ThrustOptions | None = None, call
 
     residual = metrics.ResidualEvaluator(edges_act, n, free)   # inactive edges carry no force
     incidence = metrics.edge_incidence(edges_act, n)           # (m_active, n): e = incidence @ x
+    incidence_t_free = incidence.T.tocsr()[free_idx]           # (n_free, m_active)
     m_all = mesh.n_edges
     rhs = np.empty((len(free_idx), 4), order="F")
     z_hat_free = np.ascontiguousarray(z_hat[free_idx])
@@ -271,8 +326,10 @@ def form_find(network: ThrustNetwork, options: ThrustOptions | None = None, call
         defect[:, 2] += lin_res[:, 3]
         res = residual.from_defect(defect, w_used, length, F[free_idx])
         state["t"] = t
+        jvp = _ThrustJacobian(system, incidence, incidence_t_free, free_idx, x_hat, w, sol, t, z_hat_free,
+                              opts.rise, d, length)
         return Evaluation(x=x, w=w_used, f=np.log(length / len_hat), residual=res,
-                          extra={"loads": F})
+                          extra={"loads": F, "jvp": None if opts.update_loads else jvp, "scale_invariant": True})
 
     def on_iteration(info):
         if opts.update_loads:
@@ -305,11 +362,12 @@ def form_find(network: ThrustNetwork, options: ThrustOptions | None = None, call
     warnings_ += _force_spread_warnings(w, active)
     if flips["flipped"]:
         warnings_.append(f"{len(flips['flipped'])} faces flipped in plan (first: face {flips['flipped'][0]})")
-    extra = {"backend": system.backend_name, "rejected_steps": outcome.rejected_steps,
+    extra = {"backend": system.backend_name, "rejected_steps": outcome.rejected_steps, **outcome.stats,
              "thrust_scale": float(1.0 / state["t"]), "flipped_faces": flips["flipped"],
              "timings": {k: float(v) for k, v in system.timings.items()}, "update_loads": bool(opts.update_loads)}
     return ThrustResult(
-        kind="thrust", method="update" if opts.accel == "none" else f"update+{opts.accel}", mesh=mesh,
+        kind="thrust", method="update" if opts.accel == "none" else
+        f"update+{resolve_accel(opts.accel, int(active.sum()))}", mesh=mesh,
         vertices=ev.x, weights=w, fixed=held, target=target, converged=outcome.converged,
         status=outcome.status, message=outcome.message, iterations=outcome.iterations,
         time_s=time.perf_counter() - t0, history=outcome.history, evaluations=outcome.evaluations,
@@ -400,7 +458,7 @@ def _flat_moving_plan(network, opts, t0, loads, callback, w0=None):
     warnings_ = list(pres.warnings)
     res = _result_from_state(network, opts, t0, x, w, loads, held, pres.status, pres.message, pres.iterations,
                              pres.history, extra, warnings_, "update" if opts.accel == "none"
-                             else f"update+{opts.accel}")
+                             else f"update+{'anderson' if opts.accel == 'auto' else opts.accel}")
     res.iterates = pres.iterates
     return res
 

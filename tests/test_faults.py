@@ -276,7 +276,7 @@ def test_interrupt_in_the_middle_of_one_file_write(monkeypatch, previous, tmp_pa
 # ---------------------------------------------------------------------------------------------------- resume
 def test_resume_starts_from_the_saved_weights(tmp_path, vault):
     partial = tmp_path / "partial"
-    assert main(solve_args(partial, "--max-iters", "25", "--tol", "1e-9")) == 1
+    assert main(solve_args(partial, "--max-iters", "4", "--tol", "1e-9")) == 1
     fresh, resumed = tmp_path / "fresh", tmp_path / "resumed"
     assert main(solve_args(fresh, "--tol", "1e-9")) == 0
     assert main(solve_args(resumed, "--tol", "1e-9", "--resume", str(partial))) == 0
