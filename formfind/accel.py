@@ -40,6 +40,7 @@ SAFEGUARD_GROWTH = 3.0   # an accelerated step is rejected if it multiplies the 
 STALL_ITERATIONS = 1000  # accelerated iterations without a new best residual before falling back to plain
 ROUNDING_CHANGE = 64 * np.finfo(float).eps   # a relative step this small is rounding noise
 VERIFY_STEPS = 8         # plain steps at most to verify an accelerated convergence claim
+STALL_PROBE = 50         # plain steps after a stagnation before the steps still needed are predicted
 
 
 @dataclass(frozen=True)
@@ -131,6 +132,39 @@ def _push_drifting(candidate, u, r, drift, options):
     out = candidate.copy()
     out[mask] = np.maximum(out[mask] - options.max_log_step, candidate.max() + np.log(options.weight_floor))
     return out
+
+
+def _plain_steps_needed(ratios: list, change: float, tol: float):
+    """Plain steps still needed to reach ``tol`` at the observed contraction, after Anderson stagnated.
+
+    ``rho`` is the median of the last ``STALL_PROBE`` step ratios (the typical ratio, not the worst: the prediction
+    only ends a hopeless run early, it never supports a convergence claim); the remaining distance is
+    ``d = change rho / (1 - rho)`` (as in the stopping rule) and the steps needed ``log(tol / d) / log(rho)``.
+
+    Returns
+    -------
+    (steps, rho), or None before ``STALL_PROBE`` plain ratios were observed; steps is ``inf`` for ``rho >= 1``.
+    """
+    if len(ratios) < STALL_PROBE:
+        return None
+    rho = float(np.median(ratios[-STALL_PROBE:]))
+    if not rho < 1.0:
+        return np.inf, rho
+    d = change * rho / (1.0 - rho)
+    if d <= tol or rho <= 0.0:
+        return 0.0, rho
+    return float(np.log(tol / d) / np.log(rho)), rho
+
+
+def _stalled_message(k, stalled_at, steps, rho, left, n_floored):
+    """The message of a run ended because the plain update cannot reach tol within the iterations left."""
+    need = "an unbounded number of" if not np.isfinite(steps) else f"about {steps:.3g}"
+    return (f"stalled at iteration {k}: Anderson acceleration stagnated at iteration {stalled_at} and the plain "
+            f"update contracts by only {rho:.6g} per iteration, so reaching tol needs {need} more iterations, more "
+            f"than the {left} left; {n_floored} edges have vanished (force density at the floor): what is left is "
+            f"typically a near-mechanism held by weak edges, whose fixed point the update approaches far too "
+            f"slowly (see README, Known limitations); the last exact state is returned; use --method ipopt, or "
+            f"raise --max-iters")
 
 
 GROWTH_TOL = 1e-4      # a log-weight still rising by more than this per iteration has not settled
@@ -376,10 +410,18 @@ def iterate_weights(evaluate: Callable[[np.ndarray], Evaluation], u0: np.ndarray
                        f"the supports cannot carry the load compression-only near this shape (add supports, "
                        f"or give a rise)")
             break
+        if stalled_at is not None:
+            # after a stagnation only plain steps follow: end now if they cannot reach tol in the budget left
+            need = _plain_steps_needed(ratios, change, options.tol)
+            if need is not None and need[0] > options.max_iters - k:
+                status = "stalled"
+                message = _stalled_message(k, stalled_at, need[0], need[1], options.max_iters - k,
+                                           int(floored.sum()))
+                break
     if status == "max_iters":
         message = (f"did not converge in {k} iterations: estimated distance to the fixed point {dist:.3g} > tol "
                    f"{options.tol:g}; raise --max-iters or loosen --tol")
-    if stalled_at is not None:
+    if stalled_at is not None and status != "stalled":
         message += (f" (Anderson acceleration stagnated and was switched off at iteration {stalled_at}; "
                     f"plain steps after that)")
     history = {key: np.asarray(val) for key, val in hist.items()}

@@ -62,7 +62,7 @@ __all__ = [
 ]
 
 _ID_BASE = "https://formfind.invalid/schema"
-_STATUS = ["converged", "max_iters", "time_limit", "breakdown", "stopped", "infeasible"]
+_STATUS = ["converged", "max_iters", "time_limit", "breakdown", "stopped", "infeasible", "diverged", "stalled"]
 _CHOICES = {"shape": ["parabolic", "circular"], "profile": ["parabolic", "circular"], "pole": ["fan", "polygon"]}
 
 

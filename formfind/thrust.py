@@ -289,6 +289,9 @@ def form_find(network: ThrustNetwork, options: ThrustOptions | None = None, call
         ev = evaluate(np.log(ev.w))
     w = full_w(ev.w)
     F = ev.extra["loads"]
+    message = outcome.message
+    if outcome.status == "stalled":
+        message += _edge_list_note(mesh.edges, metrics.vanishing_edge_mask(w, system.active))
     flips = flipped_faces(mesh, ev.x) if mesh.n_faces else {"flipped": [], "degenerate": []}
     warnings_ += _force_spread_warnings(w, active)
     if flips["flipped"]:
@@ -299,10 +302,20 @@ def form_find(network: ThrustNetwork, options: ThrustOptions | None = None, call
     return ThrustResult(
         kind="thrust", method="update" if opts.accel == "none" else f"update+{opts.accel}", mesh=mesh,
         vertices=ev.x, weights=w, fixed=held, target=ev.extra["target"], converged=outcome.converged,
-        status=outcome.status, message=outcome.message, iterations=outcome.iterations,
+        status=outcome.status, message=message, iterations=outcome.iterations,
         time_s=time.perf_counter() - t0, history=outcome.history, evaluations=outcome.evaluations,
         iterates=outcome.iterates, options=_options_dict(opts), warnings=warnings_, extra=extra,
         loads=F, supports=network.supports)
+
+
+def _edge_list_note(edges: np.ndarray, mask: np.ndarray, first: int = 6) -> str:
+    """`` (vanishing edges i-j, ...)``: the canonical ``(i, j)`` of the first masked edges, for a message."""
+    idx = np.flatnonzero(mask)
+    if idx.size == 0:
+        return ""
+    shown = ", ".join(f"{int(edges[k, 0])}-{int(edges[k, 1])}" for k in idx[:first])
+    more = f" and {idx.size - first} more" if idx.size > first else ""
+    return f" (vanishing edges: {shown}{more}; all in vanishing_edges.csv)"
 
 
 FORCE_SPREAD_WARNING = 1e8

@@ -183,18 +183,33 @@ def test_deterministic():
 SMALL = {"arch": 41}
 
 
-KNOWN_STAGNATION = {"dome-tri": "safeguarded Anderson stagnates on networks with many vanishing edges "
-                                "(30 of 405 on dome-tri at 150 vertices); see README, Known limitations"}
+# dome-tri has a fixed point of eq. 8 (48 of 420 edges vanish at size 150) but the update contracts by 1 - 2e-5
+# per iteration near it; it is tested for the honest "stalled" status below instead
+NEAR_MECHANISM = {"dome-tri"}
 
 
-@pytest.mark.parametrize("name", [pytest.param(i.name, marks=pytest.mark.xfail(reason=KNOWN_STAGNATION[i.name],
-                                                                                strict=False))
-                                  if i.name in KNOWN_STAGNATION else i.name for i in list_structures()])
+@pytest.mark.parametrize("name", [i.name for i in list_structures() if i.name not in NEAR_MECHANISM])
 def test_catalogue_structure_converges(name):
     st = load_structure(name, size=SMALL.get(name, 150))
     net = ThrustNetwork.from_structure(st)
     r = form_find(net, max_iters=3000)
     assert r.converged, (name, r.message)
+    assert r.residual_max_rel <= 1e-9
+    assert r.weights[r.active].min() > 0
+    np.testing.assert_allclose(r.reactions.sum(axis=0)[2], r.loads.sum(), rtol=1e-9)
+
+
+def test_near_mechanism_dome_ends_stalled_with_exact_state():
+    """dome-tri: a spherical cap of half-angle ~70 deg (beyond the 51.8 deg where a membrane dome's hoops go into
+    tension). The compression-only state drops the lower hoop edges and what is left is a near-mechanism: Anderson
+    stagnates and the plain update is far too slow, so the run ends early with status "stalled", not converged,
+    naming the vanishing edges, and returns the last exact state."""
+    net = ThrustNetwork.from_structure(load_structure("dome-tri", size=150))
+    r = form_find(net, max_iters=3000)
+    assert not r.converged and r.status == "stalled", r.message
+    assert r.iterations < 3000
+    assert "Anderson acceleration stagnated" in r.message and "vanishing edges:" in r.message
+    assert len(r.vanishing_edges) >= 24
     assert r.residual_max_rel <= 1e-9
     assert r.weights[r.active].min() > 0
     np.testing.assert_allclose(r.reactions.sum(axis=0)[2], r.loads.sum(), rtol=1e-9)
