@@ -160,7 +160,7 @@ def _stalled_message(k, stalled_at, steps, rho, left, n_floored):
     """The message of a run ended because the plain update cannot reach tol within the iterations left."""
     need = "an unbounded number of" if not np.isfinite(steps) else f"about {steps:.3g}"
     return (f"stalled at iteration {k}: Anderson acceleration stagnated at iteration {stalled_at} and the plain "
-            f"update contracts by only {rho:.6g} per iteration, so reaching tol needs {need} more iterations, more "
+            f"update contracts by only about {rho:.6g} per iteration (observed), so reaching tol needs {need} more iterations, more "
             f"than the {left} left; {n_floored} edges have vanished (force density at the floor): what is left is "
             f"typically a near-mechanism held by weak edges, whose fixed point the update approaches far too "
             f"slowly (see README, Known limitations); the last exact state is returned; use --method ipopt, or "
@@ -415,8 +415,8 @@ def iterate_weights(evaluate: Callable[[np.ndarray], Evaluation], u0: np.ndarray
             need = _plain_steps_needed(ratios, change, options.tol)
             if need is not None and need[0] > options.max_iters - k:
                 status = "stalled"
-                message = _stalled_message(k, stalled_at, need[0], need[1], options.max_iters - k,
-                                           int(floored.sum()))
+                n_vanished = int((ev.w < 1e-12 * ev.w.max()).sum()) if ev.w.size else 0   # CONTRACT.md
+                message = _stalled_message(k, stalled_at, need[0], need[1], options.max_iters - k, n_vanished)
                 break
     if status == "max_iters":
         message = (f"did not converge in {k} iterations: estimated distance to the fixed point {dist:.3g} > tol "

@@ -210,6 +210,7 @@ def test_near_mechanism_dome_ends_stalled_with_exact_state():
     assert r.iterations < 3000
     assert "Anderson acceleration stagnated" in r.message and "vanishing edges:" in r.message
     assert len(r.vanishing_edges) >= 24
+    assert f"{len(r.vanishing_edges)} edges have vanished" in r.message
     assert r.residual_max_rel <= 1e-9
     assert r.weights[r.active].min() > 0
     np.testing.assert_allclose(r.reactions.sum(axis=0)[2], r.loads.sum(), rtol=1e-9)
