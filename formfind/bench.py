@@ -322,13 +322,15 @@ def run_case(spec: dict) -> dict:
     del sys0
     # ---------------------------------------------------------------- accelerated run (timed, untraced)
     t2 = time.perf_counter()
-    res = runner("anderson", int(spec["max_iters"]))
+    res = runner("auto", int(spec["max_iters"]))     # the product's default acceleration
     total = time.perf_counter() - t2
     loop = float(res.history["time"][-1]) if len(res.history.get("time", [])) else total
     row["accelerated"] = {"iterations": int(res.iterations), "evaluations": int(res.evaluations),
                           "converged": bool(res.converged), "status": res.status, "message": res.message,
                           "total_s": total, "backend": res.extra.get("backend"),
                           "rejected_steps": int(res.extra.get("rejected_steps", 0)),
+                          "method": res.method, "krylov_products": int(res.extra.get("krylov_products", 0)),
+                          "newton_steps": int(res.extra.get("newton_steps", 0)),
                           "residual_max_rel": float(res.residual_max_rel), **_split(res, loop)}
     used = res.extra.get("backend")
     diag = float(mesh.bbox_diagonal) or 1.0
@@ -356,7 +358,7 @@ def run_case(spec: dict) -> dict:
     # ---------------------------------------------------------------- traced repeat (memory)
     tracemalloc.start()
     try:
-        runner("anderson", min(TRACE_ITERS, int(spec["max_iters"])))
+        runner("auto", min(TRACE_ITERS, int(spec["max_iters"])))
         row["tracemalloc_peak_mb"] = tracemalloc.get_traced_memory()[1] / 2 ** 20
     finally:
         tracemalloc.stop()
@@ -538,7 +540,7 @@ def _progress_line(row) -> str:
             f" ms ({a['backend']}), ratio {_fmt(row['ratio_per_iteration_floor'])}")
 
 
-TABLE_HEADER = ["structure", "n", "backend", "setup s", "iters (evals)", "status", "ms/iter",
+TABLE_HEADER = ["structure", "n", "backend", "method", "setup s", "iters (evals, Krylov)", "status", "ms/iter",
                 "asm / fac / sol / upd ms", "total s", "floor ms", "fastest floor ms", "iter/floor",
                 "iter/(floor+solve)",
                 "plain iters", "plain/accel", "maxrss MB", "traced MB", "peers (time ratio)"]
@@ -549,7 +551,7 @@ def markdown_table(bench: dict) -> str:
     for row in bench["rows"]:
         if not row.get("ok"):
             cells = [row["structure"], str(row.get("n_vertices", row["size_requested"])), "-", "-", "-",
-                     "error: " + str(row.get("error", "?")).replace("|", "/")[:120]] + ["-"] * 12
+                     "error: " + str(row.get("error", "?")).replace("|", "/")[:120]] + ["-"] * 13
             lines.append("| " + " | ".join(cells) + " |")
             continue
         a = row["accelerated"]
@@ -570,8 +572,9 @@ def markdown_table(bench: dict) -> str:
             elif "skipped" in pr or "error" in pr:
                 peers.append(f"{name} skipped" if "skipped" in pr else f"{name} error")
         fast = row.get("floor_fastest_backend")
-        cells = [row["structure"], str(row["n_vertices"]), str(a["backend"]), _fmt(row["setup_s"]),
-                 f"{a['iterations']} ({a['evaluations']})", a["status"], _fmt(a["per_iteration_s"], 1e3), split,
+        cells = [row["structure"], str(row["n_vertices"]), str(a["backend"]),
+                 str(a.get("method", "-")).replace("update+", ""), _fmt(row["setup_s"]),
+                 f"{a['iterations']} ({a['evaluations']}, {a.get('krylov_products', 0)})", a["status"], _fmt(a["per_iteration_s"], 1e3), split,
                  _fmt(a["total_s"]), _fmt(row["floor_used_s"], 1e3),
                  f"{_fmt(row['floor_fastest_s'], 1e3)} ({fast})" if fast else "-",
                  _fmt(row["ratio_per_iteration_floor"]), _fmt(row.get("ratio_per_iteration_floor_with_solve")),
