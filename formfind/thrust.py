@@ -369,8 +369,130 @@ def _result_from_state(network, opts, t0, x, w, loads, held, status, message, it
                         loads=loads, supports=network.supports)
 
 
+VANISHED_SLACK = 10.0   # a vanishing edge whose removal moves its ends by <= max(VANISHED_SLACK * tol,
+VANISHED_FLOOR = 1e-6   # VANISHED_FLOOR) * diagonal is below the plan's precision
+
+
+def _independent_parts(n, edges, kept, held):
+    """Parts of the plan held independently: connected components of the free vertices through the ``kept``
+    edges with both ends free. Returns ``(n_parts, labels (n,) int64 (-1 on held vertices), every part reaches a
+    held vertex through a kept edge)``."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+    free = ~held
+    ff = kept & free[edges[:, 0]] & free[edges[:, 1]]
+    e = edges[ff]
+    g = coo_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(n, n))
+    _, comp = connected_components(g, directed=False)
+    # renumber the components of the free vertices 0..p-1 in order of their smallest vertex (order-independent
+    # up to the renaming itself; nothing below depends on the numbering)
+    uniq, labels_free = np.unique(comp[free], return_inverse=True)
+    labels = -np.ones(n, dtype=np.int64)
+    labels[free] = labels_free
+    to_held = kept & (held[edges[:, 0]] ^ held[edges[:, 1]])
+    ends = np.where(held[edges[to_held, 0]], edges[to_held, 1], edges[to_held, 0])
+    reached = np.zeros(len(uniq), dtype=bool)
+    reached[labels[ends]] = True
+    return len(uniq), labels, bool(reached.all())
+
+
+def _canonical_plan_weights(network, plan, w, loads, opts):
+    """Force densities for a plan found by the planar update (flat input) that the plan leaves undetermined.
+
+    When edges vanish and split the plan into parts held independently (e.g. arches between supports, joined
+    only through vanishing edges), each part's horizontal equilibrium involves only its own edges, so the plan
+    fixes each part's force densities only up to a scale of its own. The update's fixed-point map is neutral
+    along those scales (the plan does not change), so where it ends depends on the iteration path (vertex order,
+    acceleration), and so would the heights. The rule:
+
+    1. vanishing edges (force density below 1e-3 of the largest; an edge that the plan's geometry excludes
+       decays only like ``1/k``, so it is still far from 0 when the positions have settled) whose removal moves
+       their free ends by at most ``max(VANISHED_SLACK * tol, VANISHED_FLOOR) * diagonal`` (first-order estimate
+       ``w_e |e| / sum_j w_ij``) are vanished: set to the update's floor (``weight_floor`` times the largest;
+       positive, counted as vanishing);
+    2. the free vertices fall into parts (connected through the other free-free edges). With one part nothing
+       is undetermined and the update's own pair is returned unchanged (bit for bit);
+    3. with several parts, the plan is solved again with the floored weights (an exact pair, closer to the
+       fixed point, where those edges are 0) and every part is given the rise on its own: its force densities
+       are scaled so that ``max z over the part - min support z = rise`` - the result each part would have if it
+       were solved alone. A part without load keeps the scale of the loaded parts. Reported by a warning and
+       ``extra["plan_weights"]``.
+
+    Parameters
+    ----------
+    network : ThrustNetwork; plan : (n, 3) the update's positions (z = input heights); w : (m,) its force densities
+    (an exact pair with ``plan``); loads : (n,) kN; opts : ThrustOptions (``tol``, ``rise``, ``weight_floor``,
+    ``backend``).
+
+    Returns
+    -------
+    ``(plan (n, 3), w (m,), info dict, warning or None)``: the input pair when there is one part or a step fails.
+    """
+    mesh = network.mesh
+    edges = mesh.edges
+    n = mesh.n_vertices
+    diag = mesh.bbox_diagonal
+    supp = network.support_mask
+    held = supp | ~mesh.referenced
+    free = ~held
+    active = metrics.active_edge_mask(edges, held)
+    info = {"rule": "each independently held part reaches the rise", "applied": False, "n_parts": 1,
+            "n_vanished": 0}
+    pos_w = active & (w > 0)
+    if not pos_w.any():
+        return plan, w, info, None
+    # 1. vanished at the plan's precision
+    diag_k = np.bincount(edges[:, 0], weights=w, minlength=n) + np.bincount(edges[:, 1], weights=w, minlength=n)
+    length = np.linalg.norm(plan[edges[:, 1], :2] - plan[edges[:, 0], :2], axis=1)
+    end_w = np.where(free[edges], diag_k[edges], np.inf)               # (m, 2): inf at held ends
+    effect = w * length / np.maximum(end_w.min(axis=1), 1e-300)
+    gone = pos_w & (effect <= max(VANISHED_SLACK * opts.tol, VANISHED_FLOOR) * diag) & (w < 1e-3 * float(w.max()))
+    # 2. independent parts
+    n_parts, labels, reached = _independent_parts(n, edges, pos_w & ~gone, held)
+    info.update(n_parts=int(n_parts), n_vanished=int(gone.sum()))
+    if n_parts <= 1:
+        return plan, w, info, None
+    if not reached:
+        info["failed"] = "a part would be held only through vanished edges"
+        return plan, w, info, None
+    # 3. the plan without the vanished edges, then one scale per part from the rise
+    w1 = np.where(gone, opts.weight_floor * float(w.max()), w)
+    system = LaplacianSystem(n, edges, supp, inert=~mesh.referenced, backend=opts.backend)
+    system.factor(w1)
+    plan1 = system.solve(np.column_stack([plan[:, :2], np.zeros(n)]), np.zeros((n, 3)))
+    plan1[:, 2] = plan[:, 2]
+    free_idx = system.free_index
+    sol = system.solve_free(np.column_stack([system.rhs(plan1)[:, 2], loads[free_idx]]))
+    z_h, z_p = sol[:, 0], sol[:, 1]
+    supp_z_min = float(plan1[supp & mesh.referenced, 2].min())
+    part = labels[free_idx]
+    t_part = np.full(n_parts, np.nan)
+    for p in range(n_parts):   # one closed-form scale per part (few parts; no loop over vertices or edges)
+        sel = part == p
+        if z_p[sel].max() > 0:
+            t_part[p] = _solve_scale(z_h[sel], z_p[sel], plan1[:, 2], free_idx[sel], supp_z_min, opts.rise)
+    good = np.isfinite(t_part) & (t_part > 0)
+    if not good.any():
+        info["failed"] = "no part reaches the rise with a positive thrust scale"
+        return plan, w, info, None
+    t_part[~good] = float(np.median(t_part[good]))
+    # an edge belongs to the part of its free end(s); edges between parts are vanished (floored)
+    edge_part = np.where(free[edges[:, 0]], labels[edges[:, 0]], labels[edges[:, 1]])
+    w_new = np.zeros_like(w)
+    w_new[active] = w1[active] / t_part[edge_part[active]]
+    w_new[active & gone] = opts.weight_floor * float(w_new.max())
+    info.update(applied=True, part_sizes=np.bincount(part, minlength=n_parts).tolist(),
+                part_scale_spread=float(t_part.max() / t_part.min()),
+                plan_shift=float(np.abs(plan1[:, :2] - plan[:, :2]).max() / (diag if diag > 0 else 1.0)))
+    warning = (f"the plan splits into {n_parts} parts held independently (after {int(gone.sum())} edges vanished): "
+               f"it fixes each part's force densities only up to a scale of its own, so each part is given the "
+               f"rise (the update's end point had them {info['part_scale_spread']:.3g}x apart)")
+    return plan1, w_new, info, warning
+
+
 def _flat_moving_plan(network, opts, t0, loads, callback, w0=None):
-    """Flat input: planar perfect Laplacian on the plan (supports fixed), then the vertical solve at the rise."""
+    """Flat input: planar perfect Laplacian on the plan (supports fixed), one scale per independently held part
+    (:func:`_canonical_plan_weights`), then the vertical solve at the rise."""
     mesh = network.mesh
     supp = network.support_mask
     plan_mesh = mesh.with_vertices(np.column_stack([mesh.vertices[:, :2], np.zeros(mesh.n_vertices)]))
@@ -381,11 +503,12 @@ def _flat_moving_plan(network, opts, t0, loads, callback, w0=None):
                                                     record_iterates=opts.record_iterates, check_existence=False),
                              callback=callback)
     plan = np.column_stack([pres.vertices[:, :2], mesh.vertices[:, 2]])
-    x, w, t, system = _vertical_solve(network, pres.weights, plan, loads, opts.rise, opts.backend)
     held = supp | ~mesh.referenced
+    plan, w_plan, canon, canon_warning = _canonical_plan_weights(network, plan, pres.weights, loads, opts)
+    x, w, t, system = _vertical_solve(network, w_plan, plan, loads, opts.rise, opts.backend)
     extra = {"backend": system.backend_name, "thrust_scale": float(1.0 / t), "plan_method": "perfect-laplacian",
-             "rejected_steps": pres.extra.get("rejected_steps", 0)}
-    warnings_ = list(pres.warnings)
+             "rejected_steps": pres.extra.get("rejected_steps", 0), "plan_weights": canon}
+    warnings_ = list(pres.warnings) + ([canon_warning] if canon_warning else [])
     res = _result_from_state(network, opts, t0, x, w, loads, held, pres.status, pres.message, pres.iterations,
                              pres.history, extra, warnings_, "update" if opts.accel == "none"
                              else f"update+{opts.accel}")

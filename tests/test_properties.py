@@ -182,24 +182,30 @@ FLAT_F = [[0, 5, 6, 1], [1, 6, 7, 2], [3, 8, 9, 4], [5, 10, 11, 6], [6, 11, 12, 
           [2, 7, 12, 13, 8, 3]]
 
 
-@pytest.mark.xfail(strict=True, reason="flat input (perfect-Laplacian plan + vertical solve): when an edge vanishes "
-                   "and leaves a chain 2-7-12 decoupled in plan, the plan fixes the chain's weights only up to a "
-                   "common scale, which the vertical solve then turns into heights: the heights depend on the "
-                   "iteration path (vertex order), by ~1e-3 of the diagonal, with status converged")
 def test_flat_input_permutation_commutes_with_the_solve():
-    """Found by the permutation property (hypothesis shrank it to this 15-vertex form diagram)."""
+    """Found by the permutation property (hypothesis shrank it to this 15-vertex form diagram).
+
+    Three edges vanish (5-6, 6-7, 8-9) and leave three arches 1-6-11, 2-7-12, 3-8-13 held independently: the plan
+    fixes each arch's force densities only up to a scale of its own, and the accelerated update ended at
+    path-dependent scales (0.42 : 1 : 0.65 in one vertex order), so the heights differed by 3e-4 of the diagonal
+    between vertex orders. Each independently held part is now given the rise (reported)."""
     from formfind.loads import LoadCase
     from formfind.mesh import PolygonMesh
     from formfind.thrust import ThrustNetwork
     net = ThrustNetwork(PolygonMesh.from_faces(FLAT_V, FLAT_F), [0, 1, 2, 3, 4, 5, 9, 10, 11, 12, 13, 14],
                         LoadCase(thickness=0.25, unit_weight=10.0))
     ra = form_find(net, tol=1e-8, rise=0.5, backend="splu")
-    assert ra.converged
+    assert ra.converged and ra.residual_max_rel <= 1e-9
+    assert ra.extra["plan_weights"]["applied"] and ra.extra["plan_weights"]["n_parts"] == 3
+    assert any("parts held independently" in w for w in ra.warnings)
+    # every arch reaches the rise (supports at z = 0), and the vanished edges stay positive (at the floor)
+    np.testing.assert_allclose(ra.vertices[[6, 7, 8], 2], 0.5, rtol=1e-12)
+    assert np.all(ra.weights[ra.active] > 0)
     worst = 0.0
     for seed in range(3):
         perm = np.random.default_rng(seed).permutation(net.mesh.n_vertices)
         rb = form_find(permute_network(net, perm), tol=1e-8, rise=0.5, backend="splu")
-        assert rb.converged
+        assert rb.converged and rb.residual_max_rel <= 1e-9
         worst = max(worst, float(np.abs(rb.vertices[perm] - ra.vertices).max()) / net.mesh.bbox_diagonal)
     assert worst <= 1e-6, f"heights differ by {worst:.2e} of the diagonal between vertex orders"
 

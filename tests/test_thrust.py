@@ -219,3 +219,47 @@ def test_corpus_networks_converge(fname):
     assert r.converged, r.message
     assert r.residual_max_rel <= 1e-9
     assert r.weights[r.active].min() > 0
+
+
+def test_flat_input_held_as_one_part_keeps_the_update_pair_bit_for_bit():
+    """The per-part rise of flat input applies only when the plan splits into independently held parts; a plan
+    held as one part returns the update's own force densities (no change at all)."""
+    from formfind.perfect import PerfectOptions, perfect_laplacian
+    from formfind.thrust import _vertical_solve
+    rng = np.random.default_rng(3)
+    n = 6
+    P = np.array([[x, y, 0.0] for x in np.linspace(0, 6, n) for y in np.linspace(0, 6, n)])
+    F = [[i * n + j, (i + 1) * n + j, (i + 1) * n + j + 1, i * n + j + 1] for i in range(n - 1) for j in range(n - 1)]
+    mesh = PolygonMesh.from_faces(P, F)
+    inner = ~mesh.boundary_vertex_mask
+    P[inner, :2] += rng.uniform(-0.25, 0.25, (int(inner.sum()), 2))
+    mesh = PolygonMesh.from_faces(P, F)
+    net = ThrustNetwork(mesh, np.flatnonzero(mesh.boundary_vertex_mask), LoadCase())
+    r = form_find(net, rise=1.5, tol=1e-9, backend="splu")
+    assert r.converged and not r.extra["plan_weights"]["applied"] and r.extra["plan_weights"]["n_parts"] == 1
+    plan_mesh = mesh.with_vertices(np.column_stack([P[:, :2], np.zeros(len(P))]))
+    pres = perfect_laplacian(plan_mesh, fixed=net.support_mask, rhs="zero", normalise=True,
+                             options=PerfectOptions(tol=1e-9, backend="splu", check_existence=False))
+    x, w, _, _ = _vertical_solve(net, pres.weights, np.column_stack([pres.vertices[:, :2], P[:, 2]]),
+                                 net.vertex_loads(), 1.5, "splu")
+    assert np.array_equal(r.vertices, x) and np.array_equal(r.weights, w)
+
+
+def test_flat_input_split_into_parts_gives_each_part_the_rise():
+    """Two arches of different span, joined by an edge a-b that vanishes in plan (nothing balances it in y):
+    the plan fixes each arch's force densities only up to its own scale, so each arch is given the rise; the
+    state stays an exact pair with positive force densities, and the split is reported."""
+    V = np.array([[1.0, 0, 0], [2.0, 0, 0], [3.0, 0, 0], [0.0, 1, 0], [2.0, 1, 0], [4.0, 1, 0]])
+    lines = np.array([[0, 1], [1, 2], [3, 4], [4, 5], [1, 4]])   # a = 1 (span 2), b = 4 (span 4)
+    mesh = PolygonMesh.from_faces(V, [], lines=lines)
+    loads = LoadCase(point_loads=np.array([0.0, 3.0, 0.0, 0.0, 5.0, 0.0]))
+    net = ThrustNetwork(mesh, [0, 2, 3, 5], loads)
+    for perm in (np.arange(6), np.array([5, 3, 1, 0, 4, 2])):
+        from formfind.strategies import permute_network
+        r = form_find(permute_network(net, perm), rise=1.0, tol=1e-8, backend="splu")
+        assert r.converged and r.residual_max_rel <= 1e-9
+        assert r.extra["plan_weights"]["applied"] and r.extra["plan_weights"]["n_parts"] == 2
+        assert any("parts held independently" in w for w in r.warnings)
+        assert np.all(r.weights[r.active] > 0)
+        np.testing.assert_allclose(r.vertices[perm[[1, 4]], 2], 1.0, rtol=1e-9)
+        np.testing.assert_allclose(r.vertices[perm[[1, 4]], :2], V[[1, 4], :2], atol=1e-6)
