@@ -21,7 +21,11 @@ contraction ``rho`` of the position changes, ``d_k rho / (1 - rho)`` (max-norm, 
 with ``rho`` the largest of the last few step ratios; the run converges when that estimate is ``<= tol``.
 Accelerated steps do not contract at the plain rate, so an accelerated run that meets the test is *verified*:
 it takes plain steps (at most ``VERIFY_STEPS``) and converges only if the distance estimated from the plain
-steps' own contraction is ``<= tol``; otherwise it returns to accelerated steps.
+steps' own contraction is ``<= tol``; otherwise it returns to accelerated steps. The positions alone can
+mislead: a slow mode of the force densities (heavy weights creeping by a near-constant factor per step, e.g. at a
+nearly straight free edge) moves them by less per step than the decaying fast mode, so a claim (plain or
+verified) also needs the largest fixed-point residual over the heavy edges (above ``HEAVY_EDGE`` of the largest
+force density) to have decreased over the last two iterations (:func:`_weights_settling`).
 """
 from __future__ import annotations
 
@@ -139,6 +143,25 @@ MAX_LOG_SPREAD = float(np.log(1e13))   # largest / median force density beyond t
 
 GROWTH_WINDOW = 20
 
+HEAVY_EDGE = 1e-3        # edges heavier than this (of the largest force density) must have settled for a claim
+SETTLED_RESIDUAL = 1e-12  # a heavy-edge fixed-point residual this small counts as settled (rounding level)
+
+
+def _weights_settling(heavy_residual: list) -> bool:
+    """True when the largest fixed-point residual ``|G(u) - u|`` over the heavy edges (force density above
+    ``HEAVY_EDGE`` of the largest) decreased over the last two iterations, or is at the rounding level.
+
+    The distance estimate watches the positions only. A slow mode of the weights (heavy force densities
+    creeping up or down by a nearly constant factor per iteration, e.g. near a free edge that is almost straight)
+    moves the positions by less per step than the decaying fast mode, so the positions contract geometrically
+    while the fixed point is still far; the residual of the heavy edges then stays flat or grows. Light edges
+    are left out: a vanishing edge keeps a constant residual until it reaches the floor, and no longer matters.
+    """
+    if len(heavy_residual) < 3:
+        return False
+    a, b, c = heavy_residual[-3:]
+    return c <= SETTLED_RESIDUAL or (c < b < a)
+
 
 def _max_weight_growing(max_weight: list) -> bool:
     """True when the largest force density rose at every one of the last ``GROWTH_WINDOW`` iterations, by more
@@ -218,6 +241,7 @@ def iterate_weights(evaluate: Callable[[np.ndarray], Evaluation], u0: np.ndarray
         pass
     drift = np.zeros(len(u), dtype=np.int64)
     prev_floored = np.zeros(len(u), dtype=bool)
+    heavy_residual: list[float] = []
     best_rnorm, best_k, stalled_at = rnorm, 0, None
     diverged_edges = np.zeros(0, dtype=np.int64)
     verifying = 0          # > 0: plain steps taken to verify an accelerated convergence claim
@@ -326,6 +350,9 @@ def iterate_weights(evaluate: Callable[[np.ndarray], Evaluation], u0: np.ndarray
             else:
                 dist = np.inf
         record(ev, change, dist, rnorm, accelerated)
+        heavy = u > float(u.max()) + np.log(HEAVY_EDGE)
+        heavy_residual.append(float(np.abs(r[heavy]).max()) if heavy.any() else 0.0)
+        weights_settling = _weights_settling(heavy_residual)
         if callback is not None:
             stop = callback({"iteration": k, "x": ev.x, "w": ev.w, "residual": ev.residual, "change": change,
                              "distance": dist})
@@ -337,7 +364,8 @@ def iterate_weights(evaluate: Callable[[np.ndarray], Evaluation], u0: np.ndarray
         elif accel_on and verifying:
             verifying += 1
             settled = len(plain_ratios) >= 3 and abs(plain_ratios[-1] - plain_ratios[-2]) <= 0.05 * plain_ratios[-1]
-            if len(plain_ratios) >= 2 and dist <= options.tol and (settled or verifying > VERIFY_STEPS):
+            if (len(plain_ratios) >= 2 and dist <= options.tol and (settled or verifying > VERIFY_STEPS)
+                    and weights_settling):
                 converged, status = True, "converged"
             elif settled or verifying > VERIFY_STEPS:
                 verifying = 0          # the claim did not hold: back to accelerated steps
@@ -346,7 +374,7 @@ def iterate_weights(evaluate: Callable[[np.ndarray], Evaluation], u0: np.ndarray
             if accel_on:
                 verifying = 1          # verify with plain steps before claiming convergence
                 plain_ratios = []
-            else:
+            elif weights_settling:
                 converged, status = True, "converged"
         if converged and options.detect_divergence:
             if _max_weight_growing(hist["max_weight"]):

@@ -210,6 +210,48 @@ def test_flat_input_permutation_commutes_with_the_solve():
     assert worst <= 1e-6, f"heights differ by {worst:.2e} of the diagonal between vertex orders"
 
 
+# found by searching thrust_cases(free_edges=True) for converged runs far from a much tighter run: two free
+# vertices, 16 on a straight free edge 15-16-17 between supports (its force densities keep creeping up)
+SLOW_V = np.array([
+    [0.0, 0.0, 0.0], [0.0, 0.4660823700359048, 0.0], [0.0, 0.9321647400718096, 0.0],
+    [0.0, 1.3982471101077145, 0.0], [0.0, 1.8643294801436192, 0.0], [0.0, 2.330411850179524, 0.0],
+    [1.0491029634108109, 0.0, 0.0], [0.9931256746045747, 0.4947051954179382, -5.318335738092017e-18],
+    [1.1181152730864419, 0.9564818006446382, -5.318335738092017e-18],
+    [1.1412637860947947, 1.3480015321006749, -5.318335738092017e-18],
+    [0.9484962702799299, 1.914657821019298, 0.3493038813215555],
+    [1.0491029634108109, 2.330411850179524, -2.52823193933345e-18], [2.0982059268216218, 0.0, 0.0],
+    [2.0982059268216218, 0.4660823700359048, -5.318335738092017e-18],
+    [2.0982059268216218, 0.9321647400718096, -4.772969698039126e-18],
+    [2.0982059268216218, 1.3982471101077145, -3.6013223178094555e-20],
+    [2.0982059268216218, 1.8643294801436192, 2.3462208414620165e-18],
+    [2.0982059268216218, 2.330411850179524, 6.773227248699079e-34]])
+SLOW_F = [[2, 8, 9, 3], [3, 9, 10, 4], [4, 10, 11, 5], [8, 14, 15, 9], [9, 15, 16, 10], [10, 16, 17, 11],
+          [0, 6, 12, 13, 7, 1], [1, 7, 13, 14, 8, 2]]
+
+
+def test_a_slow_weight_mode_is_not_called_converged():
+    """The positions contracted geometrically (ratio 0.843 on plain steps) to 1.7e-9 per step, so the estimate
+    said 9e-9 <= tol at iteration 1974, while the force densities of the heavy edges still crept (their
+    fixed-point residual grew, 4.6e-5 per step): the state was 6.1e-5 of the diagonal from the fixed point a
+    run at tol 1e-13 reaches. A claim now also needs the heavy edges' residual to decrease."""
+    from formfind.loads import LoadCase
+    from formfind.mesh import PolygonMesh
+    from formfind.thrust import ThrustNetwork
+    net = ThrustNetwork(PolygonMesh.from_faces(SLOW_V, SLOW_F), [0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 11, 12, 13, 14, 15, 17],
+                        LoadCase(thickness=0.05, unit_weight=10.0))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", FormfindWarning)
+        r = form_find(net, tol=1e-8, max_iters=3000, backend="splu")
+        tight = form_find(net, tol=1e-13, max_iters=5000, backend="splu")
+    assert tight.converged
+    assert r.residual_max_rel <= 1e-9
+    dist = float(np.abs(r.vertices - tight.vertices).max()) / net.mesh.bbox_diagonal
+    # honest: either within 10 tol of the tight answer, or not converged (and it says so)
+    assert dist <= 1e-7 or not r.converged, f"converged at {r.iterations} but {dist:.2e} from the fixed point"
+    if not r.converged:
+        assert r.status == "max_iters" and "did not converge" in r.message
+
+
 def test_zz_report_counts():
     """Print how many generated runs hit the iteration cap (run with -s to see it)."""
     if not COUNTS:
