@@ -553,7 +553,7 @@ def _canonical_plan_weights(network, plan, w, loads, opts):
     for p in range(n_parts):   # one closed-form scale per part (few parts; no loop over vertices or edges)
         sel = part == p
         if z_p[sel].max() > 0:
-            t_part[p] = _solve_scale(z_h[sel], z_p[sel], plan1[:, 2], free_idx[sel], supp_z_min, opts.rise)
+            t_part[p] = _solve_scale(z_h[sel], z_p[sel], plan1[free_idx[sel], 2], supp_z_min, opts.rise)
     good = np.isfinite(t_part) & (t_part > 0)
     if not good.any():
         info["failed"] = "no part reaches the rise with a positive thrust scale"
