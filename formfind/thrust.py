@@ -186,16 +186,20 @@ class _ThrustJacobian:
         self.free_idx, self.w, self.sol, self.t = free_idx, w, sol, t
         self.z_hat_free, self.rise, self.d, self.len2 = z_hat_free, rise, d, length * length
         self.generation = system.n_factorisations
-        n = len(x_hat)
-        xt = np.zeros((n, 4))
-        xt[:, :3] = x_hat
-        xt[free_idx] = sol
-        self.edge_diff = incidence @ xt          # (m_active, 4): X_j - X_i of the four columns
+        self.x_hat = x_hat
+        self.edge_diff = None                    # built on the first product (Anderson runs never ask)
+
+    def _prepare(self):
+        sol, t = self.sol, self.t
+        xt = np.zeros((len(self.x_hat), 4))
+        xt[:, :3] = self.x_hat
+        xt[self.free_idx] = sol
+        self.edge_diff = self.incidence @ xt     # (m_active, 4): X_j - X_i of the four columns
         z_h, z_p = sol[:, 2], sol[:, 3]
-        if rise is None:
+        if self.rise is None:
             self.k = None
             self.den = float(z_p @ z_p)
-            self.num_base = z_hat_free - z_h
+            self.num_base = self.z_hat_free - z_h
         else:
             self.k = int(np.argmax(z_h + t * z_p))
 
@@ -203,6 +207,8 @@ class _ThrustJacobian:
         """``dR = J v`` for a direction ``v`` (m_active,) in log-weights."""
         if self.system.n_factorisations != self.generation:
             raise RuntimeError("stale Jacobian: the Laplacian was refactorised since this evaluation")
+        if self.edge_diff is None:
+            self._prepare()
         dw = self.w * v
         b = -(self.bt_free @ (dw[:, None] * self.edge_diff))
         dX = self.system.solve_free(b, refine=False)
