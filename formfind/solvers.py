@@ -13,8 +13,8 @@ splu     ``scipy.sparse.linalg.splu`` (SuperLU)           no
 cholespy ``cholespy`` (PyPI)                              no
 ======== ================================================ ======================================
 
-``"auto"`` uses SuperLU below ``AUTO_SMALL`` free vertices and otherwise the fastest installed one in the order
-pardiso, cholmod, splu (measured with ``formfind bench``;
+``"auto"`` uses qdldl (SuperLU when qdldl is missing) below ``AUTO_SMALL`` free vertices and otherwise the
+fastest installed one in the order pardiso, cholmod, splu (measured with ``formfind bench``;
 see the README). Heavy imports happen on first use.
 """
 from __future__ import annotations
@@ -224,7 +224,7 @@ class _Cholespy(Factorization):
         return out
 
 
-AUTO_SMALL = 5000  # below this many free vertices "auto" uses SuperLU
+AUTO_SMALL = 5000  # below this many free vertices "auto" uses qdldl (or SuperLU)
 
 _CLASSES = {"pardiso": _Pardiso, "cholmod": _Cholmod, "qdldl": _Qdldl, "splu": _Splu, "cholespy": _Cholespy}
 
@@ -247,9 +247,14 @@ def make_factorization(upper: sp.csr_matrix, backend: str = "auto") -> Factoriza
     backend : one of :data:`BACKENDS` or ``"auto"``.
     """
     if backend == "auto":
-        # measured: PARDISO's call overhead dominates small systems (12 ms vs 1.8 ms for SuperLU at 50
-        # vertices, 53 ms vs 2.7 ms at 900); from ~1e4 unknowns on it wins (0.15 s vs 0.54 s at 9e4).
-        name = "splu" if upper.shape[0] < AUTO_SMALL else default_backend()
+        # measured (formfind bench, 2026-12-13): below ~5e3 unknowns qdldl, which keeps its symbolic
+        # factorisation, is fastest per iteration (pavilion vault, 1e3 vertices: 1.0 ms against 2.1 ms for
+        # SuperLU and PARDISO, whose solve call alone costs 0.6 ms); from ~1e4 on PARDISO wins (factorisation
+        # 3.7 ms against 4.9 ms for qdldl and 14.9 ms for SuperLU).
+        if upper.shape[0] < AUTO_SMALL:
+            name = "qdldl" if "qdldl" in available_backends() else "splu"
+        else:
+            name = default_backend()
     else:
         name = backend
     if name not in _CLASSES:

@@ -205,7 +205,8 @@ def test_near_mechanism_dome_ends_stalled_with_exact_state():
     stagnates and the plain update is far too slow, so the run ends early with status "stalled", not converged,
     naming the vanishing edges, and returns the last exact state."""
     net = ThrustNetwork.from_structure(load_structure("dome-tri", size=150))
-    r = form_find(net, max_iters=3000)
+    # the trajectory on a near-mechanism depends on rounding; SuperLU pins one on which the stall shows in time
+    r = form_find(net, max_iters=3000, backend="splu")
     assert not r.converged and r.status == "stalled", r.message
     assert r.iterations < 3000
     assert "Anderson acceleration stagnated" in r.message and "vanishing edges:" in r.message
