@@ -18,7 +18,9 @@ factor ``exp(max_log_step)``. Every accepted iterate is an exact equilibrium (it
 
 Stopping rule (CONTRACT.md): the remaining distance to the fixed point is estimated from the observed
 contraction ``rho`` of the position changes, ``d_k rho / (1 - rho)`` (max-norm, relative to the input diagonal),
-with ``rho`` the largest of the last few step ratios; the run converges when that estimate is ``<= tol``.
+with ``rho`` the largest of the last few step ratios of the positions *and* of the heavy edges' largest
+fixed-point residual (:func:`_heavy_ratio`: a slow mode of the force densities shows in the residual's ratio
+before it shows in the positions' steps); the run converges when that estimate is ``<= tol``.
 Accelerated steps do not contract at the plain rate, so an accelerated run that meets the test is *verified*:
 it takes plain steps (at most ``VERIFY_STEPS``) and converges only if the distance estimated from the plain
 steps' own contraction is ``<= tol``; otherwise it returns to accelerated steps. The positions alone can
@@ -409,6 +411,19 @@ def _weights_settling(heavy_residual: list) -> bool:
     return c <= SETTLED_RESIDUAL or (c < b < a)
 
 
+def _heavy_ratio(heavy_residual: list):
+    """Ratio of the last two heavy-edge fixed-point residuals (the contraction of the slowest weight mode), or
+    None where the residual is at the rounding level (its ratios are noise) or no ratio exists yet.
+
+    The distance estimate takes the larger of this and the positions' step ratio: on a near-mechanism the
+    positions' steps are dominated, over a few iterations, by faster modes that die out, while a heavy force
+    density still creeps by a factor ``1 - 1e-4`` per step; its residual contracts at that slow rate and shows it.
+    """
+    if len(heavy_residual) < 2 or heavy_residual[-1] <= SETTLED_RESIDUAL or heavy_residual[-2] <= 0.0:
+        return None
+    return heavy_residual[-1] / heavy_residual[-2]
+
+
 def _max_weight_growing(max_weight: list) -> bool:
     """True when the largest force density rose at every one of the last ``GROWTH_WINDOW`` iterations, by more
     than ``GROWTH_TOL`` per iteration on average (exponential growth: no finite fixed point)."""
@@ -533,6 +548,8 @@ def _iterate_weights(evaluate: Callable[[np.ndarray], Evaluation], u0: np.ndarra
     diverged_edges = np.zeros(0, dtype=np.int64)
     verifying = 0          # > 0: plain steps taken to verify an accelerated convergence claim
     plain_ratios: list[float] = []
+    plain_heavy_ratios: list[float] = []   # heavy-edge residual ratios over the verification steps
+    heavy_ratios: list[float] = []         # ... over plain steps (accelerated steps off)
     resolved = resolve_accel(options.accel, len(u))
     accel_on = resolved in ("anderson", "newton")     # Newton falls back to Anderson steps
     newton_on = resolved == "newton"
@@ -601,7 +618,7 @@ def _iterate_weights(evaluate: Callable[[np.ndarray], Evaluation], u0: np.ndarra
             elif k - best_k > STALL_ITERATIONS:
                 # Anderson stopped reducing the fixed-point residual: fall back to the plain update for good
                 accel_on, newton_on, verifying, stalled_at = False, False, 0, k
-                ratios = []
+                ratios, heavy_ratios = [], []
         change = float(np.abs(ev_new.x - ev.x).max() / diag)
         ratio = change / prev_change if (prev_change is not None and prev_change > 0) else None
         if ratio is not None:
@@ -616,12 +633,17 @@ def _iterate_weights(evaluate: Callable[[np.ndarray], Evaluation], u0: np.ndarra
             memory.clear()
         prev_floored = floored
         memory.push(u, g, ~floored)
+        heavy = u > float(u.max()) + np.log(HEAVY_EDGE)
+        heavy_residual.append(float(np.abs(r[heavy]).max()) if heavy.any() else 0.0)
+        heavy_ratio = _heavy_ratio(heavy_residual)
         if change <= ROUNDING_CHANGE:
             # steps at the rounding level: the ratio of two rounding errors says nothing about contraction
             dist = 100.0 * change
         elif not accel_on:
+            if heavy_ratio is not None:
+                heavy_ratios.append(heavy_ratio)
             if len(ratios) >= 2:
-                rho = max(ratios[-3:])
+                rho = max(ratios[-3:] + heavy_ratios[-3:])
                 dist = change * rho / (1.0 - rho) if rho < 1.0 else np.inf
             else:
                 dist = np.inf
@@ -629,8 +651,10 @@ def _iterate_weights(evaluate: Callable[[np.ndarray], Evaluation], u0: np.ndarra
             # contraction of the plain map, observed on consecutive plain steps only
             if ratio is not None and verifying >= 2:
                 plain_ratios.append(ratio)
+                if heavy_ratio is not None:
+                    plain_heavy_ratios.append(heavy_ratio)
             if len(plain_ratios) >= 2:
-                rho = max(plain_ratios[-2:])
+                rho = max(plain_ratios[-2:] + plain_heavy_ratios[-2:])
                 dist = change * rho / (1.0 - rho) if rho < 1.0 else np.inf
             else:
                 dist = np.inf
@@ -641,8 +665,6 @@ def _iterate_weights(evaluate: Callable[[np.ndarray], Evaluation], u0: np.ndarra
             else:
                 dist = np.inf
         record(ev, change, dist, rnorm, accelerated)
-        heavy = u > float(u.max()) + np.log(HEAVY_EDGE)
-        heavy_residual.append(float(np.abs(r[heavy]).max()) if heavy.any() else 0.0)
         weights_settling = _weights_settling(heavy_residual)
         if callback is not None:
             stop = callback({"iteration": k, "x": ev.x, "w": ev.w, "residual": ev.residual, "change": change,
@@ -660,11 +682,11 @@ def _iterate_weights(evaluate: Callable[[np.ndarray], Evaluation], u0: np.ndarra
                 converged, status = True, "converged"
             elif settled or verifying > VERIFY_STEPS:
                 verifying = 0          # the claim did not hold: back to accelerated steps
-                plain_ratios = []
+                plain_ratios, plain_heavy_ratios = [], []
         elif dist <= options.tol and k >= 2:
             if accel_on:
                 verifying = 1          # verify with plain steps before claiming convergence
-                plain_ratios = []
+                plain_ratios, plain_heavy_ratios = [], []
             elif weights_settling:
                 converged, status = True, "converged"
         if converged and options.detect_divergence:
@@ -681,7 +703,7 @@ def _iterate_weights(evaluate: Callable[[np.ndarray], Evaluation], u0: np.ndarra
             if _growing_edges(u, r, options, heavier_than=1e-6).size:
                 # force densities still redistributing although the positions barely move: not there yet
                 converged, status = False, "max_iters"
-                verifying, plain_ratios = 0, []
+                verifying, plain_ratios, plain_heavy_ratios = 0, [], []
         if converged:
             message = (f"converged in {k} iterations: estimated distance to the fixed point {dist:.3g} "
                        f"<= tol {options.tol:g}")

@@ -20,3 +20,33 @@ def test_plain_steps_needed_uses_the_typical_ratio_and_waits_for_enough_steps():
     assert rho == 0.9 and np.isfinite(steps)
     assert _plain_steps_needed([1.0] * STALL_PROBE, 1e-3, 1e-6)[0] == np.inf
     assert _plain_steps_needed([0.9] * STALL_PROBE, 1e-9, 1e-6)[0] == 0.0
+
+
+def _two_mode_map(c_slow: float):
+    """A synthetic update on two log-weights: a fast mode (contraction 0.5) that moves the positions a lot and a
+    slow mode (contraction 1 - 1e-4, a near-mechanism) that moves them by ``c_slow`` per unit of log-weight."""
+    from formfind.accel import Evaluation
+    target = np.array([0.0, -0.5])
+
+    def evaluate(u):
+        f = -np.array([0.5, 1e-4]) * (u - target)
+        x = np.array([[u[0], c_slow * u[1], 0.0], [0.0, 0.0, 0.0]])
+        return Evaluation(x=x, w=np.exp(u), f=f, residual=0.0)
+    return evaluate, target
+
+
+def test_slow_weight_mode_blocks_a_premature_claim():
+    """The positions' step ratios over a few steps see the fast mode; the heavy-edge residual contracts at the
+    slow mode's rate. With that rate in the distance estimate, the plain update does not claim convergence while
+    the slow mode is still 5e-5 (50 tol) from its fixed point."""
+    from formfind.accel import IterationOptions, _heavy_ratio, iterate_weights
+    evaluate, target = _two_mode_map(c_slow=1e-4)
+    u0 = np.array([1.0, 0.0])
+    out = iterate_weights(evaluate, u0, 1.0, IterationOptions(tol=1e-6, max_iters=400, accel="none",
+                                                              detect_divergence=False))
+    u_end = np.log(out.evaluation.w)
+    true_distance = 1e-4 * abs(u_end[1] - target[1])      # position distance of the slow mode
+    assert true_distance > 1e-5
+    assert not out.converged and out.status == "max_iters", out.message
+    assert _heavy_ratio([1e-3, 0.5e-3]) == 0.5
+    assert _heavy_ratio([1e-3, 1e-13]) is None            # rounding level: no contraction read off noise
