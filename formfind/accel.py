@@ -393,6 +393,7 @@ GROWTH_WINDOW = 20
 
 HEAVY_EDGE = 1e-3        # edges heavier than this (of the largest force density) must have settled for a claim
 SETTLED_RESIDUAL = 1e-12  # a heavy-edge fixed-point residual this small counts as settled (rounding level)
+HEAVY_RATIO_MIN = 1e-9    # below this the heavy-edge residual's step ratios are rounding noise (1e-12 at 1e3 edges)
 
 
 def _weights_settling(heavy_residual: list) -> bool:
@@ -413,13 +414,14 @@ def _weights_settling(heavy_residual: list) -> bool:
 
 def _heavy_ratio(heavy_residual: list):
     """Ratio of the last two heavy-edge fixed-point residuals (the contraction of the slowest weight mode), or
-    None where the residual is at the rounding level (its ratios are noise) or no ratio exists yet.
+    None where the residual is below ``HEAVY_RATIO_MIN`` (its ratios are rounding noise; a slow mode that small
+    is at most ``1e-9 / (1 - rho)`` in log-weight from its fixed point) or no ratio exists yet.
 
     The distance estimate takes the larger of this and the positions' step ratio: on a near-mechanism the
     positions' steps are dominated, over a few iterations, by faster modes that die out, while a heavy force
     density still creeps by a factor ``1 - 1e-4`` per step; its residual contracts at that slow rate and shows it.
     """
-    if len(heavy_residual) < 2 or heavy_residual[-1] <= SETTLED_RESIDUAL or heavy_residual[-2] <= 0.0:
+    if len(heavy_residual) < 2 or heavy_residual[-1] <= HEAVY_RATIO_MIN or heavy_residual[-2] <= 0.0:
         return None
     return heavy_residual[-1] / heavy_residual[-2]
 

@@ -49,4 +49,4 @@ def test_slow_weight_mode_blocks_a_premature_claim():
     assert true_distance > 1e-5
     assert not out.converged and out.status == "max_iters", out.message
     assert _heavy_ratio([1e-3, 0.5e-3]) == 0.5
-    assert _heavy_ratio([1e-3, 1e-13]) is None            # rounding level: no contraction read off noise
+    assert _heavy_ratio([1e-3, 1e-10]) is None            # rounding level: no contraction read off noise
