@@ -426,6 +426,24 @@ def _heavy_ratio(heavy_residual: list):
     return heavy_residual[-1] / heavy_residual[-2]
 
 
+def _shrinking_note(u: np.ndarray, r: np.ndarray) -> str:
+    """Message suffix on the heavy edges (above ``HEAVY_EDGE`` of the largest force density) that are still
+    shrinking at the end of a run that did not converge (``u``, ``r``: (m_active,) log-weights and fixed-point
+    residuals), or "" when there are none."""
+    if u.size == 0:
+        return ""
+    heavy = u > float(u.max()) + np.log(HEAVY_EDGE)
+    shrinking = np.flatnonzero(heavy & (r < -HEAVY_RATIO_MIN))
+    if shrinking.size == 0:
+        return ""
+    worst = shrinking[np.argmin(r[shrinking])]
+    share = float(np.exp(u[worst] - u.max()))
+    fast = int((r[shrinking] <= 0.1 * r[worst]).sum())
+    return (f"; {fast} edges heavier than {HEAVY_EDGE:g} of the largest force density still shrink by at least "
+            f"{-0.1 * r[worst]:.2g} per iteration in log-weight (the fastest, at {share:.2g} of the largest, by "
+            f"{-r[worst]:.2g}): if this persists it is a slow cascade of vanishing edges (README, Known limitations)")
+
+
 def _max_weight_growing(max_weight: list) -> bool:
     """True when the largest force density rose at every one of the last ``GROWTH_WINDOW`` iterations, by more
     than ``GROWTH_TOL`` per iteration on average (exponential growth: no finite fixed point)."""
@@ -730,6 +748,7 @@ def _iterate_weights(evaluate: Callable[[np.ndarray], Evaluation], u0: np.ndarra
     if status == "max_iters":
         message = (f"did not converge in {k} iterations: estimated distance to the fixed point {dist:.3g} > tol "
                    f"{options.tol:g}; raise --max-iters or loosen --tol")
+        message += _shrinking_note(u, r)
     if stalled_at is not None and status != "stalled":
         message += (f" (Anderson acceleration stagnated and was switched off at iteration {stalled_at}; "
                     f"plain steps after that)")

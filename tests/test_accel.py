@@ -48,5 +48,6 @@ def test_slow_weight_mode_blocks_a_premature_claim():
     true_distance = 1e-4 * abs(u_end[1] - target[1])      # position distance of the slow mode
     assert true_distance > 1e-5
     assert not out.converged and out.status == "max_iters", out.message
+    assert "1 edges heavier than 0.001 of the largest force density still shrink" in out.message, out.message
     assert _heavy_ratio([1e-3, 0.5e-3]) == 0.5
     assert _heavy_ratio([1e-3, 1e-10]) is None            # rounding level: no contraction read off noise
