@@ -18,7 +18,8 @@ For each structure and size the benchmark measures
   short traced repeat of the run (10 iterations: the allocation pattern repeats every iteration, and tracing is
   kept out of the timed run);
 * with ``--peers``: the IPOPT baseline (:func:`formfind.baseline.ipopt_form_find`, while it finishes within the
-  time limit; larger sizes of a structure are skipped once it did not) and compas_tna when installed, with the
+  time limit; larger sizes of a structure are skipped once it did not) and compas_tna when installed (up to
+  ``TNA_MAX_VERTICES`` = 5000 vertices: it has no time limit), with the
   wall-time ratios peer / formfind.
 
 Structures: ``vault`` (catalogue ``pavilion-vault``, a quad grid), ``dome`` (``dome-tri``, triangles), ``shell``
@@ -64,6 +65,10 @@ STRUCTURES = {
 OPENBLAS_VARS = ("OPENBLAS_CORETYPE", "OPENBLAS_L2_SIZE")
 TRACE_ITERS = 10
 FLOOR_REPEATS = 3
+# compas_tna has no time limit of its own (its horizontal equilibrium is a Python loop over the vertices, kmax 500
+# iterations); above this size it would run for tens of minutes and the case process, with the whole row, would
+# be killed, so it is skipped there (the comparison is the 40 x 40 vault, 1.7e3 vertices)
+TNA_MAX_VERTICES = 5000
 SCHEMA_VERSION = 1
 
 
@@ -417,6 +422,9 @@ def _run_peers(net, res, our_time, time_limit, diag) -> dict:
             peers["ipopt"] = {"error": f"{type(exc).__name__}: {exc}", "finished": False}
     if importlib.util.find_spec("compas_tna") is None:
         peers["compas_tna"] = {"skipped": "compas_tna not installed"}
+    elif net.mesh.n_vertices > TNA_MAX_VERTICES:
+        peers["compas_tna"] = {"skipped": f"above {TNA_MAX_VERTICES} vertices (compas_tna has no time limit; its "
+                                          f"Python horizontal loop would outlast the case process)"}
     else:
         try:
             from .tna import tna_form_find
