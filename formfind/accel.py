@@ -468,7 +468,8 @@ def resolve_accel(accel: str, n_edges: int) -> str:
     ``"auto"`` is ``"newton"`` (damped Newton-Krylov steps with Anderson steps as fallback) up to
     ``NEWTON_AUTO_MAX_EDGES`` edges and ``"anderson"`` above: measured on the catalogue, Newton-Krylov
     converges in 2-20x fewer iterations at 150-1000 vertices, while at 1e4 vertices its unpreconditioned
-    Krylov spaces need ~40 products per step and cost 7x Anderson's time (pavilion vault: 21.9 s vs 3.2 s).
+    Krylov spaces need ~40 products per step and cost 7x Anderson's time (pavilion vault: 21.9 s vs 3.2 s,
+    measured before the heavy-edge residual entered the stopping rule; with it neither reaches tol 1e-6 there).
     An evaluation that supplies no Jacobian (``Evaluation.extra["jvp"]``) gets Anderson steps either way.
     """
     if accel == "auto":
