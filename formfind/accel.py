@@ -396,6 +396,11 @@ SETTLED_RESIDUAL = 1e-12  # a heavy-edge fixed-point residual this small counts 
 HEAVY_RATIO_MIN = 1e-9    # below this the heavy-edge residual's step ratios are rounding noise (1e-12 at 1e3 edges)
 
 
+def _heavier_than(u: np.ndarray, share: float) -> np.ndarray:
+    """(m_active,) mask of the edges whose force density exceeds ``share`` of the largest (``u``: log-weights)."""
+    return u > float(u.max()) + np.log(share)
+
+
 def _weights_settling(heavy_residual: list) -> bool:
     """True when the largest fixed-point residual ``|G(u) - u|`` over the heavy edges (force density above
     ``HEAVY_EDGE`` of the largest) decreased over the last two iterations, or is at the rounding level.
@@ -432,7 +437,7 @@ def _shrinking_note(u: np.ndarray, r: np.ndarray) -> str:
     residuals), or "" when there are none."""
     if u.size == 0:
         return ""
-    heavy = u > float(u.max()) + np.log(HEAVY_EDGE)
+    heavy = _heavier_than(u, HEAVY_EDGE)
     shrinking = np.flatnonzero(heavy & (r < -HEAVY_RATIO_MIN))
     if shrinking.size == 0:
         return ""
@@ -458,7 +463,7 @@ def _max_weight_growing(max_weight: list) -> bool:
 def _growing_edges(u, r, options, heavier_than: float) -> np.ndarray:
     """Edges heavier than ``heavier_than`` times the largest force density whose log-weight still rises by
     more than ``GROWTH_TOL`` per iteration."""
-    heavy = u > float(u.max()) + np.log(heavier_than)
+    heavy = _heavier_than(u, heavier_than)
     return np.flatnonzero(heavy & (r > GROWTH_TOL))
 
 
@@ -654,7 +659,7 @@ def _iterate_weights(evaluate: Callable[[np.ndarray], Evaluation], u0: np.ndarra
             memory.clear()
         prev_floored = floored
         memory.push(u, g, ~floored)
-        heavy = u > float(u.max()) + np.log(HEAVY_EDGE)
+        heavy = _heavier_than(u, HEAVY_EDGE)
         heavy_residual.append(float(np.abs(r[heavy]).max()) if heavy.any() else 0.0)
         heavy_ratio = _heavy_ratio(heavy_residual)
         if change <= ROUNDING_CHANGE:

@@ -19,8 +19,7 @@ For each structure and size the benchmark measures
   kept out of the timed run);
 * with ``--peers``: the IPOPT baseline (:func:`formfind.baseline.ipopt_form_find`, while it finishes within the
   time limit; larger sizes of a structure are skipped once it did not) and compas_tna when installed (up to
-  ``TNA_MAX_VERTICES`` = 5000 vertices: it has no time limit), with the
-  wall-time ratios peer / formfind.
+  ``TNA_MAX_VERTICES`` = 5000 vertices: it has no time limit), with the wall-time ratios peer / formfind.
 
 Structures: ``vault`` (catalogue ``pavilion-vault``, a quad grid), ``dome`` (``dome-tri``, triangles), ``shell``
 (``hex-shell``, hexagons) and ``planar`` (a graded planar tensor-product quad grid, perfect Laplacian with the
