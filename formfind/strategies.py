@@ -22,7 +22,9 @@ What they generate (all small: at most ``max_vertices`` vertices, 60 by default)
   :func:`thrust_cases` a column is lowered to the ground, the supports' level).
 * :func:`load_cases` — thickness, unit weight, live load and random non-negative point loads.
 * :func:`thrust_cases` — a :class:`ThrustCase` (network + ``rise`` for planar input) combining the three; free
-  edges only for meshes in space (see :func:`thrust_cases`).
+  edges only for meshes in space (see :func:`thrust_cases`), half of them lifted into a sine arch of 10-30 % of
+  their span (an opening's edge), half left nearly straight between their supports (force densities of 1e6 to
+  1e13 times the median, or no finite equilibrium: the honesty cases).
 
 Examples
 --------
@@ -239,6 +241,18 @@ def thrust_cases(draw, max_vertices: int = 60, planar: bool | None = None, free_
         # (tension), which form_find rightly refuses
         V = grid.mesh.vertices.copy()
         V[columns, 2] = float(V[grid.outer, 2].min())
+        grid = GridMesh(mesh=grid.mesh.with_vertices(V), outer=grid.outer, corners=grid.corners,
+                        interior=grid.interior, planar=grid.planar, holes=grid.holes, merged=grid.merged)
+    free_run = np.flatnonzero(~np.isin(grid.outer, supports))   # positions in the loop, one contiguous run
+    if free_run.size and draw(st.booleans()):
+        # an arched free edge (the edge of an opening or a barrel's end arch): lift the run by a sine arch of
+        # 10-30 % of its span over the chord between its two supported ends. Left straight (the other half of the
+        # draws) it needs force densities of 1e6-1e13 times the median (or none finite exist): the honesty cases
+        V = grid.mesh.vertices.copy()
+        ends = grid.outer[[free_run[0] - 1, (free_run[-1] + 1) % len(grid.outer)]]
+        span = float(np.linalg.norm(V[ends[1], :2] - V[ends[0], :2]))
+        s = (np.arange(1, free_run.size + 1)) / (free_run.size + 1.0)
+        V[grid.outer[free_run], 2] += draw(st.floats(0.1, 0.3)) * span * np.sin(np.pi * s)
         grid = GridMesh(mesh=grid.mesh.with_vertices(V), outer=grid.outer, corners=grid.corners,
                         interior=grid.interior, planar=grid.planar, holes=grid.holes, merged=grid.merged)
     loads = draw(load_cases(grid.mesh.n_vertices))

@@ -570,6 +570,13 @@ def _canonical_plan_weights(network, plan, w, loads, opts):
     w_new = np.zeros_like(w)
     w_new[active] = w1[active] / t_part[edge_part[active]]
     w_new[active & gone] = opts.weight_floor * float(w_new.max())
+    # the per-part scales change the floored edges' share of each vertex's balance (the floor is relative to the
+    # new largest force density): solve the plan once more with the final force densities, so that the pair
+    # (plan, w_new) is exact in x and y too (without it the plan defect reached 1e-9 relative where the scales
+    # of two parts were 2.6e6 apart)
+    system.factor(w_new)
+    plan1 = system.solve(np.column_stack([plan[:, :2], np.zeros(n)]), np.zeros((n, 3)))
+    plan1[:, 2] = plan[:, 2]
     info.update(applied=True, part_sizes=np.bincount(part, minlength=n_parts).tolist(),
                 part_scale_spread=float(t_part.max() / t_part.min()),
                 plan_shift=float(np.abs(plan1[:, :2] - plan[:, :2]).max() / (diag if diag > 0 else 1.0)))

@@ -1,7 +1,7 @@
 """Property-based tests of the thrust solve (issue 8) on random valid polygon meshes (formfind.strategies).
 
 Invariants, each over random planar and spatial meshes with holes, hexagons, free edges, interior columns and
-random loads (at most 60 vertices, ``tol = 1e-8``):
+random loads (at most 60 vertices, ``tol = 1e-8``, at most ``MAX_ITERS`` iterations):
 
 * the returned force densities are positive on every active edge and exactly 0 on the inactive ones;
 * the returned pair ``(x, w)`` solves eq. 12: ``residual_max_rel <= 1e-9``;
@@ -10,6 +10,12 @@ random loads (at most 60 vertices, ``tol = 1e-8``):
 * a vertex permutation commutes with the solve;
 * a translation and a rotation about the vertical axis commute with the solve (a general rotation does not:
   gravity fixes the vertical).
+
+The invariances compare positions (to 1e-6 of the diagonal: the stopping rule's quantity) and force densities
+(to 1e-2 of the largest). Free edges are in: half of them arched, half nearly straight between supports, where
+the force densities reach 1e6-1e13 times the median and the geometry no longer determines them - two converged
+runs then differ by up to a third of the largest force density, by a self-stress of the common geometry (its
+free-vertex forces 1e-7 of its edge forces or less), which :func:`assert_same_state` checks instead.
 
 A generated case that does not converge within ``MAX_ITERS`` is not a failure of the property as long as it
 reports it honestly: status ``max_iters`` (or ``diverged`` when the force densities grow without bound),
@@ -33,7 +39,7 @@ from formfind.strategies import permute_network, rigid_motion_network, thrust_ca
 from formfind.thrust import form_find
 
 TOL = 1e-8
-MAX_ITERS = 150
+MAX_ITERS = 400
 # the smallest-overhead direct solver for these tiny systems (every backend gives the same result)
 BACKEND = "qdldl" if "qdldl" in available_backends() else "splu"
 COUNTS: Counter = Counter()
@@ -93,18 +99,36 @@ def comparable(ra, rb, what) -> bool:
     return False
 
 
+def self_stress_share(result, dw: np.ndarray) -> float:
+    """How far ``dw`` (m,) is from a self-stress of ``result``'s geometry: the largest free-vertex force of the
+    force densities ``dw`` (``sum_j dw_ij (x_j - x_i)``, eq. 12 without the load) over the largest edge force
+    ``|dw_e| |e|``. Near 0, two force-density sets that differ by ``dw`` balance the same loads at the same
+    positions: the geometry does not determine them (e.g. a nearly straight free edge between supports, whose
+    force densities of 1e6-1e8 times the median grow like 1 / sag), and no solver can."""
+    from formfind.metrics import laplacian_apply
+    e = result.mesh.edges
+    x = result.vertices
+    free = ~result.fixed
+    acc = np.linalg.norm(laplacian_apply(x, dw, e)[free], axis=1).max()
+    scale = float(np.max(np.abs(dw) * np.linalg.norm(x[e[:, 1]] - x[e[:, 0]], axis=1)))
+    return float(acc / scale) if scale > 0 else 0.0
+
+
 def assert_same_state(ra, rb, xb_in_a, w_map, what):
-    """Two runs of the same problem: same positions and force densities (up to the tolerance)."""
+    """Two runs of the same problem: same positions, and the same force densities up to what the geometry
+    determines (a difference that is a self-stress of the common geometry is not the solver's to resolve)."""
     diag = ra.mesh.bbox_diagonal
     dx = float(np.abs(xb_in_a - ra.vertices).max()) / diag
-    # free edges are left out of the invariance tests: there (contraction ~0.999) two runs that both claim
-    # convergence at tol = 1e-8 can sit 3e-5 apart - the contraction estimate is optimistic (reported)
     assert dx <= 1e-6, f"{what}: positions differ by {dx:.2e} of the diagonal ({ra.status}, {rb.status})"
     wa, wb = ra.weights, rb.weights[w_map]
     dw = float(np.abs(wa - wb).max()) / float(wa.max())
-    # force densities near the floor are ill-determined at tol = 1e-8: converged runs differ up to ~1e-3
-    assert dw <= 1e-2, f"{what}: force densities differ by {dw:.2e} of the largest ({ra.status}, {rb.status})"
     COUNTS[f"{what}: max position difference"] = max(COUNTS[f"{what}: max position difference"], dx)
+    # force densities near the floor are ill-determined at tol = 1e-8: converged runs differ up to ~1e-3
+    if dw > 1e-2:
+        share = self_stress_share(ra, wa - wb)
+        assert share <= 1e-5, (f"{what}: force densities differ by {dw:.2e} of the largest and the difference is "
+                               f"no self-stress of the geometry (share {share:.2e}) ({ra.status}, {rb.status})")
+        COUNTS[f"{what}: force densities differ by a self-stress"] += 1
 
 
 @settings(max_examples=25, **SETTINGS)
@@ -144,8 +168,8 @@ def test_weights_positive_residual_tiny_reactions_balance_inputs_untouched(case,
     assert np.array_equal(r.vertices[net.supports], mesh.vertices[net.supports])
 
 
-@settings(max_examples=12, **SETTINGS)
-@given(thrust_cases(planar=False, free_edges=False), st.randoms(use_true_random=False))
+@settings(max_examples=30, **SETTINGS)
+@given(thrust_cases(planar=False), st.randoms(use_true_random=False))
 def test_vertex_permutation_commutes_with_the_solve(case, rnd):
     n = case.network.mesh.n_vertices
     perm = np.arange(n)
@@ -160,8 +184,8 @@ def test_vertex_permutation_commutes_with_the_solve(case, rnd):
         assert_same_state(ra, rb, rb.vertices[perm], edge_map(ra.mesh, rb.mesh, perm), "permutation")
 
 
-@settings(max_examples=12, **SETTINGS)
-@given(thrust_cases(planar=False, free_edges=False), st.floats(-np.pi, np.pi),
+@settings(max_examples=30, **SETTINGS)
+@given(thrust_cases(planar=False), st.floats(-np.pi, np.pi),
        st.tuples(*[st.floats(-50.0, 50.0)] * 3))
 def test_translation_and_vertical_rotation_commute_with_the_solve(case, angle, shift):
     shift = np.asarray(shift)
@@ -208,6 +232,36 @@ def test_flat_input_permutation_commutes_with_the_solve():
         assert rb.converged and rb.residual_max_rel <= 1e-9
         worst = max(worst, float(np.abs(rb.vertices[perm] - ra.vertices).max()) / net.mesh.bbox_diagonal)
     assert worst <= 1e-6, f"heights differ by {worst:.2e} of the diagonal between vertex orders"
+
+
+# found by the balance property: a flat 7 x 7 form diagram with 9 hexagons and two interior columns (9, 15)
+SPLIT_F = [[1, 8, 9, 2], [2, 9, 10, 3], [3, 10, 11, 4], [4, 11, 12, 5], [5, 12, 13, 6], [8, 15, 16, 9],
+           [9, 16, 17, 10], [16, 23, 24, 17], [22, 29, 30, 23], [23, 30, 31, 24], [24, 31, 32, 25], [26, 33, 34, 27],
+           [30, 37, 38, 31], [31, 38, 39, 32], [35, 42, 43, 36], [37, 44, 45, 38], [38, 45, 46, 39], [39, 46, 47, 40],
+           [10, 17, 24, 25, 18, 11], [21, 28, 35, 36, 29, 22], [25, 32, 39, 40, 33, 26], [33, 40, 47, 48, 41, 34],
+           [18, 25, 26, 27, 20, 19], [14, 21, 22, 23, 16, 15], [11, 18, 19, 20, 13, 12], [0, 7, 14, 15, 8, 1],
+           [29, 36, 43, 44, 37, 30]]
+SPLIT_S = [0, 1, 2, 3, 4, 5, 6, 7, 9, 13, 14, 15, 20, 21, 27, 28, 34, 35, 41, 42, 43, 44, 45, 46, 47, 48]
+
+
+def test_flat_input_split_into_parts_returns_an_exact_pair():
+    """The plan splits into two independently held parts (12 edges vanish; one part is a single vertex) whose
+    scales end 2.6e6 apart. Each part was scaled to the rise but the plan kept from before the scaling: the floored
+    edges' share of the balance changed, and the returned pair missed the CONTRACT residual (1.2e-9 with qdldl,
+    9.5e-9 with SuperLU). The plan is now solved again with the final force densities."""
+    from formfind.loads import LoadCase
+    from formfind.mesh import PolygonMesh
+    from formfind.thrust import ThrustNetwork
+    g = np.linspace(0.0, 2.0, 7)
+    V = np.array([[x, y, 0.0] for x in g for y in g])
+    net = ThrustNetwork(PolygonMesh.from_faces(V, SPLIT_F), SPLIT_S, LoadCase(thickness=0.25, unit_weight=10.0))
+    for backend in sorted({"splu", BACKEND}):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", FormfindWarning)
+            r = form_find(net, tol=1e-8, max_iters=150, rise=0.5, backend=backend)
+        assert r.extra["plan_weights"]["applied"] and r.extra["plan_weights"]["n_parts"] == 2
+        assert r.residual_max_rel <= 1e-9, (backend, r.residual_max_rel)
+        assert np.all(r.weights[r.active] > 0)
 
 
 # found by searching thrust_cases(free_edges=True) for converged runs far from a much tighter run: two free
