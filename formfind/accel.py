@@ -396,6 +396,17 @@ SETTLED_RESIDUAL = 1e-12  # a heavy-edge fixed-point residual this small counts 
 HEAVY_RATIO_MIN = 1e-9    # below this the heavy-edge residual's step ratios are rounding noise (1e-12 at 1e3 edges)
 
 
+def _step_change(ev_new: Evaluation, ev: Evaluation, diag: float) -> float:
+    """Largest move of a vertex coordinate between two iterates, relative to ``diag``: the positions and, where
+    the evaluation supplies them (``extra["observed"]``, e.g. a flat thrust network's heights while its plan
+    is iterated), the observed per-vertex quantities - the stopping rule bounds the distance of both."""
+    change = float(np.abs(ev_new.x - ev.x).max() / diag)
+    a, b = ev_new.extra.get("observed"), ev.extra.get("observed")
+    if a is not None and b is not None:
+        change = max(change, float(np.abs(a - b).max() / diag))
+    return change
+
+
 def _heavier_than(u: np.ndarray, share: float) -> np.ndarray:
     """(m_active,) mask of the edges whose force density exceeds ``share`` of the largest (``u``: log-weights)."""
     return u > float(u.max()) + np.log(share)
@@ -645,7 +656,7 @@ def _iterate_weights(evaluate: Callable[[np.ndarray], Evaluation], u0: np.ndarra
                 # Anderson stopped reducing the fixed-point residual: fall back to the plain update for good
                 accel_on, newton_on, verifying, stalled_at = False, False, 0, k
                 ratios, heavy_ratios = [], []
-        change = float(np.abs(ev_new.x - ev.x).max() / diag)
+        change = _step_change(ev_new, ev, diag)
         ratio = change / prev_change if (prev_change is not None and prev_change > 0) else None
         if ratio is not None:
             ratios.append(ratio)

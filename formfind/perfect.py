@@ -243,7 +243,7 @@ def _check_fixed(mesh: PolygonMesh, fixed: np.ndarray) -> None:
 
 
 def perfect_laplacian(mesh: PolygonMesh, fixed=None, rhs="auto", w0=None, options: PerfectOptions | None = None,
-                      callback=None, **kwargs) -> PerfectResult:
+                      callback=None, observe=None, **kwargs) -> PerfectResult:
     """Compute a perfect Laplacian of a polygon mesh by the multiplicative update (Algorithm 1, eq. 8).
 
     Parameters
@@ -255,6 +255,10 @@ def perfect_laplacian(mesh: PolygonMesh, fixed=None, rhs="auto", w0=None, option
     w0 : (m,) initial weights (default 1, the paper's choice).
     options : :class:`PerfectOptions`; keyword arguments override its fields (unknown names raise OptionError).
     callback : ``callback(info) -> bool`` after each iteration (True stops).
+    observe : optional ``observe(system, w) -> (n, k)`` array (m) computed from every iterate's factorisation
+        (``system``: the :class:`~formfind.laplacian.LaplacianSystem` just factorised with the active weights
+        ``w``), whose step the stopping rule watches as it watches the positions': a flat thrust network's
+        heights, which the plan alone does not fix (:func:`formfind.thrust.form_find` with a flat input).
 
     Returns
     -------
@@ -351,7 +355,8 @@ def perfect_laplacian(mesh: PolygonMesh, fixed=None, rhs="auto", w0=None, option
         if np.any(length <= 0) or not np.isfinite(length).all():
             raise NumericalBreakdown("an edge collapsed to zero length")
         res = residual.from_defect(defect, w, length, g_norm)
-        return Evaluation(x=x, w=w, f=np.log(length / len_hat), residual=res)
+        extra = {} if observe is None else {"observed": observe(system, w)}
+        return Evaluation(x=x, w=w, f=np.log(length / len_hat), residual=res, extra=extra)
 
     if w0 is None:
         u0 = np.zeros(int(active.sum()))

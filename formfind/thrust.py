@@ -413,6 +413,25 @@ def _force_spread_warnings(w: np.ndarray, active: np.ndarray) -> list[str]:
             f"between supports); check the supports"]
 
 
+STRANDED_SHARE = 1e-12   # CONTRACT.md's vanishing threshold
+
+
+def _stranded_vertices(edges: np.ndarray, w: np.ndarray, held: np.ndarray, loads: np.ndarray) -> np.ndarray:
+    """(k,) int64 free vertices with a positive load whose incident force densities all vanish (below
+    ``STRANDED_SHARE`` of the largest): nothing but the weight floor holds them, so the pair is exact but the
+    state is no finite-force equilibrium (a flat form diagram whose plan cannot hold a vertex in compression
+    ends this way: its neighbours' force densities reached 1e15 times the floor).
+
+    edges : (m, 2); w : (m,) force densities (kN/m); held : (n,) bool; loads : (n,) kN."""
+    n = len(held)
+    if w.size == 0 or not float(np.max(w)) > 0:
+        return np.zeros(0, dtype=np.int64)
+    strongest = np.zeros(n)
+    np.maximum.at(strongest, edges[:, 0], w)
+    np.maximum.at(strongest, edges[:, 1], w)
+    return np.flatnonzero(~held & (loads > 0) & (strongest < STRANDED_SHARE * float(np.max(w)))).astype(np.int64)
+
+
 def _options_dict(opts) -> dict:
     return {k: v for k, v in asdict(opts).items()}
 
@@ -448,6 +467,17 @@ def _result_from_state(network, opts, t0, x, w, loads, held, status, message, it
     extra = dict(extra, flipped_faces=flips["flipped"])
     res = metrics.residual_max_rel(x, w, network.mesh.edges, ~held, target)
     warnings_ = list(warnings_) + _force_spread_warnings(w, metrics.active_edge_mask(network.mesh.edges, held))
+    stranded = _stranded_vertices(network.mesh.edges, w, held, loads)
+    if stranded.size:
+        note = (f"{stranded.size} loaded free vertices (first: {int(stranded[0])}) are held only by vanishing "
+                f"force densities (below {STRANDED_SHARE:g} of the largest): their load needs forces without "
+                f"bound, and their heights are set by force densities at the floor; this network cannot carry "
+                f"it in compression near this plan (add supports there, or start from an input with heights)")
+        if status == "converged":
+            status, message = "diverged", "no equilibrium with finite forces: " + note
+        else:
+            message = f"{message}; {note}"
+        extra = dict(extra, stranded_vertices=stranded.tolist())
     converged = status == "converged" and res <= 1e-9
     if status == "converged" and not converged:
         status, message = "breakdown", f"final residual {res:.2e} above 1e-9"
@@ -592,7 +622,20 @@ def _flat_moving_plan(network, opts, t0, loads, callback, w0=None):
     mesh = network.mesh
     supp = network.support_mask
     plan_mesh = mesh.with_vertices(np.column_stack([mesh.vertices[:, :2], np.zeros(mesh.n_vertices)]))
-    pres = perfect_laplacian(plan_mesh, fixed=supp, rhs="zero", normalise=True, w0=w0,
+    heights_in = mesh.vertices[:, 2:3]
+    supp_z_min = float(mesh.vertices[supp & mesh.referenced, 2].min())
+
+    def observe_heights(system, w):
+        """(n, 1) heights (m) at the rise for the iterate's force densities: the plan does not fix them (its
+        self-stresses, vanishing edges), so the stopping rule watches them too (two more triangular solves)."""
+        free_idx = system.free_index
+        sol = system.solve_free(np.column_stack([system.rhs(heights_in)[:, 0], loads[free_idx]]))
+        t = _solve_scale(sol[:, 0], sol[:, 1], heights_in[free_idx, 0], supp_z_min, opts.rise)
+        z = heights_in.copy()
+        z[free_idx, 0] = sol[:, 0] + t * sol[:, 1] if (t > 0 and np.isfinite(t)) else np.nan
+        return z
+
+    pres = perfect_laplacian(plan_mesh, fixed=supp, rhs="zero", normalise=True, w0=w0, observe=observe_heights,
                              options=PerfectOptions(tol=opts.tol, max_iters=opts.max_iters, accel=opts.accel,
                                                     memory=opts.memory, weight_floor=opts.weight_floor,
                                                     time_limit=opts.time_limit, backend=opts.backend,

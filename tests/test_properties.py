@@ -15,7 +15,10 @@ The invariances compare positions (to 1e-6 of the diagonal: the stopping rule's 
 (to 1e-2 of the largest). Free edges are in: half of them arched, half nearly straight between supports, where
 the force densities reach 1e6-1e13 times the median and the geometry no longer determines them - two converged
 runs then differ by up to a third of the largest force density, by a self-stress of the common geometry (its
-free-vertex forces 1e-7 of its edge forces or less), which :func:`assert_same_state` checks instead.
+free-vertex forces 1e-7 of its edge forces or less), which :func:`assert_same_state` checks instead. Flat
+inputs (form diagrams with a rise) are left out of the invariances: the plan does not fix their force
+densities, and two vertex orders can converge to heights 3e-5 of the diagonal apart (README, Known
+limitations); the balance property covers them.
 
 A generated case that does not converge within ``MAX_ITERS`` is not a failure of the property as long as it
 reports it honestly: status ``max_iters`` (or ``diverged`` when the force densities grow without bound),
@@ -262,6 +265,67 @@ def test_flat_input_split_into_parts_returns_an_exact_pair():
         assert r.extra["plan_weights"]["applied"] and r.extra["plan_weights"]["n_parts"] == 2
         assert r.residual_max_rel <= 1e-9, (backend, r.residual_max_rel)
         assert np.all(r.weights[r.active] > 0)
+
+
+# found by searching flat thrust_cases for claims far from a tighter run: a 5 x 6 form diagram, two columns
+HEIGHTS_F = [[0, 6, 7, 1], [2, 8, 9, 3], [3, 9, 10, 4], [4, 10, 11, 5], [8, 14, 15, 9], [9, 15, 16, 10],
+             [13, 19, 20, 14], [14, 20, 21, 15], [18, 24, 25, 19], [19, 25, 26, 20], [22, 28, 29, 23],
+             [20, 26, 27, 28, 22, 21], [10, 16, 22, 23, 17, 11], [6, 12, 18, 19, 13, 7], [1, 7, 13, 14, 8, 2]]
+HEIGHTS_S = [0, 1, 2, 3, 4, 5, 6, 11, 12, 14, 17, 18, 19, 23, 24, 25, 26, 27, 28, 29]
+
+
+def test_flat_input_heights_enter_the_stopping_rule():
+    """The plan settled (6e-7 of the diagonal from a run at tol 1e-13) while vanishing edges still moved the
+    heights, which the plan alone does not fix: the run claimed convergence at tol 1e-8 with heights 6.75e-2 of
+    the diagonal from where the tight run (453 iterations) ended. The heights are now watched as the positions
+    are (``perfect_laplacian(observe=...)``): the same run no longer claims, or claims within 10 tol."""
+    from formfind.loads import LoadCase
+    from formfind.mesh import PolygonMesh
+    from formfind.thrust import ThrustNetwork
+    xs, ys = np.linspace(0.0, 8.531002131221868, 5), np.linspace(0.0, 9.842249768675938, 6)
+    V = np.array([[x, y, 0.0] for x in xs for y in ys])
+    net = ThrustNetwork(PolygonMesh.from_faces(V, HEIGHTS_F), HEIGHTS_S,
+                        LoadCase(thickness=0.3, unit_weight=19.13428330823972, live_load=2.0))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", FormfindWarning)
+        r = form_find(net, tol=1e-8, max_iters=150, rise=1.9953525983257898, backend="splu")
+        tight = form_find(net, tol=1e-13, max_iters=3000, rise=1.9953525983257898, backend="splu")
+    assert r.residual_max_rel <= 1e-9 and tight.residual_max_rel <= 1e-9
+    dist = float(np.abs(r.vertices - tight.vertices).max()) / net.mesh.bbox_diagonal
+    assert not r.converged or dist <= 1e-7, f"converged at {r.iterations}, {dist:.2e} from the tight run"
+    if not r.converged:
+        assert r.status in ("max_iters", "stalled") and r.message
+
+
+STRANDED_V = np.array([
+    [0.0, 0.0, 0.0], [0.0, 3.3194178977172237, 0.0], [0.0, 6.6388357954344475, 0.0], [0.5, 0.0, 0.0],
+    [0.5382481025352305, 3.6539791441798752, 0.0], [0.5, 6.6388357954344475, 0.0], [1.0, 0.0, 0.0],
+    [1.0130194815054216, 3.5054375658416275, 0.0], [1.0, 6.6388357954344475, 0.0], [1.5, 0.0, 0.0],
+    [1.5053263059744444, 3.6720681837871902, 0.0], [1.5, 6.6388357954344475, 0.0], [2.0, 0.0, 0.0],
+    [2.0, 3.3194178977172237, 0.0], [2.0, 6.6388357954344475, 0.0]])
+STRANDED_F = [[0, 3, 4, 1], [1, 4, 5, 2], [4, 7, 8, 5], [7, 10, 11, 8], [9, 12, 13, 10], [10, 13, 14, 11],
+              [3, 6, 9, 10, 7, 4]]
+
+
+def test_flat_input_with_a_stranded_vertex_is_not_called_converged():
+    """Found by searching flat thrust_cases: a 15-vertex form diagram with two free vertices (7, 10) and a
+    column at 4. The plan update leaves vertex 7 held only by force densities at the floor (1e-15 of the
+    largest): the pair is exact (residual ~1e-15), but its load needs forces without bound and its height is
+    set by floored force densities. It was reported converged; it now ends ``diverged`` and names vertex 7."""
+    from formfind.loads import LoadCase
+    from formfind.mesh import PolygonMesh
+    from formfind.thrust import ThrustNetwork
+    net = ThrustNetwork(PolygonMesh.from_faces(STRANDED_V, STRANDED_F), [0, 1, 2, 3, 4, 5, 6, 8, 9, 11, 12, 13, 14],
+                        LoadCase(thickness=0.05, unit_weight=10.0))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", FormfindWarning)
+        r = form_find(net, tol=1e-8, max_iters=400, rise=0.2, backend="splu")
+    assert not r.converged and r.status == "diverged"
+    assert r.residual_max_rel <= 1e-9
+    assert r.extra["stranded_vertices"] == [7]
+    assert "held only by vanishing force densities" in r.message
+    e, w = r.mesh.edges, r.weights
+    assert w[(e == 7).any(axis=1)].max() < 1e-12 * w.max() and r.loads[7] > 0
 
 
 # found by searching thrust_cases(free_edges=True) for converged runs far from a much tighter run: two free
