@@ -242,6 +242,46 @@ def _check_fixed(mesh: PolygonMesh, fixed: np.ndarray) -> None:
                            f"system would be singular; fix at least one of its vertices")
 
 
+class _LaplaceJacobian:
+    """Directional derivative ``J v`` of the fixed-point residual ``R(u) = G(u) - u`` of one evaluation of
+    Algorithm 1 on log-weights ``u`` (eq. 8), for Newton-Krylov steps (``accel="newton"``).
+
+    ``R_e = log(|e(x(u))| / |e_0|)``, less ``log ||exp(u)||`` when the weights are normalised (planar, eq. 4
+    with ``g = 0``: ``x`` does not change with the scale of ``w``). With ``dw = w * v``, eq. 4 differentiated at
+    the free vertices gives ``K dX = -B_f^T (dw * (X_j - X_i))`` over the solved columns (one triangular solve
+    with this evaluation's factor, no factorisation; ``g`` does not depend on ``w``), then
+    ``dR_e = e . de / |e|^2`` (less ``sum_e w_e^2 v_e`` for normalised ``w``, ``|w| = 1``). Valid only while
+    the system still holds this evaluation's factor.
+
+    Shapes: ``w``, ``length`` (m_active,); ``d`` (m_active, 3) edge vectors ``x_j - x_i``; ``solved`` the
+    coordinate columns eq. 4 is solved for.
+    """
+
+    def __init__(self, system, incidence, incidence_t_free, free_idx, solved, w, d, length, normalised):
+        self.system, self.incidence, self.bt_free = system, incidence, incidence_t_free
+        self.free_idx, self.solved, self.w, self.d = free_idx, list(solved), w, d
+        self.len2 = length * length
+        self.normalised = bool(normalised)
+        self.generation = system.n_factorisations
+
+    def __call__(self, v: np.ndarray) -> np.ndarray:
+        """``dR = J v`` for a direction ``v`` (m_active,) in log-weights."""
+        if self.system.n_factorisations != self.generation:
+            raise RuntimeError("stale Jacobian: the Laplacian was refactorised since this evaluation")
+        dw = self.w * v
+        dR = np.zeros(len(v))
+        if self.solved:
+            cols = self.d[:, self.solved]
+            dX = self.system.solve_free(-(self.bt_free @ (dw[:, None] * cols)), refine=False)
+            dx = np.zeros((self.incidence.shape[1], len(self.solved)))
+            dx[self.free_idx] = dX
+            de = self.incidence @ dx
+            dR = np.einsum("ij,ij->i", cols, de) / self.len2
+        if self.normalised:
+            dR = dR - float((self.w * self.w) @ v)
+        return dR
+
+
 def perfect_laplacian(mesh: PolygonMesh, fixed=None, rhs="auto", w0=None, options: PerfectOptions | None = None,
                       callback=None, observe=None, **kwargs) -> PerfectResult:
     """Compute a perfect Laplacian of a polygon mesh by the multiplicative update (Algorithm 1, eq. 8).
@@ -338,6 +378,8 @@ def perfect_laplacian(mesh: PolygonMesh, fixed=None, rhs="auto", w0=None, option
     ref = mesh.referenced
     solved = [k for k in range(3) if np.any(g_free[:, k]) or np.ptp(x_hat[ref, k]) > 0]
 
+    incidence_t_free = incidence.T.tocsr()[free_idx]           # (n_free, m_active)
+
     def evaluate(u):
         w = np.exp(u)
         if normalise:
@@ -355,7 +397,10 @@ def perfect_laplacian(mesh: PolygonMesh, fixed=None, rhs="auto", w0=None, option
         if np.any(length <= 0) or not np.isfinite(length).all():
             raise NumericalBreakdown("an edge collapsed to zero length")
         res = residual.from_defect(defect, w, length, g_norm)
-        extra = {} if observe is None else {"observed": observe(system, w)}
+        extra = {"jvp": _LaplaceJacobian(system, incidence, incidence_t_free, free_idx, solved, w, ev_vec, length,
+                                         normalise)}
+        if observe is not None:
+            extra["observed"] = observe(system, w)
         return Evaluation(x=x, w=w, f=np.log(length / len_hat), residual=res, extra=extra)
 
     if w0 is None:

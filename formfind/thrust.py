@@ -635,8 +635,12 @@ def _flat_moving_plan(network, opts, t0, loads, callback, w0=None):
         z[free_idx, 0] = sol[:, 0] + t * sol[:, 1] if (t > 0 and np.isfinite(t)) else np.nan
         return z
 
+    # "auto" means Anderson here: the plan leaves the force densities free along its self-stresses, where J is
+    # singular and Newton-Krylov steps move at will; over 200 random flat networks two vertex orders then ended
+    # with heights up to 1.8e-3 of the diagonal apart (2.8e-5 with Anderson)
+    plan_accel = "anderson" if opts.accel == "auto" else opts.accel
     pres = perfect_laplacian(plan_mesh, fixed=supp, rhs="zero", normalise=True, w0=w0, observe=observe_heights,
-                             options=PerfectOptions(tol=opts.tol, max_iters=opts.max_iters, accel=opts.accel,
+                             options=PerfectOptions(tol=opts.tol, max_iters=opts.max_iters, accel=plan_accel,
                                                     memory=opts.memory, weight_floor=opts.weight_floor,
                                                     time_limit=opts.time_limit, backend=opts.backend,
                                                     record_iterates=opts.record_iterates, check_existence=False),

@@ -43,6 +43,55 @@ def test_thrust_jacobian_matches_central_differences(monkeypatch, name, rise):
     assert np.allclose(ev.extra["jvp"](np.ones(len(u))), -1.0, atol=1e-8)
 
 
+@pytest.mark.parametrize("kind", ["planar", "space"])
+def test_laplace_jacobian_matches_central_differences(monkeypatch, kind):
+    """perfect_laplacian's J v (Algorithm 1 on log-weights): planar (normalised weights, g = 0) and in space
+    (eq. 10's mean-curvature right-hand side, weights not normalised)."""
+    from formfind.perfect import perfect_laplacian
+    from formfind.testing import delaunay_square, spherical_cap_quads
+    mesh = delaunay_square(60, rng=1) if kind == "planar" else spherical_cap_quads(6, rng=2)
+    box = {}
+    original = accel._iterate_weights
+
+    def spy(evaluate, u0, *a, **k):
+        box["evaluate"], box["u0"] = evaluate, u0
+        return original(evaluate, u0, *a, **k)
+
+    monkeypatch.setattr(accel, "_iterate_weights", spy)
+    perfect_laplacian(mesh, max_iters=1)
+    evaluate, u0 = box["evaluate"], box["u0"]
+    rng = np.random.default_rng(0)
+    u = u0 + rng.normal(0.0, 0.3, len(u0))
+    v = rng.normal(0.0, 1.0, len(u))
+
+    def residual(uu):
+        ev = evaluate(uu)
+        return np.log(ev.w) + ev.f - uu
+
+    h = 1e-6
+    fd = (residual(u + h * v) - residual(u - h * v)) / (2 * h)
+    ev = evaluate(u)
+    jv = ev.extra["jvp"](v)
+    assert np.abs(jv - fd).max() <= 1e-6 * np.abs(fd).max()
+    if kind == "planar":
+        # x does not change with the scale of w, and the normalisation absorbs it: R(u + s) = R(u) - s
+        assert np.allclose(ev.extra["jvp"](np.ones(len(u))), -1.0, atol=1e-8)
+
+
+def test_newton_on_a_planar_grid_reaches_the_anderson_fixed_point_in_fewer_iterations():
+    """The bench's graded tensor-product grid (a regular subdivision: the fixed point is the input)."""
+    from formfind.bench import _planar_grid
+    from formfind.perfect import perfect_laplacian
+    mesh = _planar_grid(400)
+    fixed = mesh.boundary_vertex_mask.copy()
+    runs = {a: perfect_laplacian(mesh, fixed=fixed, tol=1e-8, accel=a, check_existence=False)
+            for a in ("newton", "anderson", "none")}
+    assert all(r.converged for r in runs.values())
+    assert runs["newton"].iterations * 3 <= runs["anderson"].iterations
+    for r in runs.values():   # every one returns the input: the plan of a regular subdivision is its own fixed point
+        assert r.deviation["deviation_max"] <= 1e-7
+
+
 def test_stale_jacobian_is_refused(monkeypatch):
     net = ThrustNetwork.from_structure(load_structure("pavilion-vault", size=80))
     evaluate, u0 = _captured_evaluate(monkeypatch, net)
