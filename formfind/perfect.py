@@ -15,7 +15,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from . import metrics
-from .accel import Evaluation, IterationOptions, iterate_weights
+from .accel import Evaluation, IterationOptions, iterate_weights, resolve_accel
 from .errors import NumericalBreakdown, OptionError, SupportError
 from .laplacian import LaplacianSystem
 from .mesh import PolygonMesh
@@ -432,7 +432,7 @@ def perfect_laplacian(mesh: PolygonMesh, fixed=None, rhs="auto", w0=None, option
     warnings_ = list(mesh.validation_warnings)
     if planar:
         warnings_ += _nonconvex_fixed_loops(mesh, fixed_mask)
-    extra = {"backend": system.backend_name, "rejected_steps": outcome.rejected_steps,
+    extra = {"backend": system.backend_name, "rejected_steps": outcome.rejected_steps, **outcome.stats,
              "timings": {k: float(v) for k, v in system.timings.items()}}
     if planar:
         flips = flipped_faces(mesh, ev.x)
@@ -443,7 +443,7 @@ def perfect_laplacian(mesh: PolygonMesh, fixed=None, rhs="auto", w0=None, option
                              f"the fixed boundary is probably not convex (Tutte's guarantee needs a convex one)")
     result = PerfectResult(
         kind="perfect", method="update" if opts.accel == "none" else
-        f"update+{'anderson' if opts.accel in ('auto', 'newton') else opts.accel}", mesh=mesh,
+        f"update+{resolve_accel(opts.accel, int(active.sum()))}", mesh=mesh,
         vertices=ev.x, weights=w, fixed=held, target=g, converged=outcome.converged, status=outcome.status,
         message=outcome.message, iterations=outcome.iterations, time_s=time.perf_counter() - t0,
         history=outcome.history, evaluations=outcome.evaluations, iterates=outcome.iterates,
