@@ -283,8 +283,11 @@ def _split(result, loop_time: float) -> dict:
             "in_run_analysis_s": float(t.get("analysis", 0.0))}
 
 
-def run_case(spec: dict) -> dict:
-    """One row: ``spec`` has structure, size, tol, max_iters, plain_max_iters, backend, time_limit, plain, peers."""
+def run_case(spec: dict, checkpoint=None) -> dict:
+    """One row: ``spec`` has structure, size, tol, max_iters, plain_max_iters, backend, time_limit, plain, peers.
+
+    ``checkpoint(row)``, when given, is called with the row so far before the plain run and before the peers,
+    so a case process killed while they run (the parent's hard timeout) still leaves formfind's own figures."""
     import tracemalloc
 
     import numpy as np
@@ -368,6 +371,8 @@ def run_case(spec: dict) -> dict:
         tracemalloc.stop()
     row["maxrss_mb"] = _rss_mb()
     # ---------------------------------------------------------------- plain run
+    if checkpoint is not None:
+        checkpoint({**row, "ok": True, "incomplete": "the plain run did not finish"})
     if spec.get("plain"):
         try:
             t3 = time.perf_counter()
@@ -387,6 +392,9 @@ def run_case(spec: dict) -> dict:
         row["maxrss_mb"] = _rss_mb()
     # ---------------------------------------------------------------- peers
     if spec.get("peers") and kind == "thrust":
+        if checkpoint is not None:
+            checkpoint({**row, "ok": True, "incomplete": "the peers did not finish",
+                        "peers": {"killed": {"error": "the case process was killed while the peers ran"}}})
         row["peers"] = _run_peers(net, res, total, tl, diag)
         row["maxrss_mb"] = _rss_mb()
     row["ok"] = True
@@ -463,6 +471,12 @@ def _run_one(spec: dict, env: dict, hard_timeout: float) -> dict:
         try:
             proc = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=hard_timeout)
         except subprocess.TimeoutExpired:
+            if out.is_file():   # the row checkpointed before the plain run or the peers
+                row = json.loads(out.read_text())
+                row["incomplete"] = (f"{row.get('incomplete', 'the case did not finish')} (case process killed "
+                                     f"after {hard_timeout:.0f} s)")
+                row["case_wall_s"] = time.perf_counter() - t0
+                return row
             return {**_base_row(spec), "error": f"case process killed after {hard_timeout:.0f} s"}
         if out.is_file():
             row = json.loads(out.read_text())
@@ -471,6 +485,13 @@ def _run_one(spec: dict, env: dict, hard_timeout: float) -> dict:
             row = {**_base_row(spec), "error": f"case process exited with {proc.returncode}: {' | '.join(tail)}"}
         row["case_wall_s"] = time.perf_counter() - t0
         return row
+
+
+def _write_text_atomic(path: Path, text: str) -> None:
+    """Write ``text`` to ``path`` through a temporary sibling and a rename (a reader never sees half a row)."""
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(text, encoding="utf-8")
+    os.replace(tmp, path)
 
 
 def _base_row(spec):
@@ -565,7 +586,8 @@ def markdown_table(bench: dict) -> str:
         split = " / ".join(_fmt(a[k], 1e3) for k in ("assembly_s", "factorisation_s", "solve_s", "update_s"))
         p = row.get("plain")
         if p is None:
-            plain, ratio = "-", "-"
+            plain = "killed" if str(row.get("incomplete", "")).startswith("the plain run") else "-"
+            ratio = "-"
         elif "error" in p:
             plain, ratio = "error", "-"
         else:
@@ -677,8 +699,13 @@ def main(args) -> int:
 
 def _case_main(args) -> int:
     spec = json.loads(args.run_case)
+
+    def checkpoint(partial):
+        if args.case_out:
+            _write_text_atomic(Path(args.case_out), json.dumps(partial, default=_json_default))
+
     try:
-        row = run_case(spec)
+        row = run_case(spec, checkpoint=checkpoint)
     except KeyboardInterrupt:
         return 130
     except Exception as exc:
@@ -687,7 +714,7 @@ def _case_main(args) -> int:
                "traceback": traceback.format_exc(limit=6)}
     text = json.dumps(row, default=_json_default)
     if args.case_out:
-        Path(args.case_out).write_text(text, encoding="utf-8")
+        _write_text_atomic(Path(args.case_out), text)
     else:
         print(text)
     return 0

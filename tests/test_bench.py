@@ -73,3 +73,37 @@ def test_markdown_table_has_a_row_for_a_failed_case():
 def test_structures_resolve(key):
     net, source = bench._thrust_network(key, 100)
     assert net.mesh.n_vertices > 50 and len(net.supports) > 0 and source
+
+
+def test_a_case_killed_during_the_peers_keeps_its_own_figures(tmp_path, monkeypatch):
+    """The row is checkpointed before the plain run and before the peers (the 1e4 dome's IPOPT once outlived
+    its case process and took the whole row with it)."""
+    spec = {"structure": "shell", "size": 200, "tol": 1e-6, "max_iters": 50, "plain_max_iters": 30,
+            "backend": "auto", "time_limit": 5.0, "plain": True, "peers": True}
+    seen = []
+
+    def peers_that_hang(*a, **k):      # the checkpoint must already be on disk when the peers start
+        seen.append(json.loads((tmp_path / "row.json").read_text()))
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(bench, "_run_peers", peers_that_hang)
+    args = argparse.Namespace(run_case=json.dumps(spec), case_out=str(tmp_path / "row.json"))
+    assert bench._case_main(args) == 130
+    row = seen[0]
+    assert row["ok"] and row["accelerated"]["iterations"] >= 1 and "iteration_ratio" in row["plain"]
+    assert row["incomplete"] == "the peers did not finish" and "killed" in row["peers"]
+    assert not list(tmp_path.glob("*.tmp"))
+
+    # the parent, on its hard timeout, takes that checkpoint as the row and says it is incomplete
+    def killed(cmd, **kw):
+        out = Path(cmd[cmd.index("--case-out") + 1])
+        out.write_text(json.dumps(row))
+        raise subprocess.TimeoutExpired(cmd, kw.get("timeout"))
+
+    monkeypatch.setattr(bench.subprocess, "run", killed)
+    got = bench._run_one(spec, dict(os.environ), hard_timeout=7.0)
+    assert got["ok"] and got["accelerated"] == row["accelerated"]
+    assert "killed after 7 s" in got["incomplete"]
+    table = bench.markdown_table({"date": "d", "machine": {"cpu": "c", "nproc": 1, "platform": "p",
+                                                           "versions": {}, "openblas_note": "n"}, "rows": [got]})
+    assert "killed error" in table
