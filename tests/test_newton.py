@@ -8,8 +8,8 @@ from formfind.structures import load_structure
 from formfind.thrust import ThrustNetwork, form_find
 
 
-def _captured_evaluate(monkeypatch, net, **kwargs):
-    """The ``evaluate`` closure form_find hands to the iteration (one evaluation at w = 1 is run)."""
+def _captured_evaluate(monkeypatch, run):
+    """The ``evaluate`` closure a solver hands to the iteration, and its ``u0``; ``run()`` starts the solver."""
     box = {}
     original = accel._iterate_weights
 
@@ -18,15 +18,13 @@ def _captured_evaluate(monkeypatch, net, **kwargs):
         return original(evaluate, u0, *a, **k)
 
     monkeypatch.setattr(accel, "_iterate_weights", spy)
-    form_find(net, max_iters=1, **kwargs)
+    run()
     return box["evaluate"], box["u0"]
 
 
-@pytest.mark.parametrize("name,rise", [("pavilion-vault", None), ("fan-vault", None), ("barrel-vault", 2.0)])
-def test_thrust_jacobian_matches_central_differences(monkeypatch, name, rise):
-    net = ThrustNetwork.from_structure(load_structure(name, size=120))
-    evaluate, u0 = _captured_evaluate(monkeypatch, net, rise=rise)
-    rng = np.random.default_rng(3)
+def _check_jvp_against_central_differences(evaluate, u0, seed):
+    """``J v`` of ``R(u) = log w + f - u`` against central differences at a random point; returns the evaluation."""
+    rng = np.random.default_rng(seed)
     u = u0 + rng.normal(0.0, 0.3, len(u0))
     v = rng.normal(0.0, 1.0, len(u))
 
@@ -39,8 +37,16 @@ def test_thrust_jacobian_matches_central_differences(monkeypatch, name, rise):
     ev = evaluate(u)
     jv = ev.extra["jvp"](v)
     assert np.abs(jv - fd).max() <= 1e-6 * np.abs(fd).max()
+    return ev
+
+
+@pytest.mark.parametrize("name,rise", [("pavilion-vault", None), ("fan-vault", None), ("barrel-vault", 2.0)])
+def test_thrust_jacobian_matches_central_differences(monkeypatch, name, rise):
+    net = ThrustNetwork.from_structure(load_structure(name, size=120))
+    evaluate, u0 = _captured_evaluate(monkeypatch, lambda: form_find(net, max_iters=1, rise=rise))
+    ev = _check_jvp_against_central_differences(evaluate, u0, seed=3)
     # R(u + s) = R(u) - s: scaling every weight leaves G unchanged (the thrust scale absorbs it)
-    assert np.allclose(ev.extra["jvp"](np.ones(len(u))), -1.0, atol=1e-8)
+    assert np.allclose(ev.extra["jvp"](np.ones(len(u0))), -1.0, atol=1e-8)
 
 
 @pytest.mark.parametrize("kind", ["planar", "space"])
@@ -50,32 +56,11 @@ def test_laplace_jacobian_matches_central_differences(monkeypatch, kind):
     from formfind.perfect import perfect_laplacian
     from formfind.testing import delaunay_square, spherical_cap_quads
     mesh = delaunay_square(60, rng=1) if kind == "planar" else spherical_cap_quads(6, rng=2)
-    box = {}
-    original = accel._iterate_weights
-
-    def spy(evaluate, u0, *a, **k):
-        box["evaluate"], box["u0"] = evaluate, u0
-        return original(evaluate, u0, *a, **k)
-
-    monkeypatch.setattr(accel, "_iterate_weights", spy)
-    perfect_laplacian(mesh, max_iters=1)
-    evaluate, u0 = box["evaluate"], box["u0"]
-    rng = np.random.default_rng(0)
-    u = u0 + rng.normal(0.0, 0.3, len(u0))
-    v = rng.normal(0.0, 1.0, len(u))
-
-    def residual(uu):
-        ev = evaluate(uu)
-        return np.log(ev.w) + ev.f - uu
-
-    h = 1e-6
-    fd = (residual(u + h * v) - residual(u - h * v)) / (2 * h)
-    ev = evaluate(u)
-    jv = ev.extra["jvp"](v)
-    assert np.abs(jv - fd).max() <= 1e-6 * np.abs(fd).max()
+    evaluate, u0 = _captured_evaluate(monkeypatch, lambda: perfect_laplacian(mesh, max_iters=1))
+    ev = _check_jvp_against_central_differences(evaluate, u0, seed=0)
     if kind == "planar":
         # x does not change with the scale of w, and the normalisation absorbs it: R(u + s) = R(u) - s
-        assert np.allclose(ev.extra["jvp"](np.ones(len(u))), -1.0, atol=1e-8)
+        assert np.allclose(ev.extra["jvp"](np.ones(len(u0))), -1.0, atol=1e-8)
 
 
 def test_newton_on_a_planar_grid_reaches_the_anderson_fixed_point_in_fewer_iterations():
@@ -94,7 +79,7 @@ def test_newton_on_a_planar_grid_reaches_the_anderson_fixed_point_in_fewer_itera
 
 def test_stale_jacobian_is_refused(monkeypatch):
     net = ThrustNetwork.from_structure(load_structure("pavilion-vault", size=80))
-    evaluate, u0 = _captured_evaluate(monkeypatch, net)
+    evaluate, u0 = _captured_evaluate(monkeypatch, lambda: form_find(net, max_iters=1))
     ev = evaluate(u0)
     evaluate(u0 + 0.1)                     # refactorises the shared system
     with pytest.raises(RuntimeError, match="stale"):
