@@ -209,7 +209,13 @@ def _check_common(mesh, x, fixed, loads):
 
 
 # ---------------------------------------------------------------------------------------------------- linear pieces
-def least_squares_force_densities(mesh, x, fixed, loads, *, w_max=None, tol=1e-12) -> np.ndarray:
+# caps (trust-region iterations, LSMR iterations inside each) of the least-squares start: a start, not a solve;
+# 0.35 s on the 1e3 dome and 0.95 s on the 1e4 dome (uncapped: 9.4 s and > 10 minutes)
+START_LSQ_ITERS = (20, 200)
+
+
+def least_squares_force_densities(mesh, x, fixed, loads, *, w_max=None, tol=1e-12, max_iter=2000,
+                                  lsmr_maxiter=None) -> np.ndarray:
     """Force densities ``w >= 0`` that best balance the loads at fixed positions (bounded linear least squares).
 
     Solves ``min || sum_j w_ij (x_j - x_i) - (0, 0, -F_i) ||^2`` over free vertices ``i`` subject to
@@ -229,6 +235,10 @@ def least_squares_force_densities(mesh, x, fixed, loads, *, w_max=None, tol=1e-1
         Upper bound on the force densities (kN/m).
     tol : float
         ``lsq_linear`` tolerance.
+    max_iter, lsmr_maxiter : int or None
+        ``lsq_linear``'s caps on its trust-region iterations and on the LSMR iterations inside each. Uncapped, a
+        start for IPOPT cost 9.4 s on the 1e3 dome (52 iterations) and more than 10 minutes on the 1e4 dome,
+        outside IPOPT's time limit; :func:`ipopt_form_find` caps it (``START_LSQ_ITERS``).
 
     Returns
     -------
@@ -244,7 +254,8 @@ def least_squares_force_densities(mesh, x, fixed, loads, *, w_max=None, tol=1e-1
     xi = (x - x[mesh.referenced].mean(axis=0)) / length
     A, b = _weight_system(edges[active], mesh.n_vertices, free, xi, loads / load)
     ub = np.inf if w_max is None else float(w_max) * length / load
-    res = lsq_linear(A, b, bounds=(0.0, ub), method="trf", tol=tol, lsmr_tol="auto", max_iter=2000)
+    res = lsq_linear(A, b, bounds=(0.0, ub), method="trf", tol=tol, lsmr_tol="auto", max_iter=max_iter,
+                     lsmr_maxiter=lsmr_maxiter)
     w = np.zeros(len(edges))
     w[active] = np.clip(res.x, 0.0, ub) * load / length
     return w
@@ -510,7 +521,8 @@ def ipopt_form_find(mesh, target, fixed, loads, *, mode="all", coordinate_weight
     xi_init = (x_init - centre) / length
     phi = loads / load
     if w0 is None:
-        w_start = least_squares_force_densities(mesh, x_init, fixed, loads, w_max=w_max)[active]
+        w_start = least_squares_force_densities(mesh, x_init, fixed, loads, w_max=w_max, max_iter=START_LSQ_ITERS[0],
+                                                lsmr_maxiter=START_LSQ_ITERS[1])[active]
     else:
         w0 = np.asarray(w0, dtype=np.float64)
         if w0.shape != (m,) or not np.isfinite(w0).all():
