@@ -394,12 +394,13 @@ def _edge_list_note(edges: np.ndarray, mask: np.ndarray, first: int = 6) -> str:
     return f" (vanishing edges: {shown}{more}; all in vanishing_edges.csv)"
 
 
-FORCE_SPREAD_WARNING = 1e8
+FORCE_SPREAD_WARNING = 1e6   # the catalogue's spreads are 1-35 (150 and 1000 vertices)
 
 
 def _force_spread_warnings(w: np.ndarray, active: np.ndarray) -> list[str]:
-    """A warning when the largest force density is beyond 1e8 times the median (a free vertex on a straight line
-    between supports, a flat arch: near-infinite forces)."""
+    """A warning when the largest force density is beyond ``FORCE_SPREAD_WARNING`` times the median (a free
+    vertex on a nearly straight line between supports, a flat arch: near-infinite forces, and force densities
+    the geometry no longer determines)."""
     wa = w[active]
     wa = wa[wa > 0]
     if wa.size == 0:

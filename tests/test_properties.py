@@ -328,6 +328,48 @@ def test_flat_input_with_a_stranded_vertex_is_not_called_converged():
     assert w[(e == 7).any(axis=1)].max() < 1e-12 * w.max() and r.loads[7] > 0
 
 
+# found by the rigid-motion property: free vertex 9 on a nearly straight free edge 4-9-14 (z ~ 1e-17)
+STRAIGHT_V = np.array([
+    [0.0, 0.0, 0.0], [0.0, 2.7360955163217406, 0.0], [0.0, 5.472191032643481, 0.0], [0.0, 8.208286548965223, 0.0],
+    [0.0, 10.944382065286963, 0.0], [2.3791845566783234, 0.0, 0.0],
+    [2.2820830711763977, 2.804819232908333, 1.3440511184828683],
+    [2.441142557219672, 5.365361117139015, -3.103742804036688e-17],
+    [2.053025045840967, 8.081137979483438, 1.0450634096015161],
+    [2.3791845566783234, 10.944382065286963, -3.103742804036688e-17], [4.758369113356647, 0.0, 0.0],
+    [4.758369113356647, 2.7360955163217406, -4.4993686951301376e-18],
+    [4.758369113356647, 5.472191032643481, -5.510137470674926e-34],
+    [4.758369113356647, 8.208286548965223, 4.4993686951301376e-18],
+    [4.758369113356647, 10.944382065286963, 1.1020274941349853e-33]])
+STRAIGHT_F = [[1, 6, 7, 2], [2, 7, 8, 3], [6, 11, 12, 7], [7, 12, 13, 8], [0, 5, 10, 11, 6, 1], [3, 8, 13, 14, 9, 4]]
+
+
+def test_a_nearly_straight_free_edge_is_converged_but_warned_and_its_force_densities_are_a_self_stress_apart():
+    """Converged (a finite fixed point exists: the input's free edge is 1e-17 from straight) with the free edge's
+    force densities 6e6 times the median - forces of 1e8 kN. Two runs, the second translated and rotated, agree on
+    the positions to 4e-9 of the diagonal but not on those force densities (34 % apart): their difference is a
+    self-stress of the geometry. The spread warning (1e6 times the median) tells the designer."""
+    from formfind.loads import LoadCase
+    from formfind.mesh import PolygonMesh
+    from formfind.thrust import ThrustNetwork
+    point = np.zeros(15)
+    point[7] = 2.93811791
+    net = ThrustNetwork(PolygonMesh.from_faces(STRAIGHT_V, STRAIGHT_F), [0, 1, 2, 3, 4, 5, 7, 10, 11, 12, 13, 14],
+                        LoadCase(thickness=0.2971575805122091, unit_weight=25.0, point_loads=point))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", FormfindWarning)
+        ra = form_find(net, tol=1e-8, max_iters=150, backend="splu")
+        moved = rigid_motion_network(net, 0.7, np.array([40.0, -30.0, 5.0]))
+        rb = form_find(moved, tol=1e-8, max_iters=150, backend="splu")
+    assert ra.converged and rb.converged
+    assert any("times the median" in w for w in ra.warnings), ra.warnings
+    c, s = np.cos(0.7), np.sin(0.7)
+    back = (rb.vertices - np.array([40.0, -30.0, 5.0])) @ np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    assert float(np.abs(back - ra.vertices).max()) / net.mesh.bbox_diagonal <= 1e-6
+    dw = ra.weights - rb.weights
+    if float(np.abs(dw).max()) > 1e-2 * float(ra.weights.max()):
+        assert self_stress_share(ra, dw) <= 1e-5
+
+
 # found by searching thrust_cases(free_edges=True) for converged runs far from a much tighter run: two free
 # vertices, 16 on a straight free edge 15-16-17 between supports (its force densities keep creeping up)
 SLOW_V = np.array([
