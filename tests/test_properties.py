@@ -18,7 +18,8 @@ runs then differ by up to a third of the largest force density, by a self-stress
 free-vertex forces 1e-7 of its edge forces or less), which :func:`assert_same_state` checks instead. Flat
 inputs (form diagrams with a rise) are left out of the invariances: the plan does not fix their force
 densities, and two vertex orders can converge to heights 3e-5 of the diagonal apart (README, Known
-limitations); the balance property covers them.
+limitations); the balance property covers them, and with ``fixed_plan=True`` (a unique QP choice of the force
+densities) they commute exactly.
 
 A generated case that does not converge within ``MAX_ITERS`` is not a failure of the property as long as it
 reports it honestly: status ``max_iters`` (or ``diverged`` when the force densities grow without bound),
@@ -202,6 +203,36 @@ def test_translation_and_vertical_rotation_commute_with_the_solve(case, angle, s
     R = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
     back = (rb.vertices - shift) @ R          # R^T applied to each row
     assert_same_state(ra, rb, back, np.arange(ra.mesh.n_edges), "rigid motion")
+
+
+@settings(max_examples=25, **SETTINGS)
+@given(thrust_cases(planar=True), st.randoms(use_true_random=False), st.floats(-np.pi, np.pi),
+       st.tuples(*[st.floats(-50.0, 50.0)] * 3))
+def test_flat_input_with_a_fixed_plan_commutes_with_permutations_and_rigid_motions(case, rnd, angle, shift):
+    """Flat inputs with ``fixed_plan=True``: the force densities are the unique minimiser of a strictly convex QP
+    of the plan, so a vertex order or a rigid motion cannot change them (measured: 2.7e-15 of the diagonal over 72
+    pairs). A plan that cannot stand in compression is refused as ``infeasible`` by every copy alike."""
+    net = case.network
+    ra = form_find(net, fixed_plan=True, **case.solve_kwargs())
+    COUNTS[f"fixed plan: {ra.status}"] += 1
+    perm = np.arange(net.mesh.n_vertices)
+    rnd.shuffle(perm)
+    perm = np.asarray(perm, dtype=np.int64)
+    shift = np.asarray(shift)
+    rb = form_find(permute_network(net, perm), fixed_plan=True, **case.solve_kwargs())
+    rc = form_find(rigid_motion_network(net, angle, shift), fixed_plan=True, **case.solve_kwargs())
+    assert rb.status == ra.status and rc.status == ra.status, (ra.status, rb.status, rc.status)
+    if not ra.converged:
+        assert ra.status == "infeasible" and ra.message
+        return
+    assert ra.residual_max_rel <= 1e-9 and rb.residual_max_rel <= 1e-9 and rc.residual_max_rel <= 1e-9
+    c, s = np.cos(angle), np.sin(angle)
+    R = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    diag = net.mesh.bbox_diagonal
+    assert float(np.abs(rb.vertices[perm] - ra.vertices).max()) / diag <= 1e-9
+    assert float(np.abs((rc.vertices - shift) @ R - ra.vertices).max()) / diag <= 1e-9
+    np.testing.assert_allclose(rb.weights[edge_map(ra.mesh, rb.mesh, perm)], ra.weights, rtol=1e-7,
+                               atol=1e-9 * float(ra.weights.max()))
 
 
 FLAT_V = np.array([[x, y, 0.0] for x in (0.0, 1.0, 2.0) for y in (0.0, 0.75, 1.5, 2.25, 3.0)])
