@@ -407,6 +407,34 @@ def _step_change(ev_new: Evaluation, ev: Evaluation, diag: float) -> float:
     return change
 
 
+NOISE_WINDOW = 10              # steps looked at to tell rounding noise from a slow mode
+NOISE_SETTLED_RESIDUAL = 1e-10  # heavy edges' fixed-point residual (log-weight) at the rounding level
+NOISE_STEP = 1e-3              # ... and steps below this share of tol
+NOISE_SPREAD = 0.25            # ... whose step ratios scatter (std of their logs) at least this much
+
+
+def _rounding_noise_distance(changes: list, heavy_residual: list, tol: float):
+    """Distance bound ``100 x`` the largest recent step when the last ``NOISE_WINDOW`` steps are rounding noise,
+    else None.
+
+    Noise, not a slow mode: the heavy edges' fixed-point residual stayed at the rounding level (the weights are
+    at their fixed point: a mode contracting by ``rho`` leaves at most ``residual / (1 - rho)`` in log-weight),
+    every step is below ``NOISE_STEP * tol``, and the step ratios scatter (a slow mode's ratios are steady; noise
+    ratios jump between 0.3 and 3). Without this an exact input (the funicular arch at 1000 vertices, steps of
+    1e-13, ten times ``ROUNDING_CHANGE``) waited 590 iterations for three ratios below 1 in a row.
+    """
+    if len(changes) < NOISE_WINDOW + 1 or len(heavy_residual) < NOISE_WINDOW:
+        return None
+    c = np.asarray(changes[-NOISE_WINDOW - 1:], dtype=np.float64)
+    if not (np.all(c > 0) and c.max() <= NOISE_STEP * tol):
+        return None
+    if max(heavy_residual[-NOISE_WINDOW:]) > NOISE_SETTLED_RESIDUAL:
+        return None
+    if float(np.std(np.log(c[1:] / c[:-1]))) < NOISE_SPREAD:
+        return None
+    return 100.0 * float(c.max())
+
+
 def _heavier_than(u: np.ndarray, share: float) -> np.ndarray:
     """(m_active,) mask of the edges whose force density exceeds ``share`` of the largest (``u``: log-weights)."""
     return u > float(u.max()) + np.log(share)
@@ -701,6 +729,12 @@ def _iterate_weights(evaluate: Callable[[np.ndarray], Evaluation], u0: np.ndarra
                 dist = change * rho / (1.0 - rho) if rho < 1.0 else np.inf
             else:
                 dist = np.inf
+        if change > ROUNDING_CHANGE and (noise := _rounding_noise_distance(
+                hist["change"][1:] + [change], heavy_residual, options.tol)) is not None:
+            dist = min(dist, noise)
+            rounding_noise = True
+        else:
+            rounding_noise = change <= ROUNDING_CHANGE
         record(ev, change, dist, rnorm, accelerated)
         weights_settling = _weights_settling(heavy_residual)
         if callback is not None:
@@ -709,7 +743,7 @@ def _iterate_weights(evaluate: Callable[[np.ndarray], Evaluation], u0: np.ndarra
             if stop:
                 status, message = "stopped", f"stopped by the callback at iteration {k}"
                 break
-        if change <= ROUNDING_CHANGE and dist <= options.tol and k >= 2:
+        if rounding_noise and dist <= options.tol and k >= 2:
             converged, status = True, "converged"
         elif accel_on and verifying:
             verifying += 1

@@ -1,7 +1,9 @@
-"""The weight iteration's helpers (formfind.accel): the prediction that ends a stagnated run early."""
+"""The weight iteration's helpers (formfind.accel): the prediction that ends a stagnated run early, and the test
+that tells rounding noise from a slow mode."""
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from formfind.accel import STALL_PROBE, _plain_steps_needed
 
@@ -51,3 +53,31 @@ def test_slow_weight_mode_blocks_a_premature_claim():
     assert "1 edges heavier than 0.001 of the largest force density still shrink" in out.message, out.message
     assert _heavy_ratio([1e-3, 0.5e-3]) == 0.5
     assert _heavy_ratio([1e-3, 1e-10]) is None            # rounding level: no contraction read off noise
+
+
+def test_rounding_noise_is_told_from_a_slow_mode():
+    """Steps at 1e-13 whose ratios scatter, with the heavy edges' residual at the rounding level, are noise
+    (bounded by 100 x the largest); the same size of steps contracting steadily (a slow mode), or with the weights
+    still moving, is not."""
+    from formfind.accel import NOISE_WINDOW, _rounding_noise_distance
+    rng = np.random.default_rng(0)
+    noise = list(1e-13 * np.exp(rng.normal(0.0, 0.8, NOISE_WINDOW + 1)))
+    settled = [1e-12] * NOISE_WINDOW
+    d = _rounding_noise_distance(noise, settled, tol=1e-6)
+    assert d is not None and d == pytest.approx(100.0 * max(noise))
+    slow = list(1e-13 * 0.9999 ** np.arange(NOISE_WINDOW + 1))
+    assert _rounding_noise_distance(slow, settled, tol=1e-6) is None
+    assert _rounding_noise_distance(noise, [1e-12] * (NOISE_WINDOW - 1) + [1e-6], tol=1e-6) is None
+    assert _rounding_noise_distance([1e-8] + noise[1:], settled, tol=1e-6) is None   # a step above 1e-3 tol
+    assert _rounding_noise_distance(noise[:3], settled, tol=1e-6) is None             # too few steps
+
+
+def test_an_exact_funicular_arch_is_called_converged_at_once():
+    """The catalogue's arch is its own funicular: the weights settle in 3 iterations and every later step is
+    rounding noise (1e-13 of the span at 1000 vertices, above ROUNDING_CHANGE). It took 590 iterations before
+    the noise was recognised; now a handful."""
+    from formfind.structures import load_structure
+    from formfind.thrust import ThrustNetwork, form_find
+    r = form_find(ThrustNetwork.from_structure(load_structure("arch", size=1000)), max_iters=3000)
+    assert r.converged and r.iterations <= 30, (r.iterations, r.message)
+    assert r.deviation["deviation_max"] <= 1e-10 and r.residual_max_rel <= 1e-9
