@@ -435,6 +435,25 @@ def _rounding_noise_distance(changes: list, heavy_residual: list, tol: float):
     return 100.0 * float(c.max())
 
 
+OUTLIER_SPREAD = 100.0   # force densities this many times the median are outliers (the catalogue's spreads: 1-35)
+
+
+def _outlier_still_growing(u: np.ndarray, r: np.ndarray) -> bool:
+    """True when an edge whose force density is ``OUTLIER_SPREAD`` times the median or more still grows by more
+    than ``NOISE_SETTLED_RESIDUAL`` per iteration in log-weight (``u``, ``r``: (m_active,) log-weights and
+    fixed-point residuals).
+
+    That is the sublinear tail of a free vertex on a nearly straight free edge between supports: its force
+    density creeps up like ``k^(1/3)`` (the residual falls like ``1 / w^2``), the plain steps contract steadily
+    for a few iterations and the distance estimate believes them, while the sag (``~1 / w``) still moves: claims
+    at tol 1e-8 were 1e-5 of the diagonal from a run at tol 1e-13. Outliers only: on the catalogue's vaults
+    heavy residuals of 1e-9 and more persist after the positions have converged."""
+    if u.size == 0:
+        return False
+    outlier = u >= float(np.median(u)) + np.log(OUTLIER_SPREAD)
+    return bool(np.any(r[outlier] > NOISE_SETTLED_RESIDUAL))
+
+
 def _heavier_than(u: np.ndarray, share: float) -> np.ndarray:
     """(m_active,) mask of the edges whose force density exceeds ``share`` of the largest (``u``: log-weights)."""
     return u > float(u.max()) + np.log(share)
@@ -736,7 +755,7 @@ def _iterate_weights(evaluate: Callable[[np.ndarray], Evaluation], u0: np.ndarra
         else:
             rounding_noise = change <= ROUNDING_CHANGE
         record(ev, change, dist, rnorm, accelerated)
-        weights_settling = _weights_settling(heavy_residual)
+        weights_settling = _weights_settling(heavy_residual) and not _outlier_still_growing(u, r)
         if callback is not None:
             stop = callback({"iteration": k, "x": ev.x, "w": ev.w, "residual": ev.residual, "change": change,
                              "distance": dist})

@@ -401,6 +401,39 @@ def test_a_nearly_straight_free_edge_is_converged_but_warned_and_its_force_densi
         assert self_stress_share(ra, dw) <= 1e-5
 
 
+# found by searching thrust_cases (free edges) for claims far from a much tighter run: free vertex 6 on the straight
+# free edge 0-6-12 (z = 0) between supports, a 6 m bay each side
+TAIL_V = np.array([
+    [0.0, 0.0, 0.0], [0.0, 0.9529858035910765, 0.0], [0.0, 1.905971607182153, 0.0], [0.0, 2.85895741077323, 0.0],
+    [0.0, 3.811943214364306, 0.0], [0.0, 4.7649290179553825, 0.0], [6.0, 0.0, 0.0],
+    [6.0, 0.9529858035910765, 1.3056279364707217], [6.0, 1.905971607182153, 1.9584419047060821],
+    [6.0, 2.85895741077323, 0.0], [6.0, 3.811943214364306, 1.3056279364707213], [6.0, 4.7649290179553825, 0.0],
+    [12.0, 0.0, 0.0], [12.0, 0.9529858035910765, 1.7783515135194848e-17],
+    [12.0, 1.905971607182153, 2.8774331928193445e-17], [12.0, 2.85895741077323, 2.8774331928193445e-17],
+    [12.0, 3.811943214364306, 1.778351513519485e-17], [12.0, 4.7649290179553825, 0.0]])
+TAIL_F = [[0, 6, 7, 1], [2, 8, 9, 3], [3, 9, 10, 4], [4, 10, 11, 5], [6, 12, 13, 7], [8, 14, 15, 9], [9, 15, 16, 10],
+          [10, 16, 17, 11], [1, 7, 13, 14, 8, 2]]
+
+
+def test_a_sublinear_tail_on_a_straight_free_edge_is_not_claimed_early():
+    """The free edge's force density (edges 0-6, 6-12) grows without settling, ever more slowly (residual ~1/w^2):
+    a few plain steps contract steadily at 0.93 and the estimate claimed convergence at tol 1e-8 with the state
+    1.2e-5 of the diagonal from a run at tol 1e-13. A claim now also needs the outliers (force densities 100 times
+    the median and more) to have stopped growing: the claim comes 14 iterations later, 3.9e-8 from there."""
+    from formfind.loads import LoadCase
+    from formfind.mesh import PolygonMesh
+    from formfind.thrust import ThrustNetwork
+    net = ThrustNetwork(PolygonMesh.from_faces(TAIL_V, TAIL_F), [0, 1, 2, 3, 4, 5, 9, 11, 12, 13, 14, 15, 16, 17],
+                        LoadCase(thickness=0.20067143171433982, unit_weight=12.554380219320034, live_load=0.5))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", FormfindWarning)
+        r = form_find(net, tol=1e-8, max_iters=150, backend="qdldl" if BACKEND == "qdldl" else "splu")
+        tight = form_find(net, tol=1e-13, max_iters=5000, backend="qdldl" if BACKEND == "qdldl" else "splu")
+    assert r.residual_max_rel <= 1e-9
+    dist = float(np.abs(r.vertices - tight.vertices).max()) / net.mesh.bbox_diagonal
+    assert not r.converged or dist <= 1e-7, f"converged at {r.iterations}, {dist:.2e} from the tight run"
+
+
 # found by searching thrust_cases(free_edges=True) for converged runs far from a much tighter run: two free
 # vertices, 16 on a straight free edge 15-16-17 between supports (its force densities keep creeping up)
 SLOW_V = np.array([
