@@ -748,14 +748,15 @@ def _iterate_weights(evaluate: Callable[[np.ndarray], Evaluation], u0: np.ndarra
                 dist = change * rho / (1.0 - rho) if rho < 1.0 else np.inf
             else:
                 dist = np.inf
-        if change > ROUNDING_CHANGE and (noise := _rounding_noise_distance(
-                hist["change"][1:] + [change], heavy_residual, options.tol)) is not None:
-            dist = min(dist, noise)
-            rounding_noise = True
-        else:
-            rounding_noise = change <= ROUNDING_CHANGE
+        rounding_noise = change <= ROUNDING_CHANGE
+        if not rounding_noise:
+            noise = _rounding_noise_distance(hist["change"][-NOISE_WINDOW:] + [change], heavy_residual, options.tol)
+            if noise is not None:
+                dist, rounding_noise = min(dist, noise), True
         record(ev, change, dist, rnorm, accelerated)
-        weights_settling = _weights_settling(heavy_residual) and not _outlier_still_growing(u, r)
+        # consulted only for a claim (dist <= tol), so the outlier test's median stays off the other iterations
+        weights_settling = (dist <= options.tol and _weights_settling(heavy_residual)
+                            and not _outlier_still_growing(u, r))
         if callback is not None:
             stop = callback({"iteration": k, "x": ev.x, "w": ev.w, "residual": ev.residual, "change": change,
                              "distance": dist})

@@ -38,7 +38,7 @@ Examples
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from hypothesis import strategies as st
@@ -241,8 +241,7 @@ def thrust_cases(draw, max_vertices: int = 60, planar: bool | None = None, free_
         # (tension), which form_find rightly refuses
         V = grid.mesh.vertices.copy()
         V[columns, 2] = float(V[grid.outer, 2].min())
-        grid = GridMesh(mesh=grid.mesh.with_vertices(V), outer=grid.outer, corners=grid.corners,
-                        interior=grid.interior, planar=grid.planar, holes=grid.holes, merged=grid.merged)
+        grid = replace(grid, mesh=grid.mesh.with_vertices(V))
     free_run = np.flatnonzero(~np.isin(grid.outer, supports))   # positions in the loop, one contiguous run
     if free_run.size and draw(st.booleans()):
         # an arched free edge (the edge of an opening or a barrel's end arch): lift the run by a sine arch of
@@ -253,8 +252,7 @@ def thrust_cases(draw, max_vertices: int = 60, planar: bool | None = None, free_
         span = float(np.linalg.norm(V[ends[1], :2] - V[ends[0], :2]))
         s = (np.arange(1, free_run.size + 1)) / (free_run.size + 1.0)
         V[grid.outer[free_run], 2] += draw(st.floats(0.1, 0.3)) * span * np.sin(np.pi * s)
-        grid = GridMesh(mesh=grid.mesh.with_vertices(V), outer=grid.outer, corners=grid.corners,
-                        interior=grid.interior, planar=grid.planar, holes=grid.holes, merged=grid.merged)
+        grid = replace(grid, mesh=grid.mesh.with_vertices(V))
     loads = draw(load_cases(grid.mesh.n_vertices))
     rise = None
     if grid.planar:
@@ -277,7 +275,6 @@ def permute_network(network: ThrustNetwork, perm: np.ndarray) -> ThrustNetwork:
     lines = perm[mesh.lines] if len(mesh.lines) else None
     new_mesh = PolygonMesh.from_faces(V, faces, lines)
     case = network.loads
-    from dataclasses import replace
     if case.point_loads is not None:
         pl = np.empty(mesh.n_vertices)
         pl[perm] = np.asarray(case.point_loads)

@@ -654,8 +654,7 @@ def _flat_moving_plan(network, opts, t0, loads, callback, w0=None):
              "rejected_steps": pres.extra.get("rejected_steps", 0), "plan_weights": canon}
     warnings_ = list(pres.warnings) + ([canon_warning] if canon_warning else [])
     res = _result_from_state(network, opts, t0, x, w, loads, held, pres.status, pres.message, pres.iterations,
-                             pres.history, extra, warnings_, "update" if opts.accel == "none"
-                             else f"update+{'anderson' if opts.accel == 'auto' else opts.accel}")
+                             pres.history, extra, warnings_, pres.method)
     res.iterates = pres.iterates
     return res
 
