@@ -46,6 +46,7 @@ NEWTON_AUTO_MAX_EDGES = 5000   # "auto": Newton-Krylov steps up to this many act
 SAFEGUARD_GROWTH = 3.0   # an accelerated step is rejected if it multiplies the fixed-point residual by more
 STALL_ITERATIONS = 1000  # accelerated iterations without a new best residual before falling back to plain
 ROUNDING_CHANGE = 64 * np.finfo(float).eps   # a relative step this small is rounding noise
+POLISH_STEPS = 50        # plain steps after a rescue (jump to the steady state) before accelerating again
 VERIFY_STEPS = 8         # plain steps at most to verify an accelerated convergence claim
 STALL_PROBE = 50         # plain steps after a stagnation before the steps still needed are predicted
 
@@ -67,6 +68,12 @@ class IterationOptions:
     record_iterates : keep the positions of every accepted iterate (for figures and the viewer).
     detect_divergence : thrust networks: refuse a convergence claim while force densities still grow, and stop
         when the largest force density exceeds 1e13 times the median (no equilibrium with finite forces).
+    rescue_after : with a ``rescue`` callable (:func:`iterate_weights`), the iteration after which a run that
+        has not converged asks it once for log-weights near the fixed point (0: before the first step; None:
+        never).
+    rescue_vanishing_after : ... or the earlier iteration from which it asks as soon as an edge's force density
+        has fallen below ``VANISHING_SHARE`` of the largest (the coarsening has begun, Section 3.3: the update
+        approaches such a fixed point slowly, one group of vanishing edges after another). None: not earlier.
     """
 
     tol: float = 1e-6
@@ -78,6 +85,8 @@ class IterationOptions:
     time_limit: float | None = None
     record_iterates: bool = False
     detect_divergence: bool = False
+    rescue_after: int | None = None
+    rescue_vanishing_after: int | None = None
 
     def __post_init__(self):
         if not (np.isfinite(self.tol) and self.tol > 0):
@@ -525,6 +534,18 @@ def _growing_edges(u, r, options, heavier_than: float) -> np.ndarray:
     return np.flatnonzero(heavy & (r > GROWTH_TOL))
 
 
+VANISHING_SHARE = 1e-6   # a force density below this share of the largest: the edge is vanishing
+
+
+def _rescue_due(k: int, u: np.ndarray, options: IterationOptions) -> bool:
+    """Whether iteration ``k`` (log-weights ``u``) is the time to ask the rescue (see :class:`IterationOptions`)."""
+    if options.rescue_after is not None and k >= options.rescue_after:
+        return True
+    early = options.rescue_vanishing_after
+    return (early is not None and k >= early and u.size > 0
+            and bool(np.any(u < float(u.max()) + np.log(VANISHING_SHARE))))
+
+
 def resolve_accel(accel: str, n_edges: int) -> str:
     """The acceleration ``accel`` stands for on a network with ``n_edges`` active edges.
 
@@ -554,19 +575,21 @@ def single_threaded_vector_blas():
 
 def iterate_weights(evaluate: Callable[[np.ndarray], Evaluation], u0: np.ndarray, diagonal: float,
                     options: IterationOptions, callback: Callable | None = None,
-                    deviation: Callable[[np.ndarray], float] | None = None) -> IterationOutcome:
+                    deviation: Callable[[np.ndarray], float] | None = None,
+                    rescue: Callable[[Evaluation], np.ndarray | None] | None = None) -> IterationOutcome:
     """Run the (accelerated) multiplicative update from log-weights ``u0`` until the stopping rule holds.
 
     Runs with single-threaded vector BLAS (:func:`single_threaded_vector_blas`); see :func:`_iterate_weights`
     for the parameters.
     """
     with single_threaded_vector_blas():
-        return _iterate_weights(evaluate, u0, diagonal, options, callback, deviation)
+        return _iterate_weights(evaluate, u0, diagonal, options, callback, deviation, rescue)
 
 
 def _iterate_weights(evaluate: Callable[[np.ndarray], Evaluation], u0: np.ndarray, diagonal: float,
                      options: IterationOptions, callback: Callable | None = None,
-                     deviation: Callable[[np.ndarray], float] | None = None) -> IterationOutcome:
+                     deviation: Callable[[np.ndarray], float] | None = None,
+                     rescue: Callable[[Evaluation], np.ndarray | None] | None = None) -> IterationOutcome:
     """Run the (accelerated) multiplicative update from log-weights ``u0`` until the stopping rule holds.
 
     Parameters
@@ -578,6 +601,11 @@ def _iterate_weights(evaluate: Callable[[np.ndarray], Evaluation], u0: np.ndarra
     callback : called as ``callback(info)`` after every accepted iterate with a dict (iteration, x, w,
         residual, change, distance); returning True stops the run (status "stopped").
     deviation : optional x -> relative deviation from the input, recorded in the history.
+    rescue : optional ``rescue(ev) -> u | None``, asked once, after ``options.rescue_after`` iterations without
+        convergence, for log-weights near the fixed point (the thrust network's steady-state program,
+        :mod:`formfind.steady`). The run jumps there (an accepted iterate like any other: it comes out of a
+        solve), forgets its secants and takes up to ``POLISH_STEPS`` plain steps before accelerating again: near
+        the fixed point the plain map contracts cleanly and its contraction is what the stopping rule measures.
     """
     t_start = time.perf_counter()
     diag = diagonal if diagonal > 0 else 1.0
@@ -639,12 +667,39 @@ def _iterate_weights(evaluate: Callable[[np.ndarray], Evaluation], u0: np.ndarra
     newton_on = resolved == "newton"
     newton_stats = {"krylov_products": 0, "newton_steps": 0, "newton_failures": 0}
     newton_wait, newton_pause = 0, NEWTON_PAUSE
+    rescue_stats = {"rescue_asked": False, "rescued_at": None}
+    polish, resume = 0, (accel_on, newton_on)
     while k < options.max_iters:
         if options.time_limit is not None and time.perf_counter() - t_start > options.time_limit:
             status, message = "time_limit", f"stopped at the time limit of {options.time_limit} s"
             break
         newton = None
-        if newton_on and verifying == 0 and newton_wait == 0 and ev.extra.get("jvp") is not None:
+        jumped = False
+        if rescue is not None and not rescue_stats["rescue_asked"] and _rescue_due(k, u, options):
+            rescue_stats["rescue_asked"] = True
+            target = rescue(ev)
+            if target is None:
+                # the rescue solved other weights: solve this iterate again so its factor (and Jacobian) holds
+                ev = run(u)
+            else:
+                try:
+                    ev_new = run(target)
+                    g_new = _fixed_point_map(ev_new, options.weight_floor)
+                    r_new = g_new - target
+                    newton = (target, ev_new, g_new, r_new, float(np.linalg.norm(r_new)))
+                    jumped = True
+                except NumericalBreakdown:
+                    newton = None
+            if jumped:
+                rescue_stats["rescued_at"] = k + 1
+                memory.clear()
+                if accel_on:
+                    resume, polish = (accel_on, newton_on), POLISH_STEPS
+                    accel_on, newton_on = False, False
+                verifying, ratios, heavy_ratios, heavy_residual = 0, [], [], []
+                plain_ratios, plain_heavy_ratios, prev_change = [], [], None
+                drift[:] = 0
+        if not jumped and newton_on and verifying == 0 and newton_wait == 0 and ev.extra.get("jvp") is not None:
             newton = _newton_step(run, ev, u, r, rnorm, ~prev_floored, options, newton_stats)
             if newton is None:
                 # the linear model does not hold here: Anderson steps for a while, longer after each failure
@@ -696,6 +751,13 @@ def _iterate_weights(evaluate: Callable[[np.ndarray], Evaluation], u0: np.ndarra
                 rn_new = float(np.linalg.norm(r_new))
                 accelerated = False
         k += 1
+        if jumped:
+            best_rnorm, best_k = rn_new, k
+        elif polish:
+            polish -= 1
+            if polish == 0 and stalled_at is None:
+                accel_on, newton_on = resume     # plain steps did not converge near the fixed point: accelerate
+                best_rnorm, best_k = rn_new, k
         if accel_on:
             if rn_new < best_rnorm * (1.0 - 1e-3):
                 best_rnorm, best_k = rn_new, k
@@ -707,7 +769,7 @@ def _iterate_weights(evaluate: Callable[[np.ndarray], Evaluation], u0: np.ndarra
         ratio = change / prev_change if (prev_change is not None and prev_change > 0) else None
         if ratio is not None:
             ratios.append(ratio)
-        prev_change = change
+        prev_change = None if jumped else change     # the jump's size says nothing about contraction
         # drift counter: consecutive iterations with a clearly negative residual (edge shrinking away)
         drift = np.where(r_new < -1e-3, drift + 1, 0)
         u, g, r, rnorm, ev = candidate, g_new, r_new, rn_new, ev_new
@@ -825,4 +887,4 @@ def _iterate_weights(evaluate: Callable[[np.ndarray], Evaluation], u0: np.ndarra
                     f"plain steps after that)")
     history = {key: np.asarray(val) for key, val in hist.items()}
     return IterationOutcome(ev, converged, status, message, k, n_eval, rejected, history, iterates, float(dist),
-                            diverged_edges, dict(newton_stats))
+                            diverged_edges, {**newton_stats, "rescued_at": rescue_stats["rescued_at"]})

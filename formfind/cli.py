@@ -107,6 +107,9 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
     p.add_argument("--update-loads", action="store_true", help="recompute self-weight from the current geometry")
     p.add_argument("--rise", type=float, default=None, help="target rise (m); required for flat input")
     p.add_argument("--fixed-plan", action="store_true", help="keep the plan exactly (convex QP for the weights)")
+    p.add_argument("--steady", choices=["auto", "start", "off"], default="auto",
+                   help="jump to the steady state solved as a convex cone program (Clarabel): auto (once the "
+                        "update is slow or edges vanish), start (before the first step) or off")
     _common(p)
 
     p = sub.add_parser("dual", help="rebuild the force diagram and Airy lift of a saved result",
@@ -252,7 +255,7 @@ def cmd_solve(args, default_out=None):
         result = form_find(net, method=args.method, accel=args.accel, tol=args.tol, max_iters=args.max_iters,
                            backend=args.backend, time_limit=args.time_limit, update_loads=args.update_loads,
                            rise=args.rise, fixed_plan=args.fixed_plan, callback=cb, w0=w0,
-                           record_iterates=args.record_iterates)
+                           record_iterates=args.record_iterates, steady=getattr(args, "steady", "auto"))
     finally:
         if bar is not None:
             bar.close()

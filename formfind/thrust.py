@@ -39,6 +39,7 @@ from .mesh import PolygonMesh
 from .options import make_options
 from .perfect import PerfectOptions, flipped_faces, perfect_laplacian
 from .results import ThrustResult
+from .steady import SteadyStateProgram, steady_state_available
 
 __all__ = ["ThrustNetwork", "ThrustOptions", "form_find"]
 
@@ -90,6 +91,14 @@ class ThrustNetwork:
         return cls(structure.mesh, structure.supports, case, name=structure.name)
 
 
+STEADY_MODES = ("auto", "start", "off")
+STEADY_AFTER = 100      # "auto": iterations of the update without convergence before the steady-state jump,
+STEADY_VANISHING_AFTER = 20   # ... or from this iteration on as soon as an edge is vanishing (accel.VANISHING_SHARE)
+STEADY_SOLVES = 12      # cone programs at most in the search for the steady state's thrust scale
+STEADY_ACCEPT = 1e-6       # ... and the jump is made only if it came this close
+STEADY_SCALE_TOL = 1e-9    # ... which ends when the thrust scale the fit asks for is this close (relative)
+
+
 @dataclass(frozen=True)
 class ThrustOptions:
     """Options of :func:`form_find` (one default each; unknown names raise :class:`OptionError`).
@@ -105,6 +114,10 @@ class ThrustOptions:
     fixed_plan : keep the plan exactly (force densities from a convex QP, heights from the vertical solve).
     backend : factorisation backend.
     ridge : relative weight of the ridge term of the fixed-plan QP.
+    steady : "auto" (default): a run of the update that has not converged after ``STEADY_AFTER`` iterations
+        jumps once to the steady state solved as a convex cone program (:mod:`formfind.steady`) and goes on
+        from there; "start": jump before the first step; "off": never. Needs the ``clarabel`` package (a core
+        dependency); ignored with ``accel="none"`` (the plain update stays plain).
     """
 
     method: str = "update"
@@ -120,17 +133,25 @@ class ThrustOptions:
     fixed_plan: bool = False
     backend: str = "auto"
     ridge: float = 1e-8
+    steady: str = "auto"
 
     def __post_init__(self):
         if self.method not in ("update", "ipopt"):
             raise OptionError(f"unknown method {self.method!r}; choose update or ipopt")
+        if self.steady not in STEADY_MODES:
+            raise OptionError(f"unknown steady {self.steady!r}; choose one of {', '.join(STEADY_MODES)}")
         if self.rise is not None and not (np.isfinite(self.rise) and self.rise > 0):
             raise OptionError(f"rise must be a positive number of metres, got {self.rise}")
 
     def iteration(self) -> IterationOptions:
+        rescue_after = early = None
+        if self.accel != "none":
+            rescue_after = {"auto": STEADY_AFTER, "start": 0, "off": None}[self.steady]
+            early = STEADY_VANISHING_AFTER if self.steady == "auto" else None
         return IterationOptions(tol=self.tol, max_iters=self.max_iters, accel=self.accel, memory=self.memory,
                                 weight_floor=self.weight_floor, time_limit=self.time_limit,
-                                record_iterates=self.record_iterates, detect_divergence=True)
+                                record_iterates=self.record_iterates, detect_divergence=True,
+                                rescue_after=rescue_after, rescue_vanishing_after=early)
 
 
 def _prepare(network: ThrustNetwork):
@@ -285,7 +306,7 @@ def form_find(network: ThrustNetwork, options: ThrustOptions | None = None, call
     edges_act = mesh.edges[active]
     len_hat = mesh.edge_lengths()[active]
     supp_z_min = float(z_hat[supp & mesh.referenced].min())
-    state = {"loads": loads0, "t": None}
+    state = {"loads": loads0, "t": None, "steps": 0}
 
     def full_w(wa):
         w = np.zeros(mesh.n_edges)
@@ -337,7 +358,74 @@ def form_find(network: ThrustNetwork, options: ThrustOptions | None = None, call
         return Evaluation(x=x, w=w_used, f=np.log(length / len_hat), residual=res,
                           extra={"loads": F, "jvp": None if opts.update_loads else jvp, "scale_invariant": True})
 
+    steady_info: dict = {}
+
+    def steady_jump(ev):
+        """Log-weights (m_active,) of the steady state, or None where the cone program cannot give it.
+
+        The program of :mod:`formfind.steady` is solved at thrust scale ``c`` (at the fixed point every edge
+        that carries force has ``|e| = c |ê|``); its force densities, evaluated like any iterate, ask for the
+        thrust scale ``t`` of the height fit (or the rise), and a root search on ``t(c) = c``
+        (:func:`_find_scale`) finds the steady state's own scale (3-8 programs).
+        Slack links go to the weight floor (they are the vanishing edges).
+        """
+        if not steady_state_available():
+            steady_info["status"] = "skipped: the clarabel package is not installed"
+            return None
+        t_begin = time.perf_counter()
+        program = SteadyStateProgram(x_hat, edges_act, free_idx, len_hat)
+        loads_free = state["loads"][free_idx]
+        log_floor = np.log(opts.weight_floor)
+        found = {}                    # c -> (u, gap, slack edges) of every program solved
+
+        def scale_gap(c):
+            """t(c) - c: the thrust scale the height fit (or the rise) asks of the steady state at scale c."""
+            limit = None
+            if opts.time_limit is not None:
+                limit = opts.time_limit - (time.perf_counter() - t0)
+                if limit <= 0:
+                    raise TimeoutError
+            sol = program.solve(c, loads_free, time_limit=limit)
+            steady_info["programs"] += 1
+            if sol is None:
+                return None
+            steady_info["interior_point_iterations"] += sol.iterations
+            w = c * sol.w
+            w_max = float(w.max())
+            keep = ~sol.slack & (w > opts.weight_floor * w_max)
+            u = np.full(len(w), np.log(w_max) + log_floor)
+            u[keep] = np.log(w[keep])
+            try:
+                evaluate(u)
+            except NumericalBreakdown:
+                return None
+            gap = float(state["t"]) - c
+            found[c] = (u, gap, int((~keep).sum()))
+            return gap
+
+        steady_info.update(programs=0, interior_point_iterations=0)
+        # start from the current iterate's scale; before the first step that is the arbitrary scale of w = 1,
+        # and the input's own lengths (c = 1, always feasible: the input spans its supports) are nearer
+        c0 = float(state["t"]) if state["steps"] > 0 else 1.0
+        try:
+            _find_scale(scale_gap, c0, STEADY_SOLVES, STEADY_SCALE_TOL)
+        except TimeoutError:
+            pass
+        steady_info["time_s"] = time.perf_counter() - t_begin
+        if not found:
+            steady_info.setdefault("status", "failed: the cone program was not solved")
+            return None
+        c, (u, gap, n_slack) = min(found.items(), key=lambda item: abs(item[1][1]))
+        steady_info.update(thrust_scale=c, scale_mismatch=abs(gap) / c, slack_edges=n_slack)
+        if abs(gap) > STEADY_ACCEPT * c:
+            # no program at the steady state's own scale: its force densities are not the fixed point's
+            steady_info["status"] = "not used: the thrust scale was not found"
+            return None
+        steady_info["status"] = "solved"
+        return u
+
     def on_iteration(info):
+        state["steps"] = info["iteration"]
         if opts.update_loads:
             state["loads"] = network.vertex_loads(info["x"])
         return callback(info) if callback is not None else False
@@ -354,7 +442,8 @@ def form_find(network: ThrustNetwork, options: ThrustOptions | None = None, call
         dx = x - x_hat
         return float(np.sqrt(np.einsum("ij,ij->i", dx, dx).max()) / (diag if diag > 0 else 1.0))
 
-    outcome = iterate_weights(evaluate, u0, diag, opts.iteration(), callback=on_iteration, deviation=deviation)
+    outcome = iterate_weights(evaluate, u0, diag, opts.iteration(), callback=on_iteration, deviation=deviation,
+                              rescue=steady_jump)
     ev = outcome.evaluation
     if opts.update_loads:
         # re-solve with the loads of the final geometry so the returned state balances its own loads
@@ -367,21 +456,84 @@ def form_find(network: ThrustNetwork, options: ThrustOptions | None = None, call
     message = outcome.message
     if outcome.status == "stalled":
         message += _edge_list_note(mesh.edges, metrics.vanishing_edge_mask(w, system.active))
+    if outcome.stats.get("rescued_at") is not None:
+        message += (f" (jumped to the steady state of the cone program at iteration {outcome.stats['rescued_at']}:"
+                    f" {steady_info['programs']} programs, {steady_info['time_s']:.3g} s)")
+    if steady_info:
+        steady_info["jumped_at"] = outcome.stats.get("rescued_at")
     flips = flipped_faces(mesh, ev.x) if mesh.n_faces else {"flipped": [], "degenerate": []}
     warnings_ += _force_spread_warnings(w, active)
     if flips["flipped"]:
         warnings_.append(f"{len(flips['flipped'])} faces flipped in plan (first: face {flips['flipped'][0]})")
-    extra = {"backend": system.backend_name, "rejected_steps": outcome.rejected_steps, **outcome.stats,
+    stats = {key: val for key, val in outcome.stats.items() if key != "rescued_at"}
+    extra = {"backend": system.backend_name, "rejected_steps": outcome.rejected_steps, **stats,
              "thrust_scale": float(1.0 / state["t"]), "flipped_faces": flips["flipped"],
-             "timings": {k: float(v) for k, v in system.timings.items()}, "update_loads": bool(opts.update_loads)}
+             "timings": {k: float(v) for k, v in system.timings.items()}, "update_loads": bool(opts.update_loads),
+             "steady_state": dict(steady_info)}
     return ThrustResult(
         kind="thrust", method="update" if opts.accel == "none" else
-        f"update+{resolve_accel(opts.accel, int(active.sum()))}", mesh=mesh,
+        f"update+{resolve_accel(opts.accel, int(active.sum()))}"
+        + ("+steady" if outcome.stats.get("rescued_at") is not None else ""), mesh=mesh,
         vertices=ev.x, weights=w, fixed=held, target=target, converged=outcome.converged,
         status=outcome.status, message=message, iterations=outcome.iterations,
         time_s=time.perf_counter() - t0, history=outcome.history, evaluations=outcome.evaluations,
         iterates=outcome.iterates, options=_options_dict(opts), warnings=warnings_, extra=extra,
         loads=F, supports=network.supports)
+
+
+def _find_scale(gap_at, c0: float, max_evaluations: int, rtol: float) -> float | None:
+    """Root of ``gap_at(c) = t(c) - c`` near ``c0``: the steady state's own thrust scale.
+
+    ``t(c) - c`` decreases in ``c`` (longer links stand higher, so the height fit asks for a smaller scale) and
+    can be steep (a slope of -20 on a vault with openings), so the search brackets the root and steps by
+    regula falsi with the Illinois modification inside the bracket, by the secant (extrapolation, at most 4x the
+    last step) before, and by a tenth of the gap for the first step. ``gap_at`` returns None where the links are
+    too short to span the supports (the root lies above). Stops when ``|gap| <= rtol c`` or after
+    ``max_evaluations``; returns the last ``c`` tried that met the tolerance, or None.
+    """
+    low = high = None            # (c, gap): gap > 0 below the root, gap < 0 above it
+    kept = None                  # which end the last regula falsi step kept ("low"/"high"), for Illinois
+    previous = None
+    c = c0
+    for _ in range(max_evaluations):
+        gap = gap_at(c)
+        if gap is None:
+            low = (c, np.inf)
+            nxt = 0.5 * (c + high[0]) if high is not None else (0.5 * (c + 1.0) if c < 1.0 else None)
+            if nxt is None:
+                return None
+            c = nxt
+            continue
+        if abs(gap) <= rtol * c:
+            return c
+        if gap > 0:
+            side, low = "low", (c, gap)
+        else:
+            side, high = "high", (c, gap)
+        if low is not None and high is not None and abs(high[0] - low[0]) <= rtol * c:
+            return c                                # bracketed as tightly as asked (a steep or broken t(c))
+        if low is not None and high is not None and np.isfinite(low[1]):
+            # Illinois: when the same end survives twice, halve its gap so the other end moves
+            if kept == "high" and side == "low":
+                high = (high[0], 0.5 * high[1])
+            elif kept == "low" and side == "high":
+                low = (low[0], 0.5 * low[1])
+            (a, ga), (b, gb) = low, high
+            nxt = b - gb * (b - a) / (gb - ga)
+            kept = "high" if side == "low" else "low"
+            if not (a < nxt < b) and not (b < nxt < a):
+                nxt = 0.5 * (a + b)
+        elif low is not None and high is not None:
+            nxt = 0.5 * (low[0] + high[0])          # below: infeasible, above: too long
+        elif previous is not None and previous[1] != gap:
+            nxt = c - gap * (c - previous[0]) / (gap - previous[1])
+            limit = 4.0 * abs(c - previous[0])
+            nxt = c + float(np.clip(nxt - c, -limit, limit))
+        else:
+            nxt = c + 0.1 * gap
+        previous = (c, gap)
+        c = nxt
+    return None
 
 
 def _edge_list_note(edges: np.ndarray, mask: np.ndarray, first: int = 6) -> str:

@@ -183,13 +183,10 @@ def test_deterministic():
 SMALL = {"arch": 41}
 
 
-# dome-tri has a fixed point of eq. 8 (48 of 420 edges vanish at size 150) but the update contracts by 1 - 2e-5
-# per iteration near it; it is tested for the honest "stalled" status below instead
-NEAR_MECHANISM = {"dome-tri"}
-
-
-@pytest.mark.parametrize("name", [i.name for i in list_structures() if i.name not in NEAR_MECHANISM])
+@pytest.mark.parametrize("name", [i.name for i in list_structures()])
 def test_catalogue_structure_converges(name):
+    """Every catalogue structure, dome-tri included: its update alone stalls (see below), and the steady-state
+    jump (formfind.steady) takes it to the fixed point."""
     st = load_structure(name, size=SMALL.get(name, 150))
     net = ThrustNetwork.from_structure(st)
     r = form_find(net, max_iters=3000)
@@ -203,10 +200,11 @@ def test_near_mechanism_dome_ends_stalled_with_exact_state():
     """dome-tri: a spherical cap of half-angle ~70 deg (beyond the 51.8 deg where a membrane dome's hoops go into
     tension). The compression-only state drops the lower hoop edges and what is left is a near-mechanism: Anderson
     stagnates and the plain update is far too slow, so the run ends early with status "stalled", not converged,
-    naming the vanishing edges, and returns the last exact state."""
+    naming the vanishing edges, and returns the last exact state. (The default run jumps to the steady state of
+    the cone program and converges; this is the update without that jump.)"""
     net = ThrustNetwork.from_structure(load_structure("dome-tri", size=150))
     # the trajectory on a near-mechanism depends on rounding; SuperLU pins one on which the stall shows in time
-    r = form_find(net, max_iters=3000, backend="splu")
+    r = form_find(net, max_iters=3000, backend="splu", steady="off")
     assert not r.converged and r.status == "stalled", r.message
     assert r.iterations < 3000
     assert "Anderson acceleration stagnated" in r.message and "vanishing edges:" in r.message

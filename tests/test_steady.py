@@ -1,0 +1,161 @@
+"""The steady state of the update as a convex cone program (formfind.steady) and the jump to it (steady=...).
+
+Checked against closed forms (a two-link arch), against the update's own fixed point reached without the
+jump (the KKT identity the module rests on), and for what the jump must not change: every returned iterate is an
+exact compression-only pair, and the fixed point reached is the same.
+"""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from formfind import PolygonMesh
+from formfind.errors import OptionError
+from formfind.loads import LoadCase
+from formfind.metrics import residual_max_rel
+from formfind.steady import SteadyStateProgram, steady_state_available
+from formfind.structures import load_structure
+from formfind.thrust import ThrustNetwork, _find_scale, form_find
+
+pytestmark = pytest.mark.skipif(not steady_state_available(), reason="clarabel not installed")
+
+
+def _grid_vault(n=9, span=10.0, rise=2.5):
+    u = np.linspace(0, span, n)
+    X, Y = np.meshgrid(u, u)
+    Z = rise * np.sin(np.pi * X / span) * np.sin(np.pi * Y / span)
+    V = np.column_stack([X.ravel(), Y.ravel(), Z.ravel()])
+    idx = np.arange(n * n).reshape(n, n)
+    F = np.column_stack([idx[:-1, :-1].ravel(), idx[:-1, 1:].ravel(), idx[1:, 1:].ravel(), idx[1:, :-1].ravel()])
+    m = PolygonMesh.from_faces(V, F)
+    return ThrustNetwork(m, np.flatnonzero(m.boundary_vertex_mask), LoadCase())
+
+
+def _program(net):
+    mesh = net.mesh
+    supp = net.support_mask
+    active = ~(supp[mesh.edges[:, 0]] & supp[mesh.edges[:, 1]])
+    free = np.flatnonzero(~supp)
+    prog = SteadyStateProgram(mesh.vertices, mesh.edges[active], free, mesh.edge_lengths()[active])
+    return prog, active, free
+
+
+def test_two_link_arch_closed_form():
+    """Supports at (+-a, 0, 0), one free vertex with load P, links of input length L: at scale c the vertex stands
+    at height h = sqrt(c^2 L^2 - a^2) on the axis and each link carries w = P / (2 h)."""
+    a, h0, P = 3.0, 4.0, 7.0
+    V = np.array([[-a, 0, 0], [0, 0, h0], [a, 0, 0]], dtype=float)
+    mesh = PolygonMesh.from_faces(V, [], lines=np.array([[0, 1], [1, 2]]))
+    L = np.hypot(a, h0)
+    prog = SteadyStateProgram(V, mesh.edges, np.array([1]), mesh.edge_lengths())
+    for c in (0.8, 1.0, 1.3):
+        st = prog.solve(c, np.array([P]))
+        h = np.sqrt((c * L) ** 2 - a ** 2)
+        np.testing.assert_allclose(st.x[1], [0.0, 0.0, h], atol=1e-7 * L)
+        np.testing.assert_allclose(st.w, P / (2 * h), rtol=1e-5)
+        assert not st.slack.any()
+    # links too short to span the supports: no steady state
+    assert prog.solve(0.5 * a / L, np.array([P])) is None
+
+
+def test_program_optimum_satisfies_the_fixed_point_conditions():
+    """KKT of the program = fixed point of eq. 8: equilibrium under the loads with w >= 0, every link no longer
+    than c |ê|, and the links that carry force at exactly c |ê|."""
+    net = _grid_vault()
+    prog, active, free = _program(net)
+    F = net.vertex_loads()
+    c = 0.995
+    st = prog.solve(c, F[free])
+    E = prog.edges
+    e = st.x[E[:, 1]] - st.x[E[:, 0]]
+    length = np.linalg.norm(e, axis=1)
+    assert np.all(st.w >= 0)
+    assert np.all(length <= c * prog.length_hat * (1 + 1e-7))
+    carrying = st.w > 1e-3 * st.w.max()
+    np.testing.assert_allclose(length[carrying], c * prog.length_hat[carrying], rtol=1e-6)
+    w_full = np.zeros(net.mesh.n_edges)
+    w_full[active] = st.w
+    target = np.zeros((net.mesh.n_vertices, 3))
+    target[free, 2] = -F[free]
+    assert residual_max_rel(st.x, w_full, net.mesh.edges, ~net.support_mask, target) <= 1e-5   # interior point
+
+
+def test_program_reproduces_the_updates_own_fixed_point():
+    """Without the jump the update converges (tol 1e-10) on the grid vault; the program at that thrust scale
+    has the same positions and force densities (to the interior-point tolerance)."""
+    net = _grid_vault()
+    r = form_find(net, tol=1e-10, steady="off")
+    assert r.converged and r.extra["steady_state"] == {}
+    prog, active, free = _program(net)
+    c = 1.0 / r.extra["thrust_scale"]
+    st = prog.solve(c, r.loads[free])
+    diag = net.mesh.bbox_diagonal
+    assert np.abs(st.x - r.vertices).max() <= 1e-6 * diag
+    w = r.weights[active]
+    heavy = w > 1e-3 * w.max()
+    np.testing.assert_allclose(st.w[heavy], w[heavy], rtol=1e-4)
+
+
+@pytest.mark.parametrize("name", ["dome-tri", "dome-quad", "pavilion-vault-noisy"])
+def test_jump_reaches_the_same_fixed_point_exactly(name):
+    """dome-tri stalled (and dome-quad, the noisy vault took 100-150 iterations) without the jump; with it, at the
+    start or once edges vanish, the runs converge to the same fixed point, and every iterate is exact."""
+    net = ThrustNetwork.from_structure(load_structure(name, size=150))
+    runs = {}
+    for mode in ("auto", "start"):
+        seen = []
+        r = form_find(net, steady=mode, max_iters=3000,
+                      callback=lambda info: seen.append((info["residual"], info["w"].min())) and False)
+        assert r.converged, (mode, r.message)
+        assert r.method.endswith("+steady") and "jumped to the steady state" in r.message
+        info = r.extra["steady_state"]
+        assert info["status"] == "solved" and info["jumped_at"] >= 1 and info["programs"] >= 1
+        assert info["scale_mismatch"] <= 1e-6
+        assert max(s[0] for s in seen) <= 1e-9 and min(s[1] for s in seen) > 0
+        assert r.residual_max_rel <= 1e-9 and r.weights[r.active].min() > 0
+        runs[mode] = r
+    assert runs["start"].extra["steady_state"]["jumped_at"] == 1
+    dx = np.abs(runs["auto"].vertices - runs["start"].vertices).max() / net.mesh.bbox_diagonal
+    assert dx <= 5e-6
+
+
+def test_stalled_dome_converges_with_the_jump_and_not_without():
+    net = ThrustNetwork.from_structure(load_structure("dome-tri", size=150))
+    off = form_find(net, steady="off", max_iters=3000, backend="splu")
+    on = form_find(net, max_iters=3000, backend="splu")
+    assert not off.converged and off.status == "stalled"
+    assert on.converged and on.iterations < 200
+    # the stalled state was near (it is an exact pair, just not the fixed point yet)
+    assert np.abs(on.vertices - off.vertices).max() <= 1e-3 * net.mesh.bbox_diagonal
+
+
+def test_jump_with_a_rise():
+    net = _grid_vault()
+    r = form_find(net, rise=3.0, steady="start")
+    assert r.converged and r.extra["steady_state"]["status"] == "solved"
+    assert r.rise == pytest.approx(3.0, rel=1e-9)
+    ref = form_find(net, rise=3.0, steady="off", tol=1e-9)
+    assert np.abs(r.vertices - ref.vertices).max() <= 5e-6 * net.mesh.bbox_diagonal
+
+
+def test_plain_update_stays_plain_and_unknown_mode_is_refused():
+    net = _grid_vault(n=5)
+    r = form_find(net, accel="none", steady="start")
+    assert r.extra["steady_state"] == {} and r.method == "update"
+    with pytest.raises(OptionError, match="steady"):
+        form_find(net, steady="always")
+
+
+def test_find_scale_brackets_steep_and_infeasible_gaps():
+    calls = []
+
+    def gap(c):                      # t(c) - c, decreasing, steep, no solution below c = 0.9
+        calls.append(c)
+        return None if c < 0.9 else -20.0 * (c - 0.99731)
+
+    c = _find_scale(gap, 0.5, 30, 1e-10)
+    assert c == pytest.approx(0.99731, rel=1e-9)
+    assert len(calls) <= 30
+    assert _find_scale(lambda c: None, 1.0, 5, 1e-10) is None       # nothing solvable at the input's lengths
+    linear = _find_scale(lambda c: 0.5 * (1.2 - c), 1.0, 10, 1e-12)
+    assert linear == pytest.approx(1.2, rel=1e-11)
