@@ -33,6 +33,13 @@ __all__ = ["SteadyState", "SteadyStateProgram", "steady_state_available"]
 
 SOLVED = ("Solved", "AlmostSolved")
 QDLDL_MAX_CONES = 20000
+REFINE_ROUNDS = 10    # active-set corrections of the Newton refinement
+REFINE_STEPS = 12     # Newton steps per round
+REFINE_DEGENERATE = 1e-6   # a link within this (relative force density or stretch) of both sides is degenerate
+REFINE_TOL = 1e-13    # relative balance (of the largest load or edge force) and length residual: done
+REFINE_ACCEPT = 1e-10  # ... where Newton stops gaining, still accepted up to this
+SADDLE_TOL = 1e-13          # backward error of a Newton system solve (Newton needs no more)
+SADDLE_REFINEMENTS = 10     # ... in at most this many steps of iterative refinement
 INTERIOR_POINT_TOL = 1e-10   # gap and feasibility; the multipliers (force densities) come out to ~1e-6
 
 
@@ -110,6 +117,7 @@ class SteadyStateProgram:
         self.b = np.zeros((m, 4))
         self.b[:, 1:] = constant
         self.P = sp.csc_matrix((3 * nf, 3 * nf))
+        self.position = position
 
     def solve(self, c: float, loads_free: np.ndarray, time_limit: float | None = None) -> SteadyState | None:
         """The steady state at thrust scale ``c`` under the downward loads ``loads_free`` (n_free,) kN.
@@ -159,3 +167,168 @@ class SteadyStateProgram:
         slack = gap > share      # complementarity: a slack link's gap exceeds its multiplier's share
         return SteadyState(x=x, w=w, slack=slack, status=status, iterations=int(solution.iterations),
                            time_s=elapsed)
+
+    def refine(self, state: SteadyState, c: float, loads_free: np.ndarray) -> SteadyState | None:
+        """The interior-point steady state ``state`` made exact by Newton's method on its active set.
+
+        On the links that carry force (``~state.slack``) the fixed point solves the square system
+        ``sum_j w_ij (x_j - x_i) = (0, 0, -F_i)`` at the free vertices and ``|x_j - x_i|^2 = (c |ê_ij|)^2`` on
+        the links, for the positions and those force densities (3 n_free + a unknowns); Newton's method from the
+        interior-point point converges in a few steps to the rounding level (the interior point leaves about
+        1e-6 in the multipliers, which a near-mechanism amplifies in the positions). A link whose force density
+        comes out negative leaves the active set, a slack link stretched beyond ``c |ê|`` joins it, and the
+        solve is repeated (at most ``REFINE_ROUNDS`` times). Returns None where the system is singular (a
+        mechanism of the active links) or Newton does not converge: the caller keeps the interior point.
+        """
+        loads_free = np.asarray(loads_free, dtype=np.float64)
+        E = self.edges
+        nf = len(self.free_index)
+        free_end = self.position[E]                         # (m, 2) free index of each end, -1 if held
+        target = (c * self.length_hat) ** 2
+        f_scale = float(np.abs(loads_free).max()) if loads_free.size else 1.0
+        active = ~state.slack & (state.w > 0)
+        x = state.x.copy()
+        w_all = np.where(active, state.w, 0.0)
+        for _ in range(REFINE_ROUNDS):
+            A = np.flatnonzero(active)
+            w = w_all[A]
+            solver = _SaddleSolver()
+            converged, previous = False, np.inf
+            for _ in range(REFINE_STEPS):
+                e = x[E[A, 1]] - x[E[A, 0]]
+                r1 = self._balance(x, E[A], w, e, loads_free)
+                r2 = 0.5 * (np.einsum("ij,ij->i", e, e) - target[A])
+                force_scale = max(f_scale, float(np.abs(w[:, None] * e).max(initial=0.0)))
+                res = max(np.abs(r1).max(initial=0.0) / force_scale, np.abs(r2 / target[A]).max(initial=0.0))
+                if res <= REFINE_TOL:
+                    converged = True
+                    break
+                if res > 0.5 * previous:       # no longer quadratic: at the rounding floor, or not converging
+                    converged = res <= REFINE_ACCEPT
+                    break
+                previous = res
+                J = self._newton_matrix(free_end[A], w, e, nf)
+                delta = solver.solve(J, np.concatenate([-r1.ravel(), r2]), 3 * nf,
+                                     float(np.median(target[A])) / max(float(w.max()), 1e-300))
+                if delta is None:
+                    return None
+                x[self.free_index] += delta[:3 * nf].reshape(nf, 3)
+                w = w + delta[3 * nf:]
+            if not converged:
+                return None
+            w_all = np.zeros(len(E))
+            w_all[A] = w
+            e_all = x[E[:, 1]] - x[E[:, 0]]
+            # degenerate links (force density and gap both ~0, as where an edge vanishes sublinearly) may sit
+            # on either side: only clear violations move a link between the sets
+            w_max = float(w_all.max()) if w_all.size else 0.0
+            stretched = ~active & (np.einsum("ij,ij->i", e_all, e_all) > target * (1.0 + 2.0 * REFINE_DEGENERATE))
+            negative = active & (w_all < -REFINE_DEGENERATE * w_max)
+            if not (stretched.any() or negative.any()):
+                slack = ~active | (w_all <= 0)
+                return SteadyState(x=x, w=np.maximum(w_all, 0.0), slack=slack, status=state.status.split("+")[0] + "+refined",
+                                   iterations=state.iterations, time_s=state.time_s)
+            active = (active & ~negative) | stretched
+            w_all = np.maximum(w_all, 0.0)
+        return None
+
+    def _balance(self, x, edges, w, e, loads_free):
+        """(n_free, 3) residual ``sum_j w_ij (x_j - x_i) + (0, 0, F_i)`` of eq. 12 at the free vertices."""
+        n = len(x)
+        force = w[:, None] * e
+        out = np.empty((len(self.free_index), 3))
+        for d in range(3):
+            total = (np.bincount(edges[:, 0], force[:, d], minlength=n)
+                     - np.bincount(edges[:, 1], force[:, d], minlength=n))
+            out[:, d] = total[self.free_index]
+        out[:, 2] += loads_free
+        return out
+
+    @staticmethod
+    def _newton_matrix(free_end, w, e, nf):
+        """Symmetric Newton matrix ``[[-L_w (x) I3, -G^T], [-G, 0]]`` of the active-set system (see
+        :meth:`refine`), with ``G[k, 3 v + d] = +-e_k[d]`` the lengths' derivative (``+`` at the link's second
+        end) and ``L_w`` the weighted Laplacian of the free vertices."""
+        a = len(w)
+        rows, cols, vals = [], [], []
+        for end, sign in ((0, -1.0), (1, 1.0)):
+            v = free_end[:, end]
+            ok = v >= 0
+            k = np.flatnonzero(ok)
+            for d in range(3):
+                rows.append(k)
+                cols.append(3 * v[ok] + d)
+                vals.append(sign * e[ok, d])
+        G = sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(a, 3 * nf))
+        # -L_w (x) I3 = -sum_k w_k (b_k b_k^T) (x) I3, b_k = (-1 at the first end, +1 at the second)
+        rows, cols, vals = [], [], []
+        for end_a, sa in ((0, -1.0), (1, 1.0)):
+            for end_b, sb in ((0, -1.0), (1, 1.0)):
+                va, vb = free_end[:, end_a], free_end[:, end_b]
+                ok = (va >= 0) & (vb >= 0)
+                for d in range(3):
+                    rows.append(3 * va[ok] + d)
+                    cols.append(3 * vb[ok] + d)
+                    vals.append(-sa * sb * w[ok])
+        L3 = sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+                           shape=(3 * nf, 3 * nf))
+        return sp.bmat([[L3, -G.T], [-G, None]], format="csc")
+
+
+class _SaddleSolver:
+    """Solves the Newton systems ``J d = b`` of :meth:`SteadyStateProgram.refine` for one active set.
+
+    ``-J = [[L, G^T], [G, 0]]`` with ``L`` (the free vertices' weighted Laplacian, three copies) positive
+    definite: regularised to the quasi-definite ``[[L, G^T], [G, -delta I]]`` it has an LDL^T factorisation under
+    any symmetric ordering (qdldl, symbolic analysis kept across the Newton steps), and iterative refinement
+    against the unregularised matrix removes what the regularisation changed (``delta`` = 1e-10 of the typical
+    ``|e|^2 / w``). Where refinement does not reach ``SADDLE_TOL`` SuperLU solves ``J`` directly (5x slower at
+    1e4 vertices). Returns None for a singular system (a mechanism of the active links).
+    """
+
+    def __init__(self):
+        self._qdldl = None
+        self._pattern = None
+
+    def solve(self, J, b, n_positions: int, length2_per_weight: float):
+        import warnings
+
+        import scipy.sparse.linalg as spla
+
+        K = (-J).tocsc()
+        rhs = -b
+        try:
+            import qdldl
+        except ImportError:
+            qdldl = None
+        if qdldl is not None:
+            a = K.shape[0] - n_positions
+            reg = sp.diags(np.concatenate([np.zeros(n_positions), np.full(a, -1e-10 * length2_per_weight)]))
+            upper = sp.triu(K + reg, format="csc")
+            try:
+                if self._qdldl is not None and self._pattern == (upper.indptr.tobytes(), upper.indices.tobytes()):
+                    self._qdldl.update(upper)
+                else:
+                    self._qdldl = qdldl.Solver(upper)
+                    self._pattern = (upper.indptr.tobytes(), upper.indices.tobytes())
+                d = self._qdldl.solve(rhs)
+                norm_k = float(abs(K).sum(axis=1).max())
+                for _ in range(SADDLE_REFINEMENTS):
+                    res = rhs - K @ d
+                    if not np.isfinite(res).all():
+                        break
+                    # backward error: the residual against what rounding leaves of |K| |d| and |rhs|
+                    if float(np.abs(res).max()) <= SADDLE_TOL * (float(np.abs(rhs).max())
+                                                                 + norm_k * float(np.abs(d).max())):
+                        return d
+                    d = d + self._qdldl.solve(res)
+            except (ValueError, RuntimeError):
+                self._qdldl = None
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            try:
+                d = spla.spsolve(K, rhs)
+            except (RuntimeError, Warning, ValueError):
+                return None
+        return d if np.isfinite(d).all() else None
+

@@ -385,11 +385,23 @@ def form_find(network: ThrustNetwork, options: ThrustOptions | None = None, call
                 limit = opts.time_limit - (time.perf_counter() - t0)
                 if limit <= 0:
                     raise TimeoutError
-            sol = program.solve(c, loads_free, time_limit=limit)
-            steady_info["programs"] += 1
-            if sol is None:
-                return None
-            steady_info["interior_point_iterations"] += sol.iterations
+            # continuation: Newton on the last exact steady state's active set, at the new scale; the cone
+            # program only where that fails (the active set moved too far)
+            sol = program.refine(exact[-1], c, loads_free) if exact else None
+            if sol is not None:
+                steady_info["continued"] += 1
+            else:
+                sol = program.solve(c, loads_free, time_limit=limit)
+                steady_info["programs"] += 1
+                if sol is None:
+                    return None
+                steady_info["interior_point_iterations"] += sol.iterations
+                refined = program.refine(sol, c, loads_free)
+                if refined is not None:
+                    steady_info["refined"] += 1
+                    sol = refined
+            if sol.status.endswith("refined"):
+                exact.append(sol)
             w = c * sol.w
             w_max = float(w.max())
             keep = ~sol.slack & (w > opts.weight_floor * w_max)
@@ -403,7 +415,8 @@ def form_find(network: ThrustNetwork, options: ThrustOptions | None = None, call
             found[c] = (u, gap, int((~keep).sum()))
             return gap
 
-        steady_info.update(programs=0, interior_point_iterations=0)
+        exact = []                    # steady states made exact by Newton's method, last one last
+        steady_info.update(programs=0, interior_point_iterations=0, refined=0, continued=0)
         # start from the current iterate's scale; before the first step that is the arbitrary scale of w = 1,
         # and the input's own lengths (c = 1, always feasible: the input spans its supports) are nearer
         c0 = float(state["t"]) if state["steps"] > 0 else 1.0

@@ -58,6 +58,38 @@ def test_two_link_arch_closed_form():
     assert prog.solve(0.5 * a / L, np.array([P])) is None
 
 
+def test_refinement_makes_the_interior_point_exact():
+    """Newton on the active set takes the interior point (multipliers to ~1e-6) to the rounding level: the two-link
+    arch's force density exactly, and on a dome whose lower hoops vanish the links that carry force at exactly
+    c |ê| and in balance to 1e-12 of the largest edge force."""
+    a, h0, P = 3.0, 4.0, 7.0
+    V = np.array([[-a, 0, 0], [0, 0, h0], [a, 0, 0]], dtype=float)
+    mesh = PolygonMesh.from_faces(V, [], lines=np.array([[0, 1], [1, 2]]))
+    prog = SteadyStateProgram(V, mesh.edges, np.array([1]), mesh.edge_lengths())
+    c = 0.8
+    exact = prog.refine(prog.solve(c, np.array([P])), c, np.array([P]))
+    h = np.sqrt((c * np.hypot(a, h0)) ** 2 - a ** 2)
+    np.testing.assert_allclose(exact.w, P / (2 * h), rtol=1e-13)
+    np.testing.assert_allclose(exact.x[1], [0.0, 0.0, h], rtol=0, atol=1e-14 * h)
+
+    net = ThrustNetwork.from_structure(load_structure("dome-tri", size=150))
+    prog, active, free = _program(net)
+    F = net.vertex_loads()[free]
+    c = 0.99935
+    rough = prog.solve(c, F)
+    st = prog.refine(rough, c, F)
+    assert st is not None and st.slack.sum() >= 24
+    e = st.x[prog.edges[:, 1]] - st.x[prog.edges[:, 0]]
+    length = np.linalg.norm(e, axis=1)
+    carrying = ~st.slack
+    np.testing.assert_allclose(length[carrying], c * prog.length_hat[carrying], rtol=1e-12)
+    assert np.all(length[st.slack] <= c * prog.length_hat[st.slack] * (1 + 3e-6))
+    assert np.all(st.w >= 0)
+    balance = prog._balance(st.x, prog.edges, st.w, e, F)
+    assert np.abs(balance).max() <= 1e-12 * np.abs(st.w[:, None] * e).max()
+    assert np.abs(st.x - rough.x).max() <= 1e-5 * net.mesh.bbox_diagonal
+
+
 def test_program_optimum_satisfies_the_fixed_point_conditions():
     """KKT of the program = fixed point of eq. 8: equilibrium under the loads with w >= 0, every link no longer
     than c |ê|, and the links that carry force at exactly c |ê|."""
