@@ -280,7 +280,8 @@ class _SaddleSolver:
 
     ``-J = [[L, G^T], [G, 0]]`` with ``L`` (the free vertices' weighted Laplacian, three copies) positive
     definite: regularised to the quasi-definite ``[[L, G^T], [G, -delta I]]`` it has an LDL^T factorisation under
-    any symmetric ordering (qdldl, symbolic analysis kept across the Newton steps), and iterative refinement
+    any symmetric ordering (qdldl, symbolic analysis kept across the Newton steps; a step first tries the last
+    step's factor, refactorising only if refinement with it does not converge), and iterative refinement
     against the unregularised matrix removes what the regularisation changed (``delta`` = 1e-10 of the typical
     ``|e|^2 / w``). Where refinement does not reach ``SADDLE_TOL`` SuperLU solves ``J`` directly (5x slower at
     1e4 vertices). Returns None for a singular system (a mechanism of the active links).
@@ -289,6 +290,19 @@ class _SaddleSolver:
     def __init__(self):
         self._qdldl = None
         self._pattern = None
+
+    def _refined_solution(self, K, rhs, norm_k):
+        """Iterative refinement of ``K d = rhs`` with the current factor, or None if it does not reach a backward
+        error of ``SADDLE_TOL`` (against what rounding leaves of ``|K| |d|`` and ``|rhs|``)."""
+        d = self._qdldl.solve(rhs)
+        for _ in range(SADDLE_REFINEMENTS):
+            res = rhs - K @ d
+            if not np.isfinite(res).all():
+                return None
+            if float(np.abs(res).max()) <= SADDLE_TOL * (float(np.abs(rhs).max()) + norm_k * float(np.abs(d).max())):
+                return d
+            d = d + self._qdldl.solve(res)
+        return None
 
     def solve(self, J, b, n_positions: int, length2_per_weight: float):
         import warnings
@@ -305,23 +319,20 @@ class _SaddleSolver:
             a = K.shape[0] - n_positions
             reg = sp.diags(np.concatenate([np.zeros(n_positions), np.full(a, -1e-10 * length2_per_weight)]))
             upper = sp.triu(K + reg, format="csc")
+            pattern = (upper.indptr.tobytes(), upper.indices.tobytes())
+            norm_k = float(abs(K).sum(axis=1).max())
             try:
-                if self._qdldl is not None and self._pattern == (upper.indptr.tobytes(), upper.indices.tobytes()):
+                if self._qdldl is not None and self._pattern == pattern:
+                    # the last Newton step's factor first (a chord step: no factorisation), refreshed if needed
+                    d = self._refined_solution(K, rhs, norm_k)
+                    if d is not None:
+                        return d
                     self._qdldl.update(upper)
                 else:
-                    self._qdldl = qdldl.Solver(upper)
-                    self._pattern = (upper.indptr.tobytes(), upper.indices.tobytes())
-                d = self._qdldl.solve(rhs)
-                norm_k = float(abs(K).sum(axis=1).max())
-                for _ in range(SADDLE_REFINEMENTS):
-                    res = rhs - K @ d
-                    if not np.isfinite(res).all():
-                        break
-                    # backward error: the residual against what rounding leaves of |K| |d| and |rhs|
-                    if float(np.abs(res).max()) <= SADDLE_TOL * (float(np.abs(rhs).max())
-                                                                 + norm_k * float(np.abs(d).max())):
-                        return d
-                    d = d + self._qdldl.solve(res)
+                    self._qdldl, self._pattern = qdldl.Solver(upper), pattern
+                d = self._refined_solution(K, rhs, norm_k)
+                if d is not None:
+                    return d
             except (ValueError, RuntimeError):
                 self._qdldl = None
         with warnings.catch_warnings():

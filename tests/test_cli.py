@@ -43,6 +43,19 @@ def test_solve_json_and_result_folder(tmp_path, capsys):
     assert main(["dual", str(out)]) == 0
 
 
+def test_steady_option_jumps_or_not(tmp_path):
+    """dome-tri stalls without the steady-state jump (exit 1) and converges with it (exit 0, result.json says
+    where it jumped and how)."""
+    off, on = tmp_path / "off", tmp_path / "on"
+    assert main(["solve", "dome-tri", "--size", "150", "--steady", "off", "--backend", "splu", "--max-iters", "3000",
+                 "-o", str(off), "--no-pictures", "--quiet"]) == 1
+    assert main(["solve", "dome-tri", "--size", "150", "-o", str(on), "--no-pictures", "--quiet"]) == 0
+    a, b = (json.loads((p / "result.json").read_text()) for p in (off, on))
+    assert a["status"] == "stalled" and a["steady_state"] == {} and a["options"]["steady"] == "off"
+    assert b["converged"] and b["method"].endswith("+steady") and b["steady_state"]["jumped_at"] >= 1
+    assert b["steady_state"]["scale_mismatch"] <= 1e-6 and b["residual_max_rel"] <= 1e-9
+
+
 def test_not_converged_is_exit_1_with_state_saved(tmp_path):
     out = tmp_path / "cap"
     code = main(["solve", "pavilion-vault", "--size", "120", "--max-iters", "3", "-o", str(out), "--no-pictures"])

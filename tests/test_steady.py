@@ -11,7 +11,6 @@ import pytest
 
 from formfind import PolygonMesh
 from formfind.errors import OptionError
-from formfind.loads import LoadCase
 from formfind.metrics import residual_max_rel
 from formfind.steady import SteadyStateProgram, steady_state_available
 from formfind.structures import load_structure
@@ -20,15 +19,9 @@ from formfind.thrust import ThrustNetwork, _find_scale, form_find
 pytestmark = pytest.mark.skipif(not steady_state_available(), reason="clarabel not installed")
 
 
-def _grid_vault(n=9, span=10.0, rise=2.5):
-    u = np.linspace(0, span, n)
-    X, Y = np.meshgrid(u, u)
-    Z = rise * np.sin(np.pi * X / span) * np.sin(np.pi * Y / span)
-    V = np.column_stack([X.ravel(), Y.ravel(), Z.ravel()])
-    idx = np.arange(n * n).reshape(n, n)
-    F = np.column_stack([idx[:-1, :-1].ravel(), idx[:-1, 1:].ravel(), idx[1:, 1:].ravel(), idx[1:, :-1].ravel()])
-    m = PolygonMesh.from_faces(V, F)
-    return ThrustNetwork(m, np.flatnonzero(m.boundary_vertex_mask), LoadCase())
+def _grid_vault(size=81):
+    """The catalogue's pavilion vault (a quad grid supported on its boundary) at ``size`` vertices."""
+    return ThrustNetwork.from_structure(load_structure("pavilion-vault", size=size))
 
 
 def _program(net):
@@ -171,7 +164,7 @@ def test_jump_with_a_rise():
 
 
 def test_plain_update_stays_plain_and_unknown_mode_is_refused():
-    net = _grid_vault(n=5)
+    net = _grid_vault(size=25)
     r = form_find(net, accel="none", steady="start")
     assert r.extra["steady_state"] == {} and r.method == "update"
     with pytest.raises(OptionError, match="steady"):
