@@ -35,11 +35,13 @@ SOLVED = ("Solved", "AlmostSolved")
 QDLDL_MAX_CONES = 20000
 REFINE_ROUNDS = 10    # active-set corrections of the Newton refinement
 REFINE_STEPS = 12     # Newton steps per round
+REFINE_MAX_SOLVES = 30   # Newton systems at most per refinement (all rounds)
 REFINE_DEGENERATE = 1e-6   # a link within this (relative force density or stretch) of both sides is degenerate
 REFINE_TOL = 1e-13    # relative balance (of the largest load or edge force) and length residual: done
 REFINE_ACCEPT = 1e-10  # ... where Newton stops gaining, still accepted up to this
 SADDLE_TOL = 1e-13          # backward error of a Newton system solve (Newton needs no more)
 SADDLE_REFINEMENTS = 10     # ... in at most this many steps of iterative refinement
+SADDLE_SUPERLU_MAX = 20000  # rows up to which SuperLU backs qdldl up
 INTERIOR_POINT_TOL = 1e-10   # gap and feasibility; the multipliers (force densities) come out to ~1e-6
 
 
@@ -189,6 +191,7 @@ class SteadyStateProgram:
         active = ~state.slack & (state.w > 0)
         x = state.x.copy()
         w_all = np.where(active, state.w, 0.0)
+        solves = 0
         for _ in range(REFINE_ROUNDS):
             A = np.flatnonzero(active)
             w = w_all[A]
@@ -207,6 +210,9 @@ class SteadyStateProgram:
                     converged = res <= REFINE_ACCEPT
                     break
                 previous = res
+                solves += 1
+                if solves > REFINE_MAX_SOLVES:   # a budget: the active set is not settling, leave it to the caller
+                    return None
                 J = self._newton_matrix(free_end[A], w, e, nf)
                 delta = solver.solve(J, np.concatenate([-r1.ravel(), r2]), 3 * nf,
                                      float(np.median(target[A])) / max(float(w.max()), 1e-300))
@@ -283,8 +289,9 @@ class _SaddleSolver:
     any symmetric ordering (qdldl, symbolic analysis kept across the Newton steps; a step first tries the last
     step's factor, refactorising only if refinement with it does not converge), and iterative refinement
     against the unregularised matrix removes what the regularisation changed (``delta`` = 1e-10 of the typical
-    ``|e|^2 / w``). Where refinement does not reach ``SADDLE_TOL`` SuperLU solves ``J`` directly (5x slower at
-    1e4 vertices). Returns None for a singular system (a mechanism of the active links).
+    ``|e|^2 / w``). Where refinement does not reach ``SADDLE_TOL`` SuperLU solves ``J`` directly, up to
+    ``SADDLE_SUPERLU_MAX`` rows (it is 5x slower at 1e4 vertices). Returns None for a singular system (a
+    mechanism of the active links) or where neither succeeds.
     """
 
     def __init__(self):
@@ -335,6 +342,8 @@ class _SaddleSolver:
                     return d
             except (ValueError, RuntimeError):
                 self._qdldl = None
+        if K.shape[0] > SADDLE_SUPERLU_MAX:
+            return None                  # SuperLU takes seconds here (1.6 s at 5e4 rows); give up instead
         with warnings.catch_warnings():
             warnings.simplefilter("error")
             try:
