@@ -42,6 +42,7 @@ REFINE_ACCEPT = 1e-10  # ... where Newton stops gaining, still accepted up to th
 SADDLE_TOL = 1e-13          # backward error of a Newton system solve (Newton needs no more)
 SADDLE_REFINEMENTS = 10     # ... in at most this many steps of iterative refinement
 SADDLE_SUPERLU_MAX = 20000  # rows up to which SuperLU backs qdldl up
+INTERIOR_POINT_MAX_ITER = 50
 INTERIOR_POINT_TOL = 1e-10   # gap and feasibility; the multipliers (force densities) come out to ~1e-6
 
 
@@ -140,7 +141,9 @@ class SteadyStateProgram:
         b[:, 0] = c * self.length_hat / self.unit
         settings = clarabel.DefaultSettings()
         settings.verbose = False
-        settings.max_iter = 200
+        # a solved program takes 10-25 iterations; near the smallest feasible scale (a thin feasible set) the
+        # solver can run to hundreds, 90 s at 1e4 vertices, for no use: stop early and report no solution
+        settings.max_iter = INTERIOR_POINT_MAX_ITER
         settings.tol_gap_abs = settings.tol_gap_rel = settings.tol_feas = INTERIOR_POINT_TOL
         # Clarabel's simplicial LDL (qdldl) beats its supernodal one (faer) on small programs, and loses from
         # about 2e4 cones up (pavilion vault, 1860 cones: 0.19 s vs 0.60 s; 3e4 cones: 13.0 s vs 7.9 s)

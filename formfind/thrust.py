@@ -95,6 +95,7 @@ STEADY_MODES = ("auto", "start", "off")
 STEADY_AFTER = 100      # "auto": iterations of the update without convergence before the steady-state jump,
 STEADY_VANISHING_AFTER = 20   # ... or from this iteration on as soon as an edge is vanishing (accel.VANISHING_SHARE)
 STEADY_SOLVES = 12      # cone programs at most in the search for the steady state's thrust scale
+STEADY_MAX_FAILURES = 3    # ... and gives up after this many programs not (fully) solved
 STEADY_ACCEPT = 1e-6       # ... and the jump is made only if it came this close
 STEADY_SCALE_TOL = 1e-9    # ... which ends when the thrust scale the fit asks for is this close (relative)
 
@@ -393,6 +394,10 @@ def form_find(network: ThrustNetwork, options: ThrustOptions | None = None, call
             else:
                 sol = program.solve(c, loads_free, time_limit=limit)
                 steady_info["programs"] += 1
+                if sol is None or not sol.status == "Solved":
+                    failed[0] += 1
+                    if failed[0] >= STEADY_MAX_FAILURES:
+                        raise _SearchAbandoned
                 if sol is None:
                     return None
                 steady_info["interior_point_iterations"] += sol.iterations
@@ -416,6 +421,7 @@ def form_find(network: ThrustNetwork, options: ThrustOptions | None = None, call
             return gap
 
         exact = []                    # steady states made exact by Newton's method, last one last
+        failed = [0]                  # programs not (fully) solved
         steady_info.update(programs=0, interior_point_iterations=0, refined=0, continued=0)
         # start from the current iterate's scale; before the first step that is the arbitrary scale of w = 1,
         # and the input's own lengths (c = 1, always feasible: the input spans its supports) are nearer
@@ -423,7 +429,12 @@ def form_find(network: ThrustNetwork, options: ThrustOptions | None = None, call
         try:
             _find_scale(scale_gap, c0, STEADY_SOLVES, STEADY_SCALE_TOL)
         except TimeoutError:
-            pass
+            steady_info["status"] = "not used: the time limit was reached during the search"
+        except _SearchAbandoned:
+            # near the smallest scale at which the links span the supports the program is nearly infeasible and
+            # the interior point does not finish (vault with openings at 1e4 vertices: 12 programs, 268 s)
+            steady_info["status"] = (f"not used: {failed[0]} cone programs were not solved (nearly infeasible "
+                                     f"near the scale searched)")
         steady_info["time_s"] = time.perf_counter() - t_begin
         if not found:
             steady_info.setdefault("status", "failed: the cone program was not solved")
@@ -432,7 +443,7 @@ def form_find(network: ThrustNetwork, options: ThrustOptions | None = None, call
         steady_info.update(thrust_scale=c, scale_mismatch=abs(gap) / c, slack_edges=n_slack)
         if abs(gap) > STEADY_ACCEPT * c:
             # no program at the steady state's own scale: its force densities are not the fixed point's
-            steady_info["status"] = "not used: the thrust scale was not found"
+            steady_info.setdefault("status", "not used: the thrust scale was not found")
             return None
         steady_info["status"] = "solved"
         return u
@@ -492,6 +503,10 @@ def form_find(network: ThrustNetwork, options: ThrustOptions | None = None, call
         time_s=time.perf_counter() - t0, history=outcome.history, evaluations=outcome.evaluations,
         iterates=outcome.iterates, options=_options_dict(opts), warnings=warnings_, extra=extra,
         loads=F, supports=network.supports)
+
+
+class _SearchAbandoned(Exception):
+    """The steady state's scale search gave up (too many cone programs not solved)."""
 
 
 def _find_scale(gap_at, c0: float, max_evaluations: int, rtol: float) -> float | None:

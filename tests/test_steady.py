@@ -184,3 +184,18 @@ def test_find_scale_brackets_steep_and_infeasible_gaps():
     assert _find_scale(lambda c: None, 1.0, 5, 1e-10) is None       # nothing solvable at the input's lengths
     linear = _find_scale(lambda c: 0.5 * (1.2 - c), 1.0, 10, 1e-12)
     assert linear == pytest.approx(1.2, rel=1e-11)
+
+
+def test_search_gives_up_and_the_run_goes_on_as_without_the_jump(monkeypatch):
+    """Where the interior point does not solve the program (nearly infeasible near the scale searched), the search
+    stops after three programs and the run continues exactly as it would without the jump."""
+    import formfind.steady as steady
+
+    net = ThrustNetwork.from_structure(load_structure("dome-quad", size=150))
+    off = form_find(net, steady="off", max_iters=3000)
+    monkeypatch.setattr(steady.SteadyStateProgram, "solve", lambda self, c, loads, time_limit=None: None)
+    r = form_find(net, max_iters=3000)
+    info = r.extra["steady_state"]
+    assert info["programs"] == 3 and info["status"].startswith("not used") and info["jumped_at"] is None
+    assert not r.method.endswith("+steady") and r.status == off.status
+    assert np.array_equal(r.vertices, off.vertices) and np.array_equal(r.weights, off.weights)
