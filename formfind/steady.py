@@ -16,10 +16,11 @@ where the update needs thousands on a near-mechanism (a triangulated dome: edges
 each decaying at a rate of 1e-4 per iteration).
 
 :class:`SteadyStateProgram` builds the program once per network and solves it for any ``c``; the thrust scale of the
-steady state itself (the height fit or the rise of :mod:`formfind.thrust`) is found around it by a secant
-iteration there. The solution is accurate to the interior-point tolerance (about 1e-8), not to machine
-precision, so it is only a starting point: the update takes over from its force densities and returns an exact
-pair, as at every iterate.
+steady state itself (the height fit or the rise of :mod:`formfind.thrust`) is found around it by a root search
+there. The interior point is accurate to about 1e-10 in the positions and 1e-6 in the multipliers;
+:meth:`SteadyStateProgram.refine` makes it exact (Newton's method on the active set, to 1e-13), and continues it to
+a nearby scale without a new program. Even so it is only a starting point: the update takes over from its force
+densities and returns an exact pair, as at every iterate.
 """
 from __future__ import annotations
 

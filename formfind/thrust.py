@@ -367,8 +367,12 @@ def form_find(network: ThrustNetwork, options: ThrustOptions | None = None, call
         The program of :mod:`formfind.steady` is solved at thrust scale ``c`` (at the fixed point every edge
         that carries force has ``|e| = c |ê|``); its force densities, evaluated like any iterate, ask for the
         thrust scale ``t`` of the height fit (or the rise), and a root search on ``t(c) = c``
-        (:func:`_find_scale`) finds the steady state's own scale (3-8 programs).
-        Slack links go to the weight floor (they are the vanishing edges).
+        (:func:`_find_scale`) finds the steady state's own scale. Each interior point is made exact by Newton's
+        method on its active set (:meth:`SteadyStateProgram.refine`), and the next scale starts from the last
+        exact state by the same Newton iteration, so a jump typically costs one program and 2-4 continuations.
+        Slack links go to the weight floor (they are the vanishing edges). Gives up (None) after
+        ``STEADY_MAX_FAILURES`` programs not fully solved, at the time limit, or when no scale within
+        ``STEADY_ACCEPT`` of its fit was found; ``steady_info["status"]`` says which.
         """
         if not steady_state_available():
             steady_info["status"] = "skipped: the clarabel package is not installed"
