@@ -332,13 +332,20 @@ def run_case(spec: dict, checkpoint=None) -> dict:
     res = runner("auto", int(spec["max_iters"]))     # the product's default acceleration
     total = time.perf_counter() - t2
     loop = float(res.history["time"][-1]) if len(res.history.get("time", [])) else total
+    # the steady-state jump (thrust networks) is no per-iteration cost: its time is reported on its own and
+    # taken out of the per-iteration split, so iteration / floor still compares one iteration with one solve
+    steady = res.extra.get("steady_state") or {}
+    steady_s = float(steady.get("time_s", 0.0) or 0.0)
     row["accelerated"] = {"iterations": int(res.iterations), "evaluations": int(res.evaluations),
                           "converged": bool(res.converged), "status": res.status, "message": res.message,
                           "total_s": total, "backend": res.extra.get("backend"),
                           "rejected_steps": int(res.extra.get("rejected_steps", 0)),
                           "method": res.method, "krylov_products": int(res.extra.get("krylov_products", 0)),
                           "newton_steps": int(res.extra.get("newton_steps", 0)),
-                          "residual_max_rel": float(res.residual_max_rel), **_split(res, loop)}
+                          "residual_max_rel": float(res.residual_max_rel),
+                          "steady_s": steady_s, "steady_jumped_at": steady.get("jumped_at"),
+                          "steady_programs": int(steady.get("programs", 0) or 0),
+                          **_split(res, max(loop - steady_s, 0.0))}
     used = res.extra.get("backend")
     diag = float(mesh.bbox_diagonal) or 1.0
     # ---------------------------------------------------------------- floor
@@ -602,7 +609,8 @@ def markdown_table(bench: dict) -> str:
                 peers.append(f"{name} skipped" if "skipped" in pr else f"{name} error")
         fast = row.get("floor_fastest_backend")
         cells = [row["structure"], str(row["n_vertices"]), str(a["backend"]),
-                 str(a.get("method", "-")).replace("update+", ""), _fmt(row["setup_s"]),
+                 str(a.get("method", "-")).replace("update+", "")
+                 + (f" (jump {_fmt(a['steady_s'])} s)" if a.get("steady_s") else ""), _fmt(row["setup_s"]),
                  f"{a['iterations']} ({a['evaluations']}, {a.get('krylov_products', 0)})", a["status"], _fmt(a["per_iteration_s"], 1e3), split,
                  _fmt(a["total_s"]), _fmt(row["floor_used_s"], 1e3),
                  f"{_fmt(row['floor_fastest_s'], 1e3)} ({fast})" if fast else "-",
