@@ -128,6 +128,7 @@ class IterationOutcome:
     distance_estimate: float
     diverged_edges: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
     stats: dict = field(default_factory=dict)
+    rescued_at: int | None = None      # the iteration that jumped to the rescue's log-weights, if any
 
 
 def _fixed_point_map(ev: Evaluation, floor: float):
@@ -667,7 +668,7 @@ def _iterate_weights(evaluate: Callable[[np.ndarray], Evaluation], u0: np.ndarra
     newton_on = resolved == "newton"
     newton_stats = {"krylov_products": 0, "newton_steps": 0, "newton_failures": 0}
     newton_wait, newton_pause = 0, NEWTON_PAUSE
-    rescue_stats = {"rescue_asked": False, "rescued_at": None}
+    rescue_asked, rescued_at = False, None
     polish, resume = 0, (accel_on, newton_on)
     while k < options.max_iters:
         if options.time_limit is not None and time.perf_counter() - t_start > options.time_limit:
@@ -675,8 +676,8 @@ def _iterate_weights(evaluate: Callable[[np.ndarray], Evaluation], u0: np.ndarra
             break
         newton = None
         jumped = False
-        if rescue is not None and not rescue_stats["rescue_asked"] and _rescue_due(k, u, options):
-            rescue_stats["rescue_asked"] = True
+        if rescue is not None and not rescue_asked and _rescue_due(k, u, options):
+            rescue_asked = True
             target = rescue(ev)
             if target is None:
                 # the rescue solved other weights: solve this iterate again so its factor (and Jacobian) holds
@@ -691,7 +692,7 @@ def _iterate_weights(evaluate: Callable[[np.ndarray], Evaluation], u0: np.ndarra
                 except NumericalBreakdown:
                     newton = None
             if jumped:
-                rescue_stats["rescued_at"] = k + 1
+                rescued_at = k + 1
                 memory.clear()
                 if accel_on:
                     resume, polish = (accel_on, newton_on), POLISH_STEPS
@@ -887,4 +888,4 @@ def _iterate_weights(evaluate: Callable[[np.ndarray], Evaluation], u0: np.ndarra
                     f"plain steps after that)")
     history = {key: np.asarray(val) for key, val in hist.items()}
     return IterationOutcome(ev, converged, status, message, k, n_eval, rejected, history, iterates, float(dist),
-                            diverged_edges, {**newton_stats, "rescued_at": rescue_stats["rescued_at"]})
+                            diverged_edges, dict(newton_stats), rescued_at)

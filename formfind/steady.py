@@ -30,6 +30,8 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
+from . import metrics
+
 __all__ = ["SteadyState", "SteadyStateProgram", "steady_state_available"]
 
 SOLVED = ("Solved", "AlmostSolved")
@@ -102,26 +104,17 @@ class SteadyStateProgram:
         self.length_hat = np.asarray(length_hat, dtype=np.float64)
         span = float(np.linalg.norm(np.ptp(x_hat, axis=0))) if n else 1.0
         self.unit = span if span > 0 else 1.0
-        position = -np.ones(n, dtype=np.int64)
-        position[self.free_index] = np.arange(nf)
-        # cone k: s_k = b_k - A_k X = (c |ê_k|, x_j - x_i) / unit in the second-order cone of dimension 4
-        rows, cols, vals = [], [], []
-        constant = np.zeros((m, 3))
-        for end, sign in ((1, 1.0), (0, -1.0)):
-            v = edges[:, end]
-            is_free = position[v] >= 0
-            k = np.flatnonzero(is_free)
-            for d in range(3):
-                rows.append(4 * k + 1 + d)
-                cols.append(3 * position[v[is_free]] + d)
-                vals.append(np.full(k.size, -sign))
-            constant[~is_free] += sign * x_hat[v[~is_free]] / self.unit
-        self.A = sp.csc_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
-                               shape=(4 * m, 3 * nf))
+        # B @ x = x_j - x_i; its free columns act on the unknowns, its held ones give constants
+        incidence = metrics.edge_incidence(edges, n).tocsc()
+        held = np.ones(n, dtype=bool)
+        held[self.free_index] = False
+        self.incidence_free = incidence[:, self.free_index].tocsr()      # (m, n_free)
+        # cone k: s_k = b_k - A_k X = (c |ê_k|, x_j - x_i) / unit in the second-order cone of dimension 4,
+        # with X the free coordinates (3 v + d); the rows of B_free (x) [0; I3] are cone k's last three rows
+        self.A = -sp.kron(self.incidence_free, np.vstack([np.zeros((1, 3)), np.eye(3)]), format="csc")
         self.b = np.zeros((m, 4))
-        self.b[:, 1:] = constant
+        self.b[:, 1:] = (incidence[:, held] @ x_hat[held]) / self.unit
         self.P = sp.csc_matrix((3 * nf, 3 * nf))
-        self.position = position
 
     def solve(self, c: float, loads_free: np.ndarray, time_limit: float | None = None) -> SteadyState | None:
         """The steady state at thrust scale ``c`` under the downward loads ``loads_free`` (n_free,) kN.
@@ -189,7 +182,6 @@ class SteadyStateProgram:
         loads_free = np.asarray(loads_free, dtype=np.float64)
         E = self.edges
         nf = len(self.free_index)
-        free_end = self.position[E]                         # (m, 2) free index of each end, -1 if held
         target = (c * self.length_hat) ** 2
         f_scale = float(np.abs(loads_free).max()) if loads_free.size else 1.0
         active = ~state.slack & (state.w > 0)
@@ -198,12 +190,13 @@ class SteadyStateProgram:
         solves = 0
         for _ in range(REFINE_ROUNDS):
             A = np.flatnonzero(active)
+            B = self.incidence_free[A]                      # (a, n_free)
             w = w_all[A]
             solver = _SaddleSolver()
             converged, previous = False, np.inf
             for _ in range(REFINE_STEPS):
                 e = x[E[A, 1]] - x[E[A, 0]]
-                r1 = self._balance(x, E[A], w, e, loads_free)
+                r1 = self._balance(B, w, e, loads_free)
                 r2 = 0.5 * (np.einsum("ij,ij->i", e, e) - target[A])
                 force_scale = max(f_scale, float(np.abs(w[:, None] * e).max(initial=0.0)))
                 res = max(np.abs(r1).max(initial=0.0) / force_scale, np.abs(r2 / target[A]).max(initial=0.0))
@@ -217,7 +210,7 @@ class SteadyStateProgram:
                 solves += 1
                 if solves > REFINE_MAX_SOLVES:   # a budget: the active set is not settling, leave it to the caller
                     return None
-                J = self._newton_matrix(free_end[A], w, e, nf)
+                J = self._newton_matrix(B, w, e)
                 delta = solver.solve(J, np.concatenate([-r1.ravel(), r2]), 3 * nf,
                                      float(np.median(target[A])) / max(float(w.max()), 1e-300))
                 if delta is None:
@@ -242,47 +235,23 @@ class SteadyStateProgram:
             w_all = np.maximum(w_all, 0.0)
         return None
 
-    def _balance(self, x, edges, w, e, loads_free):
-        """(n_free, 3) residual ``sum_j w_ij (x_j - x_i) + (0, 0, F_i)`` of eq. 12 at the free vertices."""
-        n = len(x)
-        force = w[:, None] * e
-        out = np.empty((len(self.free_index), 3))
-        for d in range(3):
-            total = (np.bincount(edges[:, 0], force[:, d], minlength=n)
-                     - np.bincount(edges[:, 1], force[:, d], minlength=n))
-            out[:, d] = total[self.free_index]
+    @staticmethod
+    def _balance(B, w, e, loads_free):
+        """(n_free, 3) residual ``sum_j w_ij (x_j - x_i) + (0, 0, F_i)`` of eq. 12 at the free vertices, with ``B``
+        the links' incidence on the free vertices (``-B^T (w e)``: ``+w e`` at a link's first end)."""
+        out = -(B.T @ (w[:, None] * e))
         out[:, 2] += loads_free
         return out
 
     @staticmethod
-    def _newton_matrix(free_end, w, e, nf):
+    def _newton_matrix(B, w, e):
         """Symmetric Newton matrix ``[[-L_w (x) I3, -G^T], [-G, 0]]`` of the active-set system (see
-        :meth:`refine`), with ``G[k, 3 v + d] = +-e_k[d]`` the lengths' derivative (``+`` at the link's second
-        end) and ``L_w`` the weighted Laplacian of the free vertices."""
-        a = len(w)
-        rows, cols, vals = [], [], []
-        for end, sign in ((0, -1.0), (1, 1.0)):
-            v = free_end[:, end]
-            ok = v >= 0
-            k = np.flatnonzero(ok)
-            for d in range(3):
-                rows.append(k)
-                cols.append(3 * v[ok] + d)
-                vals.append(sign * e[ok, d])
-        G = sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(a, 3 * nf))
-        # -L_w (x) I3 = -sum_k w_k (b_k b_k^T) (x) I3, b_k = (-1 at the first end, +1 at the second)
-        rows, cols, vals = [], [], []
-        for end_a, sa in ((0, -1.0), (1, 1.0)):
-            for end_b, sb in ((0, -1.0), (1, 1.0)):
-                va, vb = free_end[:, end_a], free_end[:, end_b]
-                ok = (va >= 0) & (vb >= 0)
-                for d in range(3):
-                    rows.append(3 * va[ok] + d)
-                    cols.append(3 * vb[ok] + d)
-                    vals.append(-sa * sb * w[ok])
-        L3 = sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
-                           shape=(3 * nf, 3 * nf))
-        return sp.bmat([[L3, -G.T], [-G, None]], format="csc")
+        :meth:`refine`): ``L_w = B^T W B`` the weighted Laplacian of the free vertices and ``G[k, 3 v + d] =
+        B[k, v] e_k[d]`` the lengths' derivative, from the links' incidence ``B`` (a, n_free) on them."""
+        L3 = sp.kron((B.T @ sp.diags(w) @ B), sp.identity(3), format="csr")
+        G = sp.kron(B, np.ones((1, 3)), format="coo")
+        G.data *= e[G.row, G.col % 3]
+        return sp.bmat([[-L3, -G.T], [-G, None]], format="csc")
 
 
 class _SaddleSolver:

@@ -398,7 +398,7 @@ def form_find(network: ThrustNetwork, options: ThrustOptions | None = None, call
             else:
                 sol = program.solve(c, loads_free, time_limit=limit)
                 steady_info["programs"] += 1
-                if sol is None or not sol.status == "Solved":
+                if sol is None or sol.status != "Solved":
                     failed[0] += 1
                     if failed[0] >= STEADY_MAX_FAILURES:
                         raise _SearchAbandoned
@@ -484,24 +484,23 @@ def form_find(network: ThrustNetwork, options: ThrustOptions | None = None, call
     message = outcome.message
     if outcome.status == "stalled":
         message += _edge_list_note(mesh.edges, metrics.vanishing_edge_mask(w, system.active))
-    if outcome.stats.get("rescued_at") is not None:
-        message += (f" (jumped to the steady state of the cone program at iteration {outcome.stats['rescued_at']}:"
+    if outcome.rescued_at is not None:
+        message += (f" (jumped to the steady state of the cone program at iteration {outcome.rescued_at}:"
                     f" {steady_info['programs']} programs, {steady_info['time_s']:.3g} s)")
     if steady_info:
-        steady_info["jumped_at"] = outcome.stats.get("rescued_at")
+        steady_info["jumped_at"] = outcome.rescued_at
     flips = flipped_faces(mesh, ev.x) if mesh.n_faces else {"flipped": [], "degenerate": []}
     warnings_ += _force_spread_warnings(w, active)
     if flips["flipped"]:
         warnings_.append(f"{len(flips['flipped'])} faces flipped in plan (first: face {flips['flipped'][0]})")
-    stats = {key: val for key, val in outcome.stats.items() if key != "rescued_at"}
-    extra = {"backend": system.backend_name, "rejected_steps": outcome.rejected_steps, **stats,
+    extra = {"backend": system.backend_name, "rejected_steps": outcome.rejected_steps, **outcome.stats,
              "thrust_scale": float(1.0 / state["t"]), "flipped_faces": flips["flipped"],
              "timings": {k: float(v) for k, v in system.timings.items()}, "update_loads": bool(opts.update_loads),
              "steady_state": dict(steady_info)}
     return ThrustResult(
         kind="thrust", method="update" if opts.accel == "none" else
         f"update+{resolve_accel(opts.accel, int(active.sum()))}"
-        + ("+steady" if outcome.stats.get("rescued_at") is not None else ""), mesh=mesh,
+        + ("+steady" if outcome.rescued_at is not None else ""), mesh=mesh,
         vertices=ev.x, weights=w, fixed=held, target=target, converged=outcome.converged,
         status=outcome.status, message=message, iterations=outcome.iterations,
         time_s=time.perf_counter() - t0, history=outcome.history, evaluations=outcome.evaluations,

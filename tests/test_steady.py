@@ -78,7 +78,7 @@ def test_refinement_makes_the_interior_point_exact():
     np.testing.assert_allclose(length[carrying], c * prog.length_hat[carrying], rtol=1e-12)
     assert np.all(length[st.slack] <= c * prog.length_hat[st.slack] * (1 + 3e-6))
     assert np.all(st.w >= 0)
-    balance = prog._balance(st.x, prog.edges, st.w, e, F)
+    balance = prog._balance(prog.incidence_free, st.w, e, F)
     assert np.abs(balance).max() <= 1e-12 * np.abs(st.w[:, None] * e).max()
     assert np.abs(st.x - rough.x).max() <= 1e-5 * net.mesh.bbox_diagonal
 
