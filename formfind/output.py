@@ -31,7 +31,7 @@ def versions() -> dict:
     out = {}
     for name, dist in (("formfind", "formfind"), ("numpy", "numpy"), ("scipy", "scipy"), ("casadi", "casadi"),
                        ("libigl", "libigl"), ("pyvista", "pyvista"), ("vtk", "vtk"), ("matplotlib", "matplotlib"),
-                       ("pypardiso", "pypardiso"), ("mkl", "mkl")):
+                       ("pypardiso", "pypardiso"), ("mkl", "mkl"), ("qdldl", "qdldl"), ("clarabel", "clarabel")):
         try:
             out[name] = metadata.version(dist)
         except metadata.PackageNotFoundError:
