@@ -108,7 +108,7 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
     p.add_argument("--rise", type=float, default=None, help="target rise (m); required for flat input")
     p.add_argument("--fixed-plan", action="store_true", help="keep the plan exactly (convex QP for the weights)")
     p.add_argument("--steady", choices=["auto", "start", "off"], default="auto",
-                   help="jump to the steady state solved as a convex cone program (Clarabel): auto (once the "
+                   help="jump to the steady state solved as a convex program (own interior point): auto (once the "
                         "update is slow or edges vanish), start (before the first step) or off")
     _common(p)
 

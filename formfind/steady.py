@@ -11,9 +11,16 @@ exactly the optimality (KKT) conditions of the second-order cone program
 with the force densities ``w_ij`` as the multipliers of the length constraints: Hooke's inverted hanging chain, a
 net of inextensible links of lengths ``c |ê|`` whose loads stand as high as the links let them. The program is
 convex, so every fixed point of the update at that ``c`` is an optimum of it, and the vanished edges of the steady
-state are its slack links. An interior-point solve (Clarabel) therefore reaches the steady state in 10-20 steps
-where the update needs thousands on a near-mechanism (a triangulated dome: edges vanish one group after another,
-each decaying at a rate of 1e-4 per iteration).
+state are its slack links. An interior point therefore reaches the steady state in 10-20 steps where the update
+needs thousands on a near-mechanism (a triangulated dome: edges vanish one group after another, each decaying at a
+rate of 1e-4 per iteration).
+
+formfind solves it with its own primal-dual interior point (:class:`_InteriorPoint`): read as a convex
+quadratically constrained program (``|e|^2 <= (c |ê|)^2``) its Newton systems reduce to one SPD 3 x 3 block
+Laplacian of the free vertices per iteration (3 n_free rows, factorised by :mod:`formfind.solvers` with the
+symbolic analysis done once), where a general cone solver's KKT system has 3 n_free + 4 m rows; at 1e4 vertices
+that is 1-2 s a program against Clarabel's 15-18 s. Clarabel (optional, ``solver="clarabel"``) stays as an
+independent reference the tests compare with.
 
 :class:`SteadyStateProgram` builds the program once per network and solves it for any ``c``; the thrust scale of the
 steady state itself (the height fit or the rise of :mod:`formfind.thrust`) is found around it by a root search
@@ -31,8 +38,9 @@ import numpy as np
 import scipy.sparse as sp
 
 from . import metrics
+from .errors import OptionError
 
-__all__ = ["SteadyState", "SteadyStateProgram", "steady_state_available"]
+__all__ = ["SteadyState", "SteadyStateProgram", "clarabel_available"]
 
 SOLVED = ("Solved", "AlmostSolved")
 QDLDL_MAX_CONES = 20000
@@ -49,8 +57,8 @@ INTERIOR_POINT_MAX_ITER = 50
 INTERIOR_POINT_TOL = 1e-10   # gap and feasibility; the multipliers (force densities) come out to ~1e-6
 
 
-def steady_state_available() -> bool:
-    """True when the interior-point solver (the ``clarabel`` package) can be imported."""
+def clarabel_available() -> bool:
+    """True when the optional reference solver (the ``clarabel`` package) can be imported."""
     try:
         import clarabel  # noqa: F401
     except ImportError:
@@ -109,29 +117,80 @@ class SteadyStateProgram:
         held = np.ones(n, dtype=bool)
         held[self.free_index] = False
         self.incidence_free = incidence[:, self.free_index].tocsr()      # (m, n_free)
-        # cone k: s_k = b_k - A_k X = (c |ê_k|, x_j - x_i) / unit in the second-order cone of dimension 4,
-        # with X the free coordinates (3 v + d); the rows of B_free (x) [0; I3] are cone k's last three rows
-        self.A = -sp.kron(self.incidence_free, np.vstack([np.zeros((1, 3)), np.eye(3)]), format="csc")
-        self.b = np.zeros((m, 4))
-        self.b[:, 1:] = (incidence[:, held] @ x_hat[held]) / self.unit
-        self.P = sp.csc_matrix((3 * nf, 3 * nf))
+        self._held_offsets = incidence[:, held] @ x_hat[held]                  # (m, 3) m: e = B_free x_free + this
+        self._interior = None     # formfind's interior point, built on first use (its pattern analysed once)
+        self._clarabel = None     # (A, b, P) of the cone program for Clarabel, built on first use
 
-    def solve(self, c: float, loads_free: np.ndarray, time_limit: float | None = None) -> SteadyState | None:
+    def solve(self, c: float, loads_free: np.ndarray, time_limit: float | None = None, *,
+              start: SteadyState | None = None, backend: str = "auto", solver: str = "interior") -> SteadyState | None:
         """The steady state at thrust scale ``c`` under the downward loads ``loads_free`` (n_free,) kN.
 
-        Returns None when the solver reports anything but an (almost) solved program: for ``c`` too small the
-        links cannot span the supports (infeasible), and a solver failure is no steady state either.
-        """
-        import clarabel
+        Parameters
+        ----------
+        c : thrust scale: every link is at most ``c |ê|`` long.
+        loads_free : (n_free,) kN, the free vertices' loads (downward, > 0 somewhere).
+        time_limit : seconds, or None.
+        start : a nearby equilibrium (the update's iterate, or the steady state at another scale) to warm-start
+            formfind's interior point from; default the input positions.
+        backend : factorisation backend of :mod:`formfind.solvers` for the interior point's Newton systems.
+        solver : ``"interior"`` (default): formfind's primal-dual interior point (:class:`_InteriorPoint`), one
+            3 n_free-row SPD factorisation per iteration; ``"clarabel"``: the same program as a second-order cone
+            program for Clarabel (``pip install clarabel``; its KKT system has 3 n_free + 4 m rows, 8-10x slower
+            at 1e4 vertices), kept as an independent reference.
 
+        Returns None where the solver does not reach an (almost) solved program: for ``c`` too small the links
+        cannot span the supports (infeasible), and a solver failure is no steady state either. The force
+        densities come out to about 1e-6 (the interior point's multipliers); :meth:`refine` makes them exact.
+        """
+        if solver not in ("interior", "clarabel"):
+            raise OptionError(f"unknown steady-state solver {solver!r}; choose interior or clarabel")
         loads_free = np.asarray(loads_free, dtype=np.float64)
         f_max = float(loads_free.max()) if loads_free.size else 0.0
         if not f_max > 0:
             return None
+        t0 = time.perf_counter()
+        if solver == "clarabel":
+            out = self._solve_clarabel(c, loads_free, f_max, time_limit)
+        else:
+            if self._interior is None:
+                self._interior = _InteriorPoint(self.incidence_free, self._held_offsets / self.unit, backend)
+            base = self.x_hat if start is None else start.x
+            w0 = None if start is None else start.w * self.unit / f_max
+            out = self._interior.solve(base[self.free_index] / self.unit, c * self.length_hat / self.unit,
+                                       loads_free / f_max, time_limit, w0)
+        elapsed = time.perf_counter() - t0
+        if out is None:
+            return None
+        X, w_scaled, iterations, status = out
+        x = self.x_hat.copy()
+        x[self.free_index] = X * self.unit
+        e = x[self.edges[:, 1]] - x[self.edges[:, 0]]
+        length = np.sqrt(np.einsum("ij,ij->i", e, e))
+        if not (np.isfinite(x).all() and np.isfinite(w_scaled).all() and np.all(length > 0)):
+            return None
+        # scaled balance B^T (w' e') = phi with e' = e / unit and phi = F / f_max: w = w' f_max / unit in kN/m
+        w = np.maximum(w_scaled, 0.0) * f_max / self.unit
+        gap = 1.0 - length / (c * self.length_hat)
+        share = w / w.max() if w.size and w.max() > 0 else np.zeros_like(w)
+        slack = gap > share      # complementarity: a slack link's gap exceeds its multiplier's share
+        return SteadyState(x=x, w=w, slack=slack, status=status, iterations=iterations, time_s=elapsed)
+
+    def _solve_clarabel(self, c, loads_free, f_max, time_limit):
+        """The program as a second-order cone program for Clarabel: (X, w scaled, iterations, status) or None."""
+        import clarabel
+
         nf = len(self.free_index)
+        if self._clarabel is None:
+            # cone k: s_k = b_k - A_k X = (c |ê_k|, x_j - x_i) / unit in the second-order cone of dimension 4,
+            # with X the free coordinates (3 v + d); the rows of B_free (x) [0; I3] are cone k's last three rows
+            A = -sp.kron(self.incidence_free, np.vstack([np.zeros((1, 3)), np.eye(3)]), format="csc")
+            b = np.zeros((len(self.edges), 4))
+            b[:, 1:] = self._held_offsets / self.unit
+            self._clarabel = (A, b, sp.csc_matrix((3 * nf, 3 * nf)))
+        A, b, P = self._clarabel
         q = np.zeros(3 * nf)
-        q[2::3] = -loads_free / f_max
-        b = self.b.copy()
+        q[2::3] = -np.asarray(loads_free) / f_max
+        b = b.copy()
         b[:, 0] = c * self.length_hat / self.unit
         settings = clarabel.DefaultSettings()
         settings.verbose = False
@@ -145,27 +204,18 @@ class SteadyStateProgram:
         if time_limit is not None:
             settings.time_limit = float(max(time_limit, 1e-3))
         cones = [clarabel.SecondOrderConeT(4)] * len(self.edges)
-        t0 = time.perf_counter()
-        solution = clarabel.DefaultSolver(self.P, q, self.A, b.ravel(), cones, settings).solve()
-        elapsed = time.perf_counter() - t0
+        solution = clarabel.DefaultSolver(P, q, A, b.ravel(), cones, settings).solve()
         status = str(solution.status).split(".")[-1]
         if status not in SOLVED:
             return None
-        x = self.x_hat.copy()
-        x[self.free_index] = np.asarray(solution.x).reshape(nf, 3) * self.unit
+        X = np.asarray(solution.x).reshape(nf, 3)
         z = np.asarray(solution.z).reshape(-1, 4)
-        e = x[self.edges[:, 1]] - x[self.edges[:, 0]]
+        # the cone multipliers z_k = (|z_k|, ...) balance q with scaled force densities |z_k| / |e_k / unit|
+        e = self.incidence_free @ X + self._held_offsets / self.unit
         length = np.sqrt(np.einsum("ij,ij->i", e, e))
-        if not (np.isfinite(x).all() and np.all(length > 0)):
-            return None
-        # stationarity in the scaled variables: the cone multipliers z_k = (|z_k|, ...) balance q with force densities
-        # |z_k| / |e_k / unit|; back in kN and m that is w = |z_k| f_max / |e_k|
-        w = np.linalg.norm(z[:, 1:], axis=1) * f_max / length
-        gap = 1.0 - length / (c * self.length_hat)
-        share = w / w.max() if w.size and w.max() > 0 else np.zeros_like(w)
-        slack = gap > share      # complementarity: a slack link's gap exceeds its multiplier's share
-        return SteadyState(x=x, w=w, slack=slack, status=status, iterations=int(solution.iterations),
-                           time_s=elapsed)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            w = np.linalg.norm(z[:, 1:], axis=1) / length
+        return X, w, int(solution.iterations), status
 
     def refine(self, state: SteadyState, c: float, loads_free: np.ndarray) -> SteadyState | None:
         """The interior-point steady state ``state`` made exact by Newton's method on its active set.
@@ -325,3 +375,168 @@ class _SaddleSolver:
                 return None
         return d if np.isfinite(d).all() else None
 
+
+
+IPM_MAX_ITER = 80
+IPM_TOL = 1e-9          # relative stationarity, length feasibility and complementarity: done
+IPM_ACCEPT = 1e-6       # ... the best iterate is still returned up to this where rounding stops progress
+IPM_WARM_MARGIN = 1e-3  # a warm start's smallest slack (of l^2) and force density (of the largest)
+IPM_BACKTRACKS = 8      # halvings of a step that would increase the residuals ...
+IPM_GROWTH = 4.0        # ... by more than this factor
+IPM_PATIENCE = 10       # iterations without a new best before giving up
+IPM_STEP_TO_BOUNDARY = 0.99
+
+
+class _InteriorPoint:
+    """Primal-dual interior point for the steady-state program in scaled units (Mehrotra predictor-corrector;
+    Nocedal & Wright, Numerical Optimization, 2nd ed., Sections 14.2 and 19.3).
+
+    The program ``min q . X  s.t.  (|e_k|^2 - l_k^2) / 2 + s_k = 0, s_k >= 0`` with ``e_k = (B X + h)_k`` (the
+    links' vectors, ``B`` (m, n_free) the links' incidence on the free vertices, ``h`` the held ends' part) and
+    ``q = (0, 0, -phi)`` per free vertex, is a convex QCQP. Its multipliers ``w_k >= 0`` are the force densities:
+    stationarity ``q + B^T (w e) = 0`` is the balance of eq. 12. The Newton step of the perturbed KKT system
+    (``w_k s_k = sigma mu``) reduces, by eliminating ``ds`` and ``dw``, to
+
+        M dX = -r_d - B^T (e (w r_p - r_c) / s),    M = sum_k B_k^T (w_k I3 + (w_k / s_k) e_k e_k^T) B_k,
+
+    a 3 x 3 block Laplacian of the free vertices: SPD while ``w, s > 0``, with the sparsity of the edge graph,
+    3 n_free rows (Clarabel's KKT system of the same program has 3 n_free + 4 m). The pattern, and with it the
+    backend's symbolic analysis, is fixed, so every iteration is one numeric factorisation and two solves
+    (predictor and corrector). The start may be infeasible (``r_p != 0``): steps that would blow the residuals up
+    by more than ``IPM_GROWTH`` are halved. Near the optimum the matrix's condition grows like ``1 / mu`` and the
+    factorisation eventually fails or stops gaining; the best iterate is then returned as ``AlmostSolved`` if it
+    is within ``IPM_ACCEPT`` (the Newton refinement finishes it), otherwise None: an infeasible scale (links too
+    short to span the supports) ends that way after ``IPM_PATIENCE`` iterations without progress.
+    """
+
+    def __init__(self, incidence_free: sp.csr_matrix, held_offsets: np.ndarray, backend: str = "auto"):
+        self.B = incidence_free.tocsr()
+        self.Bt = self.B.T.tocsr()
+        self.h = np.asarray(held_offsets, dtype=np.float64)
+        self.backend = backend
+        m, nf = self.B.shape
+        self.m, self.nf = m, nf
+        coo = self.B.tocoo()
+        ends = np.full((m, 2), -1, dtype=np.int64)    # local free index of each link's first / second end, or -1
+        second = coo.data > 0
+        ends[coo.row[~second], 0] = coo.col[~second]
+        ends[coo.row[second], 1] = coo.col[second]
+        rows, cols, flat, sign = [], [], [], []
+        ab = [(a, b) for a in range(3) for b in range(3)]
+        upper_ab = [(a, b) for a, b in ab if a <= b]
+        for end in (0, 1):                         # diagonal blocks: + A_k, upper triangle of each 3 x 3 block
+            k = np.flatnonzero(ends[:, end] >= 0)
+            v = ends[k, end]
+            for a, b in upper_ab:
+                rows.append(3 * v + a), cols.append(3 * v + b), flat.append(9 * k + 3 * a + b)
+                sign.append(np.ones(len(k)))
+        k = np.flatnonzero((ends[:, 0] >= 0) & (ends[:, 1] >= 0))   # off-diagonal blocks: - A_k
+        lo, hi = np.minimum(ends[k, 0], ends[k, 1]), np.maximum(ends[k, 0], ends[k, 1])
+        for a, b in ab:
+            rows.append(3 * lo + a), cols.append(3 * hi + b), flat.append(9 * k + 3 * a + b)
+            sign.append(-np.ones(len(k)))
+        rows, cols = np.concatenate(rows), np.concatenate(cols)
+        self._flat, self._sign = np.concatenate(flat), np.concatenate(sign)
+        size = 3 * nf
+        keys, self._slot = np.unique(rows * size + cols, return_inverse=True)
+        indptr = np.zeros(size + 1, dtype=np.int64)
+        np.cumsum(np.bincount(keys // size, minlength=size), out=indptr[1:])
+        self._indptr, self._indices = indptr, (keys % size).astype(np.int64)
+        self._nnz = len(keys)
+        self._factor = None
+
+    def _matrix_data(self, w, s, e):
+        A = (w / s)[:, None, None] * (e[:, :, None] * e[:, None, :])
+        A[:, [0, 1, 2], [0, 1, 2]] += w[:, None]
+        return np.bincount(self._slot, weights=self._sign * A.ravel()[self._flat], minlength=self._nnz)
+
+    def solve(self, X0, lengths, phi, time_limit=None, w0=None):
+        """(X, w, iterations, status) at ``lengths`` (m,) under ``phi`` (n_free,), or None.
+
+        ``X0`` (n_free, 3) starts the positions; ``w0`` (m,) the force densities (scaled), else a uniform guess.
+        """
+        from .errors import NumericalBreakdown
+        from .solvers import make_factorization
+
+        t_begin = time.perf_counter()
+        if self._factor is None:
+            pattern = sp.csr_matrix((np.ones(self._nnz), self._indices, self._indptr), shape=(3 * self.nf,) * 2)
+            self._factor = make_factorization(pattern, self.backend)
+        B, Bt, h = self.B, self.Bt, self.h
+        q = np.zeros((self.nf, 3))
+        q[:, 2] = -phi
+        l2 = lengths ** 2
+        X = np.array(X0, dtype=np.float64)
+        e = B @ X + h
+        if w0 is None:
+            s = np.maximum(0.5 * (l2 - np.einsum("ij,ij->i", e, e)), 0.05 * l2)
+            # force densities of a uniform start that carries the total load in the typical link: the size of
+            # the thrust, up to the structure's aspect ratio
+            w = np.full(self.m, max(float(phi.sum()), 1e-300) / max(float(np.sqrt(l2.sum())), 1e-300))
+        else:
+            # a nearby equilibrium (the update's iterate, or the steady state at another scale): its links are
+            # near their lengths, so start the slacks just inside and the force densities off the floor
+            s = np.maximum(0.5 * (l2 - np.einsum("ij,ij->i", e, e)), IPM_WARM_MARGIN * l2)
+            w = np.maximum(np.asarray(w0, dtype=np.float64), IPM_WARM_MARGIN * float(np.max(w0)))
+        q_scale = max(float(np.abs(phi).max()), 1e-300)
+        best = (np.inf, None, None, 0)
+        for iteration in range(1, IPM_MAX_ITER + 1):
+            if time_limit is not None and time.perf_counter() - t_begin > time_limit:
+                return None
+            r_d = q + Bt @ (w[:, None] * e)
+            r_p = 0.5 * (np.einsum("ij,ij->i", e, e) - l2) + s
+            mu = float(w @ s) / self.m
+            force = max(q_scale, float(np.abs(w[:, None] * e).max()))
+            error = max(float(np.abs(r_d).max()) / force, float(np.abs(r_p / l2).max()),
+                        float(np.max(w * s / lengths)) / force)
+            if error <= IPM_TOL:
+                return X, w, iteration, "Solved"
+            if error < best[0]:
+                best = (error, X, w, iteration)
+            elif (best[0] <= IPM_ACCEPT and error > 1e3 * best[0]) or iteration - best[3] >= IPM_PATIENCE:
+                break       # lost to rounding (the reduced matrix's condition grows like 1 / mu)
+            try:
+                self._factor.factor(self._matrix_data(w, s, e))
+            except NumericalBreakdown:
+                break       # not numerically positive definite any more: as ill-conditioned as it gets
+
+            def direction(r_c):
+                rhs = -r_d - Bt @ (e * ((w * r_p - r_c) / s)[:, None])
+                dX = self._factor.solve(rhs.reshape(-1, 1)).reshape(self.nf, 3)
+                g = np.einsum("ij,ij->i", e, B @ dX)
+                ds = -r_p - g
+                dw = (-r_c + w * r_p + w * g) / s
+                return dX, ds, dw
+
+            def longest(v, dv):
+                neg = dv < 0
+                return min(1.0, float(np.min(-v[neg] / dv[neg]))) if neg.any() else 1.0
+
+            dX, ds, dw = direction(w * s)                     # predictor (affine scaling)
+            a_p, a_d = longest(s, ds), longest(w, dw)
+            mu_aff = float((s + a_p * ds) @ (w + a_d * dw)) / self.m
+            sigma = (mu_aff / mu) ** 3 if mu > 0 else 0.0
+            dX, ds, dw = direction(w * s - sigma * mu + ds * dw)   # corrector
+            a_p = IPM_STEP_TO_BOUNDARY * longest(s, ds)
+            a_d = IPM_STEP_TO_BOUNDARY * longest(w, dw)
+            if not (np.isfinite(dX).all() and np.isfinite(dw).all()):
+                break
+            # infeasible start on quadratic constraints: a full step can overshoot (r_p picks up |B dX|^2 / 2), so
+            # halve it while the stationarity and length residuals would grow by more than IPM_GROWTH (late steps
+            # may raise them a little on the way to a much smaller complementarity: no monotone merit)
+            previous = max(float(np.abs(r_d).max()) / force, float(np.abs(r_p / l2).max()))
+            for _ in range(IPM_BACKTRACKS):
+                X_new, s_new, w_new = X + a_p * dX, s + a_p * ds, w + a_d * dw
+                e_new = B @ X_new + h
+                r_d_new = q + Bt @ (w_new[:, None] * e_new)
+                r_p_new = 0.5 * (np.einsum("ij,ij->i", e_new, e_new) - l2) + s_new
+                force_new = max(q_scale, float(np.abs(w_new[:, None] * e_new).max()))
+                centrality = float(np.max(w_new * s_new / lengths)) / force_new
+                if max(float(np.abs(r_d_new).max()) / force_new, float(np.abs(r_p_new / l2).max())) <= \
+                        max(IPM_GROWTH * previous, centrality, IPM_TOL):
+                    break
+                a_p, a_d = 0.5 * a_p, 0.5 * a_d
+            X, s, w, e = X_new, s_new, w_new, e_new
+        if best[0] <= IPM_ACCEPT:
+            return best[1], best[2], best[3], "AlmostSolved"
+        return None

@@ -39,7 +39,7 @@ from .mesh import PolygonMesh
 from .options import make_options
 from .perfect import PerfectOptions, flipped_faces, perfect_laplacian
 from .results import ThrustResult
-from .steady import SteadyStateProgram, steady_state_available
+from .steady import SteadyState, SteadyStateProgram
 
 __all__ = ["ThrustNetwork", "ThrustOptions", "form_find"]
 
@@ -117,8 +117,8 @@ class ThrustOptions:
     ridge : relative weight of the ridge term of the fixed-plan QP.
     steady : "auto" (default): a run of the update that has not converged after ``STEADY_AFTER`` iterations
         jumps once to the steady state solved as a convex cone program (:mod:`formfind.steady`) and goes on
-        from there; "start": jump before the first step; "off": never. Needs the ``clarabel`` package (a core
-        dependency); ignored with ``accel="none"`` (the plain update stays plain).
+        from there; "start": jump before the first step; "off": never. Solved by formfind's own interior
+        point (warm-started from the iterate); ignored with ``accel="none"`` (the plain update stays plain).
     """
 
     method: str = "update"
@@ -374,9 +374,6 @@ def form_find(network: ThrustNetwork, options: ThrustOptions | None = None, call
         ``STEADY_MAX_FAILURES`` programs not fully solved, at the time limit, or when no scale within
         ``STEADY_ACCEPT`` of its fit was found; ``steady_info["status"]`` says which.
         """
-        if not steady_state_available():
-            steady_info["status"] = "skipped: the clarabel package is not installed"
-            return None
         t_begin = time.perf_counter()
         program = SteadyStateProgram(x_hat, edges_act, free_idx, len_hat)
         loads_free = state["loads"][free_idx]
@@ -385,27 +382,38 @@ def form_find(network: ThrustNetwork, options: ThrustOptions | None = None, call
 
         def scale_gap(c):
             """t(c) - c: the thrust scale the height fit (or the rise) asks of the steady state at scale c."""
-            limit = None
-            if opts.time_limit is not None:
+            def time_left():
+                if opts.time_limit is None:
+                    return None
                 limit = opts.time_limit - (time.perf_counter() - t0)
                 if limit <= 0:
                     raise TimeoutError
-            # continuation: Newton on the last exact steady state's active set, at the new scale; the cone
-            # program only where that fails (the active set moved too far)
+                return limit
+
+            time_left()
+            # continuation: Newton on the last exact steady state's active set, at the new scale; the program
+            # only where that fails (the active set moved too far)
             sol = program.refine(exact[-1], c, loads_free) if exact else None
             if sol is not None:
                 steady_info["continued"] += 1
             else:
-                sol = program.solve(c, loads_free, time_limit=limit)
-                steady_info["programs"] += 1
-                if sol is None or sol.status != "Solved":
+                # warm-started from the nearest equilibrium at hand, and cold (from the input) where that fails
+                sol = None
+                for start in (exact[-1] if exact else iterate, None):
+                    sol = program.solve(c, loads_free, time_limit=time_left(), backend=opts.backend, start=start)
+                    steady_info["programs"] += 1
+                    if sol is not None:
+                        break
+                refined = None
+                if sol is not None:
+                    steady_info["interior_point_iterations"] += sol.iterations
+                    refined = program.refine(sol, c, loads_free)
+                if refined is None and (sol is None or sol.status != "Solved"):
                     failed[0] += 1
                     if failed[0] >= STEADY_MAX_FAILURES:
                         raise _SearchAbandoned
                 if sol is None:
                     return None
-                steady_info["interior_point_iterations"] += sol.iterations
-                refined = program.refine(sol, c, loads_free)
                 if refined is not None:
                     steady_info["refined"] += 1
                     sol = refined
@@ -424,6 +432,9 @@ def form_find(network: ThrustNetwork, options: ThrustOptions | None = None, call
             found[c] = (u, gap, int((~keep).sum()))
             return gap
 
+        # the iterate jumped from: an exact equilibrium near the steady state, the interior point's warm start
+        iterate = SteadyState(x=ev.x, w=ev.w, slack=np.zeros(len(ev.w), dtype=bool), status="iterate",
+                              iterations=0, time_s=0.0)
         exact = []                    # steady states made exact by Newton's method, last one last
         failed = [0]                  # programs not (fully) solved
         steady_info.update(programs=0, interior_point_iterations=0, refined=0, continued=0)

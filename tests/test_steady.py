@@ -12,11 +12,12 @@ import pytest
 from formfind import PolygonMesh
 from formfind.errors import OptionError
 from formfind.metrics import residual_max_rel
-from formfind.steady import SteadyStateProgram, steady_state_available
+from formfind.steady import SteadyStateProgram, clarabel_available
 from formfind.structures import load_structure
 from formfind.thrust import ThrustNetwork, _find_scale, form_find
 
-pytestmark = pytest.mark.skipif(not steady_state_available(), reason="clarabel not installed")
+SOLVERS = ["interior", pytest.param("clarabel", marks=pytest.mark.skipif(not clarabel_available(),
+                                                                         reason="clarabel not installed"))]
 
 
 def _grid_vault(size=81):
@@ -33,7 +34,8 @@ def _program(net):
     return prog, active, free
 
 
-def test_two_link_arch_closed_form():
+@pytest.mark.parametrize("solver", SOLVERS)
+def test_two_link_arch_closed_form(solver):
     """Supports at (+-a, 0, 0), one free vertex with load P, links of input length L: at scale c the vertex stands
     at height h = sqrt(c^2 L^2 - a^2) on the axis and each link carries w = P / (2 h)."""
     a, h0, P = 3.0, 4.0, 7.0
@@ -42,13 +44,49 @@ def test_two_link_arch_closed_form():
     L = np.hypot(a, h0)
     prog = SteadyStateProgram(V, mesh.edges, np.array([1]), mesh.edge_lengths())
     for c in (0.8, 1.0, 1.3):
-        st = prog.solve(c, np.array([P]))
+        st = prog.solve(c, np.array([P]), solver=solver)
         h = np.sqrt((c * L) ** 2 - a ** 2)
         np.testing.assert_allclose(st.x[1], [0.0, 0.0, h], atol=1e-7 * L)
         np.testing.assert_allclose(st.w, P / (2 * h), rtol=1e-5)
         assert not st.slack.any()
     # links too short to span the supports: no steady state
-    assert prog.solve(0.5 * a / L, np.array([P])) is None
+    assert prog.solve(0.5 * a / L, np.array([P]), solver=solver) is None
+    with pytest.raises(OptionError, match="solver"):
+        prog.solve(1.0, np.array([P]), solver="simplex")
+
+
+@pytest.mark.skipif(not clarabel_available(), reason="clarabel not installed")
+@pytest.mark.parametrize("name,c", [("dome-tri", 0.99935), ("barrel-vault", 1.001), ("cross-vault", 0.98)])
+def test_interior_point_agrees_with_clarabel(name, c):
+    """formfind's interior point (reduced 3 n_free-row Newton systems) against Clarabel's cone program, an
+    independent solver of the same program: same positions and slack links, and after the Newton refinement the
+    same steady state to the rounding level."""
+    net = ThrustNetwork.from_structure(load_structure(name, size=300))
+    prog, active, free = _program(net)
+    F = net.vertex_loads()[free]
+    ours, ref = prog.solve(c, F), prog.solve(c, F, solver="clarabel")
+    assert ours is not None and ref is not None
+    diag = net.mesh.bbox_diagonal
+    assert np.abs(ours.x - ref.x).max() <= 1e-6 * diag
+    assert np.abs(ours.w - ref.w).max() <= 1e-4 * ref.w.max()
+    assert np.array_equal(ours.slack, ref.slack)
+    a, b = prog.refine(ours, c, F), prog.refine(ref, c, F)
+    assert np.abs(a.x - b.x).max() <= 1e-11 * diag
+    assert np.abs(a.w - b.w).max() <= 1e-9 * b.w.max()
+
+
+def test_interior_point_warm_start():
+    """Started from the exact steady state at a nearby scale (the root search's continuation) the interior point
+    needs a few iterations, not a cold start's 10-20, and finds the same optimum."""
+    net = ThrustNetwork.from_structure(load_structure("dome-tri", size=300))
+    prog, active, free = _program(net)
+    F = net.vertex_loads()[free]
+    cold = prog.solve(0.9994, F)
+    near = prog.refine(prog.solve(0.9993, F), 0.9993, F)
+    warm = prog.solve(0.9994, F, start=near)
+    assert cold is not None and warm is not None and near is not None
+    assert warm.iterations < cold.iterations
+    assert np.abs(warm.x - cold.x).max() <= 1e-6 * net.mesh.bbox_diagonal
 
 
 def test_refinement_makes_the_interior_point_exact():
@@ -188,14 +226,15 @@ def test_find_scale_brackets_steep_and_infeasible_gaps():
 
 def test_search_gives_up_and_the_run_goes_on_as_without_the_jump(monkeypatch):
     """Where the interior point does not solve the program (nearly infeasible near the scale searched), the search
-    stops after three programs and the run continues exactly as it would without the jump."""
+    stops after three scales and the run continues exactly as it would without the jump."""
     import formfind.steady as steady
 
     net = ThrustNetwork.from_structure(load_structure("dome-quad", size=150))
     off = form_find(net, steady="off", max_iters=3000)
-    monkeypatch.setattr(steady.SteadyStateProgram, "solve", lambda self, c, loads, time_limit=None: None)
+    monkeypatch.setattr(steady.SteadyStateProgram, "solve", lambda self, c, loads, time_limit=None, **kw: None)
     r = form_find(net, max_iters=3000)
     info = r.extra["steady_state"]
-    assert info["programs"] == 3 and info["status"].startswith("not used") and info["jumped_at"] is None
+    # three scales tried, each warm-started from the iterate and then cold from the input
+    assert info["programs"] == 6 and info["status"].startswith("not used") and info["jumped_at"] is None
     assert not r.method.endswith("+steady") and r.status == off.status
     assert np.array_equal(r.vertices, off.vertices) and np.array_equal(r.weights, off.weights)
