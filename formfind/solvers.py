@@ -99,6 +99,7 @@ class _Splu(Factorization):
 class _Pardiso(Factorization):
     name = "pardiso"
     reuses_symbolic = True
+    mtype = 2           # real symmetric positive definite
 
     _library_path: str | None = None   # mkl_rt found once per process (pypardiso globs the disk for it)
 
@@ -107,12 +108,15 @@ class _Pardiso(Factorization):
         import pypardiso
         if _Pardiso._library_path is not None:
             os.environ.setdefault("PYPARDISO_MKL_RT", _Pardiso._library_path)
-        solver = pypardiso.PyPardisoSolver(mtype=2)  # real symmetric positive definite
+        solver = pypardiso.PyPardisoSolver(mtype=self.mtype)
         _Pardiso._library_path = getattr(solver.libmkl, "_name", None)
         solver.set_iparm(1, 1)    # no defaults
         solver.set_iparm(2, 2)    # nested dissection (METIS)
         solver.set_iparm(8, 0)    # iterative refinement steps: we refine ourselves
-        solver.set_iparm(10, 13)  # pivot perturbation 1e-13
+        solver.set_iparm(10, 13 if self.mtype == 2 else 8)  # pivot perturbation 1e-13 (1e-8 with pivoting)
+        if self.mtype == -2:
+            solver.set_iparm(11, 1)   # symmetric scaling and weighted matching: MKL's advice for saddle points
+            solver.set_iparm(13, 1)
         solver.set_iparm(21, 0)
         solver.set_iparm(24, 1)   # parallel factorisation
         solver.set_iparm(25, 0)
@@ -134,7 +138,7 @@ class _Pardiso(Factorization):
         f64p = ctypes.POINTER(ctypes.c_double)
         data = np.ascontiguousarray(data, dtype=np.float64)
         s._mkl_pardiso(s.pt.ctypes.data_as(ctypes.POINTER(s._pt_type[0])), ctypes.byref(ctypes.c_int32(1)),
-                       ctypes.byref(ctypes.c_int32(1)), ctypes.byref(ctypes.c_int32(2)),
+                       ctypes.byref(ctypes.c_int32(1)), ctypes.byref(ctypes.c_int32(self.mtype)),
                        ctypes.byref(ctypes.c_int32(phase)), ctypes.byref(ctypes.c_int32(self.n)),
                        data.ctypes.data_as(f64p), self._ia.ctypes.data_as(i32p), self._ja.ctypes.data_as(i32p),
                        s.perm.ctypes.data_as(i32p), ctypes.byref(ctypes.c_int32(b.shape[1])),
@@ -222,6 +226,23 @@ class _Cholespy(Factorization):
         out = np.zeros_like(rhs)
         self._solver.solve(rhs, out)
         return out
+
+
+class _PardisoIndefinite(_Pardiso):
+    """PARDISO for symmetric *indefinite* matrices (Bunch-Kaufman pivoting within supernodes, with scaling and
+    matching), for saddle-point systems such as the steady state's Newton systems (:mod:`formfind.steady`); not
+    a Laplacian backend. Pivots are perturbed to 1e-8 where needed, so callers refine iteratively."""
+
+    name = "pardiso-indefinite"
+    mtype = -2
+
+
+def make_indefinite_factorization(upper: sp.csr_matrix) -> Factorization | None:
+    """A symmetric indefinite factorisation (PARDISO) of the pattern of ``upper``, or None where pypardiso is
+    not installed."""
+    if "pardiso" not in available_backends():
+        return None
+    return _PardisoIndefinite(upper)
 
 
 AUTO_SMALL = 5000  # below this many free vertices "auto" uses qdldl (or SuperLU)

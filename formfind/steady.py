@@ -47,12 +47,24 @@ QDLDL_MAX_CONES = 20000
 REFINE_ROUNDS = 10    # active-set corrections of the Newton refinement
 REFINE_STEPS = 12     # Newton steps per round
 REFINE_MAX_SOLVES = 30   # Newton systems at most per refinement (all rounds)
+CONTINUE_MAX_SOLVES = 6  # ... when continuing an exact state to another scale: past that a warm-started interior
+                         # point and a refinement from its active set are cheaper (dome-tri at 1e4: a continuation
+                         # that used up 30 solves took 8.8 s; the program 0.5 s and its refinement 1.2 s)
 REFINE_DEGENERATE = 1e-6   # a link within this (relative force density or stretch) of both sides is degenerate
 REFINE_TOL = 1e-13    # relative balance (of the largest load or edge force) and length residual: done
 REFINE_ACCEPT = 1e-10  # ... where Newton stops gaining, still accepted up to this
 SADDLE_TOL = 1e-13          # backward error of a Newton system solve (Newton needs no more)
 SADDLE_REFINEMENTS = 10     # ... in at most this many steps of iterative refinement
 SADDLE_SUPERLU_MAX = 20000  # rows up to which SuperLU backs qdldl up
+SADDLE_AUGMENTED_MIN = 20000   # rows from which the Newton systems are solved by augmented-Lagrangian iterations
+                               # on one SPD factorisation (see _AugmentedSolver; 1e4 vertices: 0.14-0.5 s against
+                               # 0.3-0.7 s a refinement with qdldl)
+AUGMENTED_PENALTY = 1e6        # the links' penalty, relative to their force densities per length squared
+AUGMENTED_ITERATIONS = 40
+AUGMENTED_TOL = 1e-13          # backward error of a step: done
+AUGMENTED_ACCEPT = 1e-10       # ... accepted where the iteration stops gaining (the penalty's conditioning)
+SADDLE_PARDISO_MIN = 150000  # rows from which PARDISO (symmetric indefinite) factorises instead of qdldl
+                            # (5e4 rows, 1e4 vertices: 0.66 vs 0.53 s a refinement; 5e5 rows: 8.6 s vs over 60 s)
 INTERIOR_POINT_MAX_ITER = 50
 INTERIOR_POINT_TOL = 1e-10   # gap and feasibility; the multipliers (force densities) come out to ~1e-6
 
@@ -217,7 +229,8 @@ class SteadyStateProgram:
             w = np.linalg.norm(z[:, 1:], axis=1) / length
         return X, w, int(solution.iterations), status
 
-    def refine(self, state: SteadyState, c: float, loads_free: np.ndarray) -> SteadyState | None:
+    def refine(self, state: SteadyState, c: float, loads_free: np.ndarray,
+               max_solves: int = REFINE_MAX_SOLVES) -> SteadyState | None:
         """The interior-point steady state ``state`` made exact by Newton's method on its active set.
 
         On the links that carry force (``~state.slack``) the fixed point solves the square system
@@ -242,7 +255,8 @@ class SteadyStateProgram:
             A = np.flatnonzero(active)
             B = self.incidence_free[A]                      # (a, n_free)
             w = w_all[A]
-            solver = _SaddleSolver()
+            solver = _AugmentedSolver() if 3 * nf + len(A) >= SADDLE_AUGMENTED_MIN else None
+            fallback = None
             converged, previous = False, np.inf
             for _ in range(REFINE_STEPS):
                 e = x[E[A, 1]] - x[E[A, 0]]
@@ -258,11 +272,15 @@ class SteadyStateProgram:
                     break
                 previous = res
                 solves += 1
-                if solves > REFINE_MAX_SOLVES:   # a budget: the active set is not settling, leave it to the caller
+                if solves > max_solves:   # a budget: the active set is not settling, leave it to the caller
                     return None
-                J = self._newton_matrix(B, w, e)
-                delta = solver.solve(J, np.concatenate([-r1.ravel(), r2]), 3 * nf,
-                                     float(np.median(target[A])) / max(float(w.max()), 1e-300))
+                rhs = np.concatenate([-r1.ravel(), r2])
+                delta = solver.solve(B, w, e, rhs) if isinstance(solver, _AugmentedSolver) else None
+                if delta is None:     # small systems, or the augmented iteration did not converge
+                    if not isinstance(fallback, _SaddleSolver):
+                        fallback = _SaddleSolver()
+                    delta = fallback.solve(self._newton_matrix(B, w, e), rhs, 3 * nf,
+                                           float(np.median(target[A])) / max(float(w.max()), 1e-300))
                 if delta is None:
                     return None
                 x[self.free_index] += delta[:3 * nf].reshape(nf, 3)
@@ -318,53 +336,75 @@ class _SaddleSolver:
     """
 
     def __init__(self):
-        self._qdldl = None
+        self._factor = None      # object with .solve(rhs), for the pattern self._pattern
+        self._refresh = None     # refactorises it for new values on that pattern
         self._pattern = None
 
     def _refined_solution(self, K, rhs, norm_k):
         """Iterative refinement of ``K d = rhs`` with the current factor, or None if it does not reach a backward
         error of ``SADDLE_TOL`` (against what rounding leaves of ``|K| |d|`` and ``|rhs|``)."""
-        d = self._qdldl.solve(rhs)
+        d = self._factor.solve(rhs)
         for _ in range(SADDLE_REFINEMENTS):
             res = rhs - K @ d
             if not np.isfinite(res).all():
                 return None
             if float(np.abs(res).max()) <= SADDLE_TOL * (float(np.abs(rhs).max()) + norm_k * float(np.abs(d).max())):
                 return d
-            d = d + self._qdldl.solve(res)
+            d = d + self._factor.solve(res)
         return None
+
+    def _new_factor(self, upper):
+        """Factorise ``upper`` (the regularised matrix's upper triangle): PARDISO's supernodal, multithreaded
+        symmetric indefinite factorisation from ``SADDLE_PARDISO_MIN`` rows up where installed, else qdldl."""
+        from .errors import NumericalBreakdown
+        from .solvers import make_indefinite_factorization
+
+        if upper.shape[0] >= SADDLE_PARDISO_MIN:
+            try:
+                factor = make_indefinite_factorization(upper.tocsr())
+                if factor is not None:
+                    factor.factor(factor_data(factor, upper))
+
+                    def refresh(new_upper):
+                        factor.factor(factor_data(factor, new_upper))
+
+                    return factor, refresh
+            except NumericalBreakdown:
+                pass
+        import qdldl
+        factor = qdldl.Solver(upper)
+        return factor, factor.update
 
     def solve(self, J, b, n_positions: int, length2_per_weight: float):
         import warnings
 
         import scipy.sparse.linalg as spla
 
+        from .errors import NumericalBreakdown
+
         K = (-J).tocsc()
         rhs = -b
+        a = K.shape[0] - n_positions
+        reg = sp.diags(np.concatenate([np.zeros(n_positions), np.full(a, -1e-10 * length2_per_weight)]))
+        upper = sp.triu(K + reg, format="csc")
+        upper.sort_indices()
+        pattern = (upper.indptr.tobytes(), upper.indices.tobytes())
+        norm_k = float(abs(K).sum(axis=1).max())
         try:
-            import qdldl
-        except ImportError:
-            qdldl = None
-        if qdldl is not None:
-            a = K.shape[0] - n_positions
-            reg = sp.diags(np.concatenate([np.zeros(n_positions), np.full(a, -1e-10 * length2_per_weight)]))
-            upper = sp.triu(K + reg, format="csc")
-            pattern = (upper.indptr.tobytes(), upper.indices.tobytes())
-            norm_k = float(abs(K).sum(axis=1).max())
-            try:
-                if self._qdldl is not None and self._pattern == pattern:
-                    # the last Newton step's factor first (a chord step: no factorisation), refreshed if needed
-                    d = self._refined_solution(K, rhs, norm_k)
-                    if d is not None:
-                        return d
-                    self._qdldl.update(upper)
-                else:
-                    self._qdldl, self._pattern = qdldl.Solver(upper), pattern
+            if self._factor is not None and self._pattern == pattern:
+                # the last Newton step's factor first (a chord step: no factorisation), refreshed if needed
                 d = self._refined_solution(K, rhs, norm_k)
                 if d is not None:
                     return d
-            except (ValueError, RuntimeError):
-                self._qdldl = None
+                self._refresh(upper)
+            else:
+                self._factor, self._refresh = self._new_factor(upper)
+                self._pattern = pattern
+            d = self._refined_solution(K, rhs, norm_k)
+            if d is not None:
+                return d
+        except (ValueError, RuntimeError, NumericalBreakdown, ImportError):
+            self._factor = None
         if K.shape[0] > SADDLE_SUPERLU_MAX:
             return None                  # SuperLU takes seconds here (1.6 s at 5e4 rows); give up instead
         with warnings.catch_warnings():
@@ -517,8 +557,9 @@ class _InteriorPoint:
             mu_aff = float((s + a_p * ds) @ (w + a_d * dw)) / self.m
             sigma = (mu_aff / mu) ** 3 if mu > 0 else 0.0
             dX, ds, dw = direction(w * s - sigma * mu + ds * dw)   # corrector
-            a_p = IPM_STEP_TO_BOUNDARY * longest(s, ds)
-            a_d = IPM_STEP_TO_BOUNDARY * longest(w, dw)
+            # one step length for positions, slacks and force densities: stationarity B^T (w e) is bilinear in
+            # w and X, so only a common step reduces it by (1 - alpha) (separate lengths leave it at ~1e-6)
+            a_p = a_d = IPM_STEP_TO_BOUNDARY * min(longest(s, ds), longest(w, dw))
             if not (np.isfinite(dX).all() and np.isfinite(dw).all()):
                 break
             # infeasible start on quadratic constraints: a full step can overshoot (r_p picks up |B dX|^2 / 2), so
@@ -540,3 +581,86 @@ class _InteriorPoint:
         if best[0] <= IPM_ACCEPT:
             return best[1], best[2], best[3], "AlmostSolved"
         return None
+
+
+class _AugmentedSolver:
+    """The Newton systems of :meth:`SteadyStateProgram.refine` for large networks, by the method of multipliers.
+
+    ``J [dX; dw] = [b1; b2]`` with ``J = [[-L, -G^T], [-G, 0]]`` means ``L dX + G^T dw = -b1`` and ``G dX = -b2``.
+    With a penalty ``D`` per link (``AUGMENTED_PENALTY`` times its force density over its length squared) the
+    iteration ``(L + G^T D G) dX = -b1 - G^T (dw + D b2)``, ``dw <- dw + D (G dX + b2)`` converges to the solution,
+    the error in ``dw`` shrinking by ``(I + D G L^-1 G^T)^-1`` per step, and each step is two triangular solves
+    with one SPD factorisation of the free vertices' 3 x 3 block matrix ``L + G^T D G`` (the interior point's
+    matrix with ``D`` for ``w / s``; 3 n_free rows, :mod:`formfind.solvers`, the analysis kept while the active
+    set is). At 1e5 vertices that is about 1 s where PARDISO's symmetric indefinite factorisation of ``J``
+    (3 n_free + a rows) takes 5-7 s. The last factor is tried first for the next Newton step (a chord step).
+    """
+
+    def __init__(self):
+        self._factor = None
+        self._pattern = None
+
+    def solve(self, B, w, e, b):
+        from .errors import NumericalBreakdown
+        from .solvers import make_factorization
+
+        a, nf = B.shape
+        L = sp.kron(B.T @ sp.diags(w) @ B, sp.identity(3), format="csr")
+        G = sp.kron(B, np.ones((1, 3)), format="coo")
+        G.data *= e[G.row, G.col % 3]
+        G = G.tocsr()
+        Gt = G.T.tocsr()
+        b1, b2 = b[:3 * nf], b[3 * nf:]
+        norm_j = float(max(abs(L).sum(axis=1).max() + abs(Gt).sum(axis=1).max(), abs(G).sum(axis=1).max()))
+        scale = float(np.abs(b).max())
+
+        def iterate():
+            dX = np.zeros(3 * nf)
+            dw = np.zeros(a)
+            best = (np.inf, None)
+            for k in range(AUGMENTED_ITERATIONS):
+                res1 = -b1 - L @ dX - Gt @ dw
+                res2 = -b2 - G @ dX
+                if not (np.isfinite(res1).all() and np.isfinite(res2).all()):
+                    break
+                size = float(max(np.abs(dX).max(initial=0.0), np.abs(dw).max(initial=0.0)))
+                error = max(float(np.abs(res1).max()), float(np.abs(res2).max())) / (scale + norm_j * size)
+                if error <= AUGMENTED_TOL:
+                    return np.concatenate([dX, dw])
+                if error < 0.5 * best[0]:
+                    best = (error, np.concatenate([dX, dw]), k)
+                elif k - best[2] >= 5:
+                    break        # at the rounding floor of the penalised matrix
+                # correction of the current (dX, dw) against the residuals: the same iteration on the error
+                dX = dX + self._factor.solve((res1 + Gt @ (penalty * res2))[:, None])[:, 0]
+                dw = dw + penalty * (G @ dX + b2)
+            # an inexact Newton step: its backward error relative to the right-hand side (which falls with the
+            # Newton residual) still gives a quadratic-enough step where it is this small
+            return best[1] if best[0] <= AUGMENTED_ACCEPT else None
+
+        length2 = np.einsum("ij,ij->i", e, e)
+        typical = float(np.median(np.abs(w))) if a else 1.0
+        penalty = AUGMENTED_PENALTY * np.maximum(np.abs(w), 1e-3 * typical) / length2
+        K = (L + Gt @ sp.diags(penalty) @ G).tocsr()
+        upper = sp.triu(K, format="csr")
+        upper.sort_indices()
+        pattern = (upper.indptr.tobytes(), upper.indices.tobytes())
+        try:
+            if self._factor is not None and self._pattern == pattern:
+                d = iterate()
+                if d is not None:
+                    return d
+            else:
+                self._factor, self._pattern = make_factorization(upper), pattern
+            self._factor.factor(upper.data)
+            return iterate()
+        except NumericalBreakdown:
+            self._factor = None
+            return None
+
+
+def factor_data(factor, upper) -> np.ndarray:
+    """The values of ``upper`` (a sparse upper triangle) in the sorted CSR order of ``factor``'s pattern."""
+    csr = sp.csr_matrix(upper)
+    csr.sort_indices()
+    return csr.data

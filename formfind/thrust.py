@@ -39,7 +39,7 @@ from .mesh import PolygonMesh
 from .options import make_options
 from .perfect import PerfectOptions, flipped_faces, perfect_laplacian
 from .results import ThrustResult
-from .steady import SteadyState, SteadyStateProgram
+from .steady import CONTINUE_MAX_SOLVES, SteadyState, SteadyStateProgram
 
 __all__ = ["ThrustNetwork", "ThrustOptions", "form_find"]
 
@@ -393,7 +393,7 @@ def form_find(network: ThrustNetwork, options: ThrustOptions | None = None, call
             time_left()
             # continuation: Newton on the last exact steady state's active set, at the new scale; the program
             # only where that fails (the active set moved too far)
-            sol = program.refine(exact[-1], c, loads_free) if exact else None
+            sol = program.refine(exact[-1], c, loads_free, max_solves=CONTINUE_MAX_SOLVES) if exact else None
             if sol is not None:
                 steady_info["continued"] += 1
             else:

@@ -238,3 +238,31 @@ def test_search_gives_up_and_the_run_goes_on_as_without_the_jump(monkeypatch):
     assert info["programs"] == 6 and info["status"].startswith("not used") and info["jumped_at"] is None
     assert not r.method.endswith("+steady") and r.status == off.status
     assert np.array_equal(r.vertices, off.vertices) and np.array_equal(r.weights, off.weights)
+
+
+@pytest.mark.parametrize("path", ["augmented", "pardiso-indefinite"])
+@pytest.mark.parametrize("name,c", [("dome-tri", 0.99935), ("barrel-vault", 1.001)])
+def test_large_network_newton_paths_agree_with_the_saddle_factorisation(monkeypatch, path, name, c):
+    """From 2e4 rows the refinement's Newton systems go through augmented-Lagrangian iterations on the SPD
+    block matrix, and where those stop short (or below that size) through the saddle-point factorisation, which
+    is PARDISO's symmetric indefinite one from 1.5e5 rows: forced here on a small network, each gives the qdldl
+    saddle path's exact steady state."""
+    import formfind.steady as steady
+    from formfind.solvers import available_backends
+
+    if path == "pardiso-indefinite" and "pardiso" not in available_backends():
+        pytest.skip("pypardiso not installed")
+    net = ThrustNetwork.from_structure(load_structure(name, size=300))
+    prog, active, free = _program(net)
+    F = net.vertex_loads()[free]
+    rough = prog.solve(c, F)
+    reference = prog.refine(rough, c, F)
+    if path == "augmented":
+        monkeypatch.setattr(steady, "SADDLE_AUGMENTED_MIN", 0)
+    else:
+        monkeypatch.setattr(steady, "SADDLE_PARDISO_MIN", 0)
+    other = prog.refine(rough, c, F)
+    assert reference is not None and other is not None
+    assert np.array_equal(other.slack, reference.slack)
+    assert np.abs(other.x - reference.x).max() <= 1e-12 * net.mesh.bbox_diagonal
+    assert np.abs(other.w - reference.w).max() <= 1e-9 * reference.w.max()
