@@ -251,6 +251,7 @@ class SteadyStateProgram:
         x = state.x.copy()
         w_all = np.where(active, state.w, 0.0)
         solves = 0
+        moved_before = np.inf        # links that changed sides in the last round
         for _ in range(REFINE_ROUNDS):
             A = np.flatnonzero(active)
             B = self.incidence_free[A]                      # (a, n_free)
@@ -295,10 +296,16 @@ class SteadyStateProgram:
             w_max = float(w_all.max()) if w_all.size else 0.0
             stretched = ~active & (np.einsum("ij,ij->i", e_all, e_all) > target * (1.0 + 2.0 * REFINE_DEGENERATE))
             negative = active & (w_all < -REFINE_DEGENERATE * w_max)
-            if not (stretched.any() or negative.any()):
+            moved = int(stretched.sum() + negative.sum())
+            if not moved:
                 slack = ~active | (w_all <= 0)
                 return SteadyState(x=x, w=np.maximum(w_all, 0.0), slack=slack, status=state.status.split("+")[0] + "+refined",
                                    iterations=state.iterations, time_s=state.time_s)
+            if moved > 0.5 * moved_before:
+                # the active set is not settling: each round stretches as many slack links as the last (the
+                # 1e4-vertex barrel vault: 132 a round, gaps of 1e-6, ten rounds for nothing); give up
+                return None
+            moved_before = moved
             active = (active & ~negative) | stretched
             w_all = np.maximum(w_all, 0.0)
         return None
@@ -423,7 +430,7 @@ IPM_ACCEPT = 1e-6       # ... the best iterate is still returned up to this wher
 IPM_WARM_MARGIN = 1e-3  # a warm start's smallest slack (of l^2) and force density (of the largest)
 IPM_BACKTRACKS = 8      # halvings of a step that would increase the residuals ...
 IPM_GROWTH = 4.0        # ... by more than this factor
-IPM_PATIENCE = 10       # iterations without a new best before giving up
+IPM_PATIENCE = 25       # iterations without a new best before giving up
 IPM_STEP_TO_BOUNDARY = 0.99
 
 

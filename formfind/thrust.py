@@ -94,8 +94,9 @@ class ThrustNetwork:
 STEADY_MODES = ("auto", "start", "off")
 STEADY_AFTER = 100      # "auto": iterations of the update without convergence before the steady-state jump,
 STEADY_VANISHING_AFTER = 20   # ... or from this iteration on as soon as an edge is vanishing (accel.VANISHING_SHARE)
-STEADY_SOLVES = 12      # cone programs at most in the search for the steady state's thrust scale
-STEADY_MAX_FAILURES = 3    # ... and gives up after this many programs not (fully) solved
+STEADY_SOLVES = 20      # scales tried at most in the search for the steady state's own thrust scale (the vault with
+                        # openings at 1e4 vertices: 17, its t(c) - c kinks where links change sides)
+STEADY_MAX_FAILURES = 3    # ... and gives up after this many scales whose program was not solved
 STEADY_ACCEPT = 1e-6       # ... and the jump is made only if it came this close
 STEADY_SCALE_TOL = 1e-9    # ... which ends when the thrust scale the fit asks for is this close (relative)
 
@@ -399,7 +400,7 @@ def form_find(network: ThrustNetwork, options: ThrustOptions | None = None, call
             else:
                 # warm-started from the nearest equilibrium at hand, and cold (from the input) where that fails
                 sol = None
-                for start in (exact[-1] if exact else iterate, None):
+                for start in (solved[-1] if solved else iterate, None):
                     sol = program.solve(c, loads_free, time_limit=time_left(), backend=opts.backend, start=start)
                     steady_info["programs"] += 1
                     if sol is not None:
@@ -417,6 +418,7 @@ def form_find(network: ThrustNetwork, options: ThrustOptions | None = None, call
                 if refined is not None:
                     steady_info["refined"] += 1
                     sol = refined
+            solved.append(sol)
             if sol.status.endswith("refined"):
                 exact.append(sol)
             w = c * sol.w
@@ -436,6 +438,7 @@ def form_find(network: ThrustNetwork, options: ThrustOptions | None = None, call
         iterate = SteadyState(x=ev.x, w=ev.w, slack=np.zeros(len(ev.w), dtype=bool), status="iterate",
                               iterations=0, time_s=0.0)
         exact = []                    # steady states made exact by Newton's method, last one last
+        solved = []                   # every steady state found (exact or not): the next program's warm start
         failed = [0]                  # programs not (fully) solved
         steady_info.update(programs=0, interior_point_iterations=0, refined=0, continued=0)
         # start from the current iterate's scale; before the first step that is the arbitrary scale of w = 1,
