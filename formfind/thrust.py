@@ -92,7 +92,7 @@ class ThrustNetwork:
 
 
 STEADY_MODES = ("auto", "start", "off")
-STEADY_AFTER = 100      # "auto": iterations of the update without convergence before the steady-state jump,
+STEADY_AFTER = 30      # "auto": iterations of the update without convergence before the steady-state jump,
 STEADY_VANISHING_AFTER = 20   # ... or from this iteration on as soon as an edge is vanishing (accel.VANISHING_SHARE)
 STEADY_SOLVES = 20      # scales tried at most in the search for the steady state's own thrust scale (the vault with
                         # openings at 1e4 vertices: 17, its t(c) - c kinks where links change sides)
