@@ -337,9 +337,11 @@ class _SaddleSolver:
     any symmetric ordering (qdldl, symbolic analysis kept across the Newton steps; a step first tries the last
     step's factor, refactorising only if refinement with it does not converge), and iterative refinement
     against the unregularised matrix removes what the regularisation changed (``delta`` = 1e-10 of the typical
-    ``|e|^2 / w``). Where refinement does not reach ``SADDLE_TOL`` SuperLU solves ``J`` directly, up to
-    ``SADDLE_SUPERLU_MAX`` rows (it is 5x slower at 1e4 vertices). Returns None for a singular system (a
-    mechanism of the active links) or where neither succeeds.
+    ``|e|^2 / w``). From ``SADDLE_PARDISO_MIN`` rows PARDISO's symmetric indefinite factorisation (pivoting,
+    supernodal, multithreaded) replaces qdldl where installed. Where refinement does not reach ``SADDLE_TOL``
+    SuperLU solves ``J`` directly, up to ``SADDLE_SUPERLU_MAX`` rows (it is 5x slower at 1e4 vertices). Returns
+    None for a singular system (a mechanism of the active links) or where neither succeeds. Large networks go
+    through :class:`_AugmentedSolver` first.
     """
 
     def __init__(self):
@@ -449,8 +451,9 @@ class _InteriorPoint:
     a 3 x 3 block Laplacian of the free vertices: SPD while ``w, s > 0``, with the sparsity of the edge graph,
     3 n_free rows (Clarabel's KKT system of the same program has 3 n_free + 4 m). The pattern, and with it the
     backend's symbolic analysis, is fixed, so every iteration is one numeric factorisation and two solves
-    (predictor and corrector). The start may be infeasible (``r_p != 0``): steps that would blow the residuals up
-    by more than ``IPM_GROWTH`` are halved. Near the optimum the matrix's condition grows like ``1 / mu`` and the
+    (predictor and corrector). Positions, slacks and force densities take one step length (stationarity is
+    bilinear in ``w`` and ``X``: separate primal and dual lengths stall it at ~1e-6). The start may be
+    infeasible (``r_p != 0``): steps that would blow the residuals up by more than ``IPM_GROWTH`` are halved. Near the optimum the matrix's condition grows like ``1 / mu`` and the
     factorisation eventually fails or stops gaining; the best iterate is then returned as ``AlmostSolved`` if it
     is within ``IPM_ACCEPT`` (the Newton refinement finishes it), otherwise None: an infeasible scale (links too
     short to span the supports) ends that way after ``IPM_PATIENCE`` iterations without progress.

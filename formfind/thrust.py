@@ -117,7 +117,7 @@ class ThrustOptions:
     backend : factorisation backend.
     ridge : relative weight of the ridge term of the fixed-plan QP.
     steady : "auto" (default): a run of the update that has not converged after ``STEADY_AFTER`` iterations
-        jumps once to the steady state solved as a convex cone program (:mod:`formfind.steady`) and goes on
+        jumps once to the steady state solved as a convex program (:mod:`formfind.steady`) and goes on
         from there; "start": jump before the first step; "off": never. Solved by formfind's own interior
         point (warm-started from the iterate); ignored with ``accel="none"`` (the plain update stays plain).
     """
@@ -363,7 +363,7 @@ def form_find(network: ThrustNetwork, options: ThrustOptions | None = None, call
     steady_info: dict = {}
 
     def steady_jump(ev):
-        """Log-weights (m_active,) of the steady state, or None where the cone program cannot give it.
+        """Log-weights (m_active,) of the steady state, or None where the program cannot give it.
 
         The program of :mod:`formfind.steady` is solved at thrust scale ``c`` (at the fixed point every edge
         that carries force has ``|e| = c |ê|``); its force densities, evaluated like any iterate, ask for the
@@ -451,11 +451,11 @@ def form_find(network: ThrustNetwork, options: ThrustOptions | None = None, call
         except _SearchAbandoned:
             # near the smallest scale at which the links span the supports the program is nearly infeasible and
             # the interior point does not finish (vault with openings at 1e4 vertices: 12 programs, 268 s)
-            steady_info["status"] = (f"not used: {failed[0]} cone programs were not solved (nearly infeasible "
+            steady_info["status"] = (f"not used: the programs of {failed[0]} scales were not solved (nearly infeasible "
                                      f"near the scale searched)")
         steady_info["time_s"] = time.perf_counter() - t_begin
         if not found:
-            steady_info.setdefault("status", "failed: the cone program was not solved")
+            steady_info.setdefault("status", "failed: the program was not solved")
             return None
         c, (u, gap, n_slack) = min(found.items(), key=lambda item: abs(item[1][1]))
         steady_info.update(thrust_scale=c, scale_mismatch=abs(gap) / c, slack_edges=n_slack)
@@ -499,7 +499,7 @@ def form_find(network: ThrustNetwork, options: ThrustOptions | None = None, call
     if outcome.status == "stalled":
         message += _edge_list_note(mesh.edges, metrics.vanishing_edge_mask(w, system.active))
     if outcome.rescued_at is not None:
-        message += (f" (jumped to the steady state of the cone program at iteration {outcome.rescued_at}:"
+        message += (f" (jumped to the steady state of the convex program at iteration {outcome.rescued_at}:"
                     f" {steady_info['programs']} programs, {steady_info['time_s']:.3g} s)")
     if steady_info:
         steady_info["jumped_at"] = outcome.rescued_at
@@ -523,7 +523,7 @@ def form_find(network: ThrustNetwork, options: ThrustOptions | None = None, call
 
 
 class _SearchAbandoned(Exception):
-    """The steady state's scale search gave up (too many cone programs not solved)."""
+    """The steady state's scale search gave up (too many programs not solved)."""
 
 
 def _find_scale(gap_at, c0: float, max_evaluations: int, rtol: float) -> float | None:

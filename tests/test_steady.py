@@ -1,4 +1,4 @@
-"""The steady state of the update as a convex cone program (formfind.steady) and the jump to it (steady=...).
+"""The steady state of the update as a convex program (formfind.steady) and the jump to it (steady=...).
 
 Checked against closed forms (a two-link arch), against the update's own fixed point reached without the
 jump (the KKT identity the module rests on), and for what the jump must not change: every returned iterate is an

@@ -201,7 +201,7 @@ def test_near_mechanism_dome_ends_stalled_with_exact_state():
     tension). The compression-only state drops the lower hoop edges and what is left is a near-mechanism: Anderson
     stagnates and the plain update is far too slow, so the run ends early with status "stalled", not converged,
     naming the vanishing edges, and returns the last exact state. (The default run jumps to the steady state of
-    the cone program and converges; this is the update without that jump.)"""
+    the convex program and converges; this is the update without that jump.)"""
     net = ThrustNetwork.from_structure(load_structure("dome-tri", size=150))
     # the trajectory on a near-mechanism depends on rounding; SuperLU pins one on which the stall shows in time
     r = form_find(net, max_iters=3000, backend="splu", steady="off")
