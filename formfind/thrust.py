@@ -99,6 +99,7 @@ STEADY_SOLVES = 20      # scales tried at most in the search for the steady stat
 STEADY_MAX_FAILURES = 3    # ... and gives up after this many scales whose program was not solved
 STEADY_ACCEPT = 1e-6       # ... and the jump is made only if it came this close
 STEADY_SCALE_TOL = 1e-9    # ... which ends when the thrust scale the fit asks for is this close (relative)
+STEADY_REFINE_NEAR = 1e-4  # ... refining a program's solution only where its gap is within this (relative)
 
 
 @dataclass(frozen=True)
@@ -391,48 +392,59 @@ def form_find(network: ThrustNetwork, options: ThrustOptions | None = None, call
                     raise TimeoutError
                 return limit
 
+            def gap_of(sol):
+                """(log-weights, t(c) - c, floored edges) of a steady state, or None where it breaks down."""
+                w = c * sol.w
+                w_max = float(w.max())
+                keep = ~sol.slack & (w > opts.weight_floor * w_max)
+                u = np.full(len(w), np.log(w_max) + log_floor)
+                u[keep] = np.log(w[keep])
+                try:
+                    evaluate(u)
+                except NumericalBreakdown:
+                    return None
+                return u, float(state["t"]) - c, int((~keep).sum())
+
             time_left()
             # continuation: Newton on the last exact steady state's active set, at the new scale; the program
             # only where that fails (the active set moved too far)
             sol = program.refine(exact[-1], c, loads_free, max_solves=CONTINUE_MAX_SOLVES) if exact else None
             if sol is not None:
                 steady_info["continued"] += 1
+                result = gap_of(sol)
             else:
                 # warm-started from the nearest equilibrium at hand, and cold (from the input) where that fails
-                sol = None
                 for start in (solved[-1] if solved else iterate, None):
                     sol = program.solve(c, loads_free, time_limit=time_left(), backend=opts.backend, start=start)
                     steady_info["programs"] += 1
                     if sol is not None:
                         break
-                refined = None
-                if sol is not None:
-                    steady_info["interior_point_iterations"] += sol.iterations
-                    refined = program.refine(sol, c, loads_free)
-                if refined is None and (sol is None or sol.status != "Solved"):
+                if sol is None:
                     failed[0] += 1
                     if failed[0] >= STEADY_MAX_FAILURES:
                         raise _SearchAbandoned
-                if sol is None:
                     return None
-                if refined is not None:
-                    steady_info["refined"] += 1
-                    sol = refined
+                steady_info["interior_point_iterations"] += sol.iterations
+                result = gap_of(sol)
+                # far from the steady scale the interior point's gap (its state is 1e-9 from the optimum) steers
+                # the search as well as an exact one would: refine only near the root, or an inexact solution
+                if result is not None and (sol.status != "Solved" or abs(result[1]) <= STEADY_REFINE_NEAR * c):
+                    refined = program.refine(sol, c, loads_free)
+                    if refined is not None:
+                        steady_info["refined"] += 1
+                        sol = refined
+                        result = gap_of(sol)
+                    elif sol.status != "Solved":
+                        failed[0] += 1
+                        if failed[0] >= STEADY_MAX_FAILURES:
+                            raise _SearchAbandoned
             solved.append(sol)
             if sol.status.endswith("refined"):
                 exact.append(sol)
-            w = c * sol.w
-            w_max = float(w.max())
-            keep = ~sol.slack & (w > opts.weight_floor * w_max)
-            u = np.full(len(w), np.log(w_max) + log_floor)
-            u[keep] = np.log(w[keep])
-            try:
-                evaluate(u)
-            except NumericalBreakdown:
+            if result is None:
                 return None
-            gap = float(state["t"]) - c
-            found[c] = (u, gap, int((~keep).sum()))
-            return gap
+            found[c] = result
+            return result[1]
 
         # the iterate jumped from: an exact equilibrium near the steady state, the interior point's warm start
         iterate = SteadyState(x=ev.x, w=ev.w, slack=np.zeros(len(ev.w), dtype=bool), status="iterate",
