@@ -428,7 +428,10 @@ def form_find(network: ThrustNetwork, options: ThrustOptions | None = None, call
                 result = gap_of(sol)
                 # far from the steady scale the interior point's gap (its state is 1e-9 from the optimum) steers
                 # the search as well as an exact one would: refine only near the root, or an inexact solution
-                if result is not None and (sol.status != "Solved" or abs(result[1]) <= STEADY_REFINE_NEAR * c):
+                # (once a refinement of a solved program has not settled, the next scales' will not either:
+                # dome-tri at 1e5 vertices spent 22 s on each, the jump then uses the interior point's state)
+                near = abs(result[1]) <= STEADY_REFINE_NEAR * c if result is not None else False
+                if result is not None and (sol.status != "Solved" or (near and not unsettled)):
                     refined = program.refine(sol, c, loads_free)
                     if refined is not None:
                         steady_info["refined"] += 1
@@ -438,6 +441,8 @@ def form_find(network: ThrustNetwork, options: ThrustOptions | None = None, call
                         failed[0] += 1
                         if failed[0] >= STEADY_MAX_FAILURES:
                             raise _SearchAbandoned
+                    else:
+                        unsettled.append(c)
             solved.append(sol)
             if sol.status.endswith("refined"):
                 exact.append(sol)
@@ -452,6 +457,7 @@ def form_find(network: ThrustNetwork, options: ThrustOptions | None = None, call
         exact = []                    # steady states made exact by Newton's method, last one last
         solved = []                   # every steady state found (exact or not): the next program's warm start
         failed = [0]                  # programs not (fully) solved
+        unsettled = []                # scales whose solved program's refinement did not settle
         steady_info.update(programs=0, interior_point_iterations=0, refined=0, continued=0)
         # start from the current iterate's scale; before the first step that is the arbitrary scale of w = 1,
         # and the input's own lengths (c = 1, always feasible: the input spans its supports) are nearer
