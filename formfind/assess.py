@@ -59,7 +59,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 from scipy.optimize import linprog
 
-from .errors import LoadError, MeshError, NumericalBreakdown, OptionError, SupportError
+from .errors import LoadError, NumericalBreakdown, OptionError, SupportError
 from .mesh import PolygonMesh
 from .metrics import active_edge_mask, residual_max_rel
 
@@ -1198,7 +1198,6 @@ def plot_section(path, vault: Vault, state: AssessState, title: str = "") -> str
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from .io import atomic_write_text  # noqa: F401  (atomic folder writes are the caller's)
     x = state.vertices
     beta = state.beta if np.isfinite(state.beta) else 1.0
     zl, zu, _ = vault.bounds(beta)

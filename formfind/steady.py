@@ -42,8 +42,8 @@ from .errors import OptionError
 
 __all__ = ["SteadyState", "SteadyStateProgram", "clarabel_available"]
 
-SOLVED = ("Solved", "AlmostSolved")
-QDLDL_MAX_CONES = 20000
+CLARABEL_SOLVED = ("Solved", "AlmostSolved")
+QDLDL_MAX_CONES = 20000   # Clarabel: its qdldl KKT solver up to this many cones, faer above
 REFINE_ROUNDS = 10    # active-set corrections of the Newton refinement
 REFINE_STEPS = 12     # Newton steps per round
 REFINE_MAX_SOLVES = 30   # Newton systems at most per refinement (all rounds)
@@ -65,8 +65,8 @@ AUGMENTED_TOL = 1e-13          # backward error of a step: done
 AUGMENTED_ACCEPT = 1e-10       # ... accepted where the iteration stops gaining (the penalty's conditioning)
 SADDLE_PARDISO_MIN = 150000  # rows from which PARDISO (symmetric indefinite) factorises instead of qdldl
                             # (5e4 rows, 1e4 vertices: 0.66 vs 0.53 s a refinement; 5e5 rows: 8.6 s vs over 60 s)
-INTERIOR_POINT_MAX_ITER = 50
-INTERIOR_POINT_TOL = 1e-10   # gap and feasibility; the multipliers (force densities) come out to ~1e-6
+CLARABEL_MAX_ITER = 50
+CLARABEL_TOL = 1e-10   # gap and feasibility; the multipliers (force densities) come out to ~1e-6
 
 
 def clarabel_available() -> bool:
@@ -118,8 +118,6 @@ class SteadyStateProgram:
         x_hat = np.asarray(x_hat, dtype=np.float64)
         edges = np.asarray(edges, dtype=np.int64)
         n = len(x_hat)
-        m = len(edges)
-        nf = len(free_index)
         self.x_hat, self.edges, self.free_index = x_hat, edges, np.asarray(free_index, dtype=np.int64)
         self.length_hat = np.asarray(length_hat, dtype=np.float64)
         span = float(np.linalg.norm(np.ptp(x_hat, axis=0))) if n else 1.0
@@ -208,8 +206,8 @@ class SteadyStateProgram:
         settings.verbose = False
         # a solved program takes 10-25 iterations; near the smallest feasible scale (a thin feasible set) the
         # solver can run to hundreds, 90 s at 1e4 vertices, for no use: stop early and report no solution
-        settings.max_iter = INTERIOR_POINT_MAX_ITER
-        settings.tol_gap_abs = settings.tol_gap_rel = settings.tol_feas = INTERIOR_POINT_TOL
+        settings.max_iter = CLARABEL_MAX_ITER
+        settings.tol_gap_abs = settings.tol_gap_rel = settings.tol_feas = CLARABEL_TOL
         # Clarabel's simplicial LDL (qdldl) beats its supernodal one (faer) on small programs, and loses from
         # about 2e4 cones up (pavilion vault, 1860 cones: 0.19 s vs 0.60 s; 3e4 cones: 13.0 s vs 7.9 s)
         settings.direct_solve_method = "qdldl" if len(self.edges) <= QDLDL_MAX_CONES else "faer"
@@ -218,7 +216,7 @@ class SteadyStateProgram:
         cones = [clarabel.SecondOrderConeT(4)] * len(self.edges)
         solution = clarabel.DefaultSolver(P, q, A, b.ravel(), cones, settings).solve()
         status = str(solution.status).split(".")[-1]
-        if status not in SOLVED:
+        if status not in CLARABEL_SOLVED:
             return None
         X = np.asarray(solution.x).reshape(nf, 3)
         z = np.asarray(solution.z).reshape(-1, 4)
@@ -372,10 +370,10 @@ class _SaddleSolver:
             try:
                 factor = make_indefinite_factorization(upper.tocsr())
                 if factor is not None:
-                    factor.factor(factor_data(factor, upper))
+                    factor.factor(_csr_data(upper))
 
                     def refresh(new_upper):
-                        factor.factor(factor_data(factor, new_upper))
+                        factor.factor(_csr_data(new_upper))
 
                     return factor, refresh
             except NumericalBreakdown:
@@ -669,8 +667,9 @@ class _AugmentedSolver:
             return None
 
 
-def factor_data(factor, upper) -> np.ndarray:
-    """The values of ``upper`` (a sparse upper triangle) in the sorted CSR order of ``factor``'s pattern."""
+def _csr_data(upper) -> np.ndarray:
+    """The values of ``upper`` (a sparse upper triangle) in sorted CSR order, the order of a
+    :class:`formfind.solvers.Factorization` built on its pattern."""
     csr = sp.csr_matrix(upper)
     csr.sort_indices()
     return csr.data

@@ -93,7 +93,7 @@ import traceback
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
-from typing import Any, Callable
+from typing import Callable
 
 import numpy as np
 
@@ -1184,7 +1184,6 @@ def run_sweep(spec, outdir, client=None, workers: int | None = None, scheduler: 
         "spec": spec.raw, "variants": [{"index": v.index, "key": v.key, "label": v.label,
                                         "params": {k: _cell(x) for k, x in v.params.items()}} for v in variants]},
         indent=1, default=_json_default) + "\n")
-    by_key = {v.key: v for v in variants}
     n_run = 0
     interrupted = False
     columns = _columns(spec)

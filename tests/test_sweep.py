@@ -17,7 +17,7 @@ import pytest
 
 from formfind import sweep
 from formfind.errors import OptionError, SpecError
-from formfind.structures import CATALOGUE_PACKAGE, read_spec
+from formfind.structures import CATALOGUE_PACKAGE
 from formfind.sweep import expand_variants, read_sweep_spec, run_sweep, toml_dumps
 
 # 12 variants: 4 that solve (cross vault on its corners, two thicknesses, two sizes), 4 with a negative thickness

@@ -10,7 +10,6 @@ import pytest
 from formfind import PolygonMesh
 from formfind.errors import LoadError, OptionError, SupportError
 from formfind.loads import LoadCase
-from formfind.metrics import residual_max_rel
 from formfind.structures import list_structures, load_structure
 from formfind.thrust import ThrustNetwork, form_find
 
