@@ -99,6 +99,9 @@ STEADY_SOLVES = 20      # scales tried at most in the search for the steady stat
 STEADY_MAX_FAILURES = 3    # ... and gives up after this many scales whose program was not solved
 STEADY_ACCEPT = 1e-6       # ... and the jump is made only if it came this close
 STEADY_SCALE_TOL = 1e-9    # ... which ends when the thrust scale the fit asks for is this close (relative)
+FIRST_SCALE_STEP = 0.1     # ... whose first step is this fraction of the gap (slopes of t(c) - c: -2.3 on dome-tri,
+                           # -20 on the vault with openings; 0.5 helped dome-tri at 1e4, 5.7 -> 4.2 s, and cost
+                           # the cross vault, the fan vault and the perturbed cross vault 1.3-3.2 s more each)
 STEADY_REFINE_NEAR = 1e-4  # ... refining a program's solution only where its gap is within this (relative)
 
 
@@ -593,7 +596,7 @@ def _find_scale(gap_at, c0: float, max_evaluations: int, rtol: float) -> float |
             limit = 4.0 * abs(c - previous[0])
             nxt = c + float(np.clip(nxt - c, -limit, limit))
         else:
-            nxt = c + 0.1 * gap
+            nxt = c + FIRST_SCALE_STEP * gap
         previous = (c, gap)
         c = nxt
     return None
