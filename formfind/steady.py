@@ -162,11 +162,9 @@ class SteadyStateProgram:
         if solver == "clarabel":
             out = self._solve_clarabel(c, loads_free, f_max, time_limit)
         else:
-            if self._interior is None:
-                self._interior = _InteriorPoint(self.incidence_free, self._held_offsets / self.unit, backend)
             base = self.x_hat if start is None else start.x
             w0 = None if start is None else start.w * self.unit / f_max
-            out = self._interior.solve(base[self.free_index] / self.unit, c * self.length_hat / self.unit,
+            out = self._interior_point(backend).solve(base[self.free_index] / self.unit, c * self.length_hat / self.unit,
                                        loads_free / f_max, time_limit, w0)
         elapsed = time.perf_counter() - t0
         if out is None:
@@ -184,6 +182,13 @@ class SteadyStateProgram:
         share = w / w.max() if w.size and w.max() > 0 else np.zeros_like(w)
         slack = gap > share      # complementarity: a slack link's gap exceeds its multiplier's share
         return SteadyState(x=x, w=w, slack=slack, status=status, iterations=iterations, time_s=elapsed)
+
+    def _interior_point(self, backend: str = "auto") -> "_InteriorPoint":
+        """formfind's interior point for this program, built once (its block matrix's pattern is analysed once and
+        serves the refinement's augmented-Lagrangian steps too); ``backend`` applies when it is first built."""
+        if self._interior is None:
+            self._interior = _InteriorPoint(self.incidence_free, self._held_offsets / self.unit, backend)
+        return self._interior
 
     def _solve_clarabel(self, c, loads_free, f_max, time_limit):
         """The program as a second-order cone program for Clarabel: (X, w scaled, iterations, status) or None."""
@@ -254,7 +259,7 @@ class SteadyStateProgram:
             A = np.flatnonzero(active)
             B = self.incidence_free[A]                      # (a, n_free)
             w = w_all[A]
-            solver = _AugmentedSolver() if 3 * nf + len(A) >= SADDLE_AUGMENTED_MIN else None
+            solver = _AugmentedSolver(self._interior_point()) if 3 * nf + len(A) >= SADDLE_AUGMENTED_MIN else None
             fallback = None
             converged, previous = False, np.inf
             for _ in range(REFINE_STEPS):
@@ -274,11 +279,14 @@ class SteadyStateProgram:
                 if solves > max_solves:   # a budget: the active set is not settling, leave it to the caller
                     return None
                 rhs = np.concatenate([-r1.ravel(), r2])
-                delta = solver.solve(B, w, e, rhs) if isinstance(solver, _AugmentedSolver) else None
+                L, G = self._newton_blocks(B, w, e)
+                delta = None
+                if solver is not None:
+                    delta = solver.solve(L, G, A, w, x[E[:, 1]] - x[E[:, 0]], rhs)
                 if delta is None:     # small systems, or the augmented iteration did not converge
-                    if not isinstance(fallback, _SaddleSolver):
+                    if fallback is None:
                         fallback = _SaddleSolver()
-                    delta = fallback.solve(self._newton_matrix(B, w, e), rhs, 3 * nf,
+                    delta = fallback.solve(sp.bmat([[-L, -G.T], [-G, None]], format="csc"), rhs, 3 * nf,
                                            float(np.median(target[A])) / max(float(w.max()), 1e-300))
                 if delta is None:
                     return None
@@ -317,14 +325,14 @@ class SteadyStateProgram:
         return out
 
     @staticmethod
-    def _newton_matrix(B, w, e):
-        """Symmetric Newton matrix ``[[-L_w (x) I3, -G^T], [-G, 0]]`` of the active-set system (see
-        :meth:`refine`): ``L_w = B^T W B`` the weighted Laplacian of the free vertices and ``G[k, 3 v + d] =
-        B[k, v] e_k[d]`` the lengths' derivative, from the links' incidence ``B`` (a, n_free) on them."""
+    def _newton_blocks(B, w, e):
+        """Blocks ``(L, G)`` of the active-set Newton matrix ``[[-L, -G^T], [-G, 0]]`` (see :meth:`refine`):
+        ``L = L_w (x) I3`` with ``L_w = B^T W B`` the weighted Laplacian of the free vertices and ``G[k, 3 v + d] =
+        B[k, v] e_k[d]`` the lengths' derivative, from the links' incidence ``B`` (a, n_free) on them; CSR."""
         L3 = sp.kron((B.T @ sp.diags(w) @ B), sp.identity(3), format="csr")
         G = sp.kron(B, np.ones((1, 3)), format="coo")
         G.data *= e[G.row, G.col % 3]
-        return sp.bmat([[-L3, -G.T], [-G, None]], format="csc")
+        return L3, G.tocsr()
 
 
 class _SaddleSolver:
@@ -491,12 +499,20 @@ class _InteriorPoint:
         np.cumsum(np.bincount(keys // size, minlength=size), out=indptr[1:])
         self._indptr, self._indices = indptr, (keys % size).astype(np.int64)
         self._nnz = len(keys)
-        self._factor = None
+        self.factor = None       # the backend's factorisation of the last matrix :meth:`factorise` was given
 
-    def _matrix_data(self, w, s, e):
-        A = (w / s)[:, None, None] * (e[:, :, None] * e[:, None, :])
+    def factorise(self, w, stiffness, e):
+        """Factorise ``sum_k B_k^T (w_k I3 + stiffness_k e_k e_k^T) B_k`` over all links (``w``, ``stiffness``
+        (m,), ``e`` (m, 3); zeros drop a link) on the fixed pattern, the backend's analysis done on first use.
+        The interior point's matrix has ``stiffness = w / s``; then :attr:`factor` solves with it."""
+        from .solvers import make_factorization
+
+        if self.factor is None:
+            pattern = sp.csr_matrix((np.ones(self._nnz), self._indices, self._indptr), shape=(3 * self.nf,) * 2)
+            self.factor = make_factorization(pattern, self.backend)
+        A = stiffness[:, None, None] * (e[:, :, None] * e[:, None, :])
         A[:, [0, 1, 2], [0, 1, 2]] += w[:, None]
-        return np.bincount(self._slot, weights=self._sign * A.ravel()[self._flat], minlength=self._nnz)
+        self.factor.factor(np.bincount(self._slot, weights=self._sign * A.ravel()[self._flat], minlength=self._nnz))
 
     def solve(self, X0, lengths, phi, time_limit=None, w0=None):
         """(X, w, iterations, status) at ``lengths`` (m,) under ``phi`` (n_free,), or None.
@@ -504,12 +520,8 @@ class _InteriorPoint:
         ``X0`` (n_free, 3) starts the positions; ``w0`` (m,) the force densities (scaled), else a uniform guess.
         """
         from .errors import NumericalBreakdown
-        from .solvers import make_factorization
 
         t_begin = time.perf_counter()
-        if self._factor is None:
-            pattern = sp.csr_matrix((np.ones(self._nnz), self._indices, self._indptr), shape=(3 * self.nf,) * 2)
-            self._factor = make_factorization(pattern, self.backend)
         B, Bt, h = self.B, self.Bt, self.h
         q = np.zeros((self.nf, 3))
         q[:, 2] = -phi
@@ -544,13 +556,13 @@ class _InteriorPoint:
             elif (best[0] <= IPM_ACCEPT and error > 1e3 * best[0]) or iteration - best[3] >= IPM_PATIENCE:
                 break       # lost to rounding (the reduced matrix's condition grows like 1 / mu)
             try:
-                self._factor.factor(self._matrix_data(w, s, e))
+                self.factorise(w, w / s, e)
             except NumericalBreakdown:
                 break       # not numerically positive definite any more: as ill-conditioned as it gets
 
             def direction(r_c):
                 rhs = -r_d - Bt @ (e * ((w * r_p - r_c) / s)[:, None])
-                dX = self._factor.solve(rhs.reshape(-1, 1)).reshape(self.nf, 3)
+                dX = self.factor.solve(rhs.reshape(-1, 1)).reshape(self.nf, 3)
                 g = np.einsum("ij,ij->i", e, B @ dX)
                 ds = -r_p - g
                 dw = (-r_c + w * r_p + w * g) / s
@@ -598,29 +610,32 @@ class _AugmentedSolver:
     With a penalty ``D`` per link (``AUGMENTED_PENALTY`` times its force density over its length squared) the
     iteration ``(L + G^T D G) dX = -b1 - G^T (dw + D b2)``, ``dw <- dw + D (G dX + b2)`` converges to the solution,
     the error in ``dw`` shrinking by ``(I + D G L^-1 G^T)^-1`` per step, and each step is two triangular solves
-    with one SPD factorisation of the free vertices' 3 x 3 block matrix ``L + G^T D G`` (the interior point's
-    matrix with ``D`` for ``w / s``; 3 n_free rows, :mod:`formfind.solvers`, the analysis kept while the active
-    set is). At 1e5 vertices that is about 1 s where PARDISO's symmetric indefinite factorisation of ``J``
+    with one SPD factorisation of the free vertices' 3 x 3 block matrix ``L + G^T D G``: the interior point's
+    matrix with ``D`` for ``w / s`` and the slack links at zero, so it is factorised by the interior point's own
+    :meth:`_InteriorPoint.factorise` on its pattern (3 n_free rows, analysed once per program, whatever the
+    active set). At 1e5 vertices that is about 1 s where PARDISO's symmetric indefinite factorisation of ``J``
     (3 n_free + a rows) takes 5-7 s. The last factor is tried first for the next Newton step (a chord step).
     """
 
-    def __init__(self):
-        self._factor = None
-        self._pattern = None
+    def __init__(self, interior: "_InteriorPoint"):
+        self._interior = interior
+        self._factored = False    # whether the interior point's factor holds this solver's last matrix
 
-    def solve(self, B, w, e, b):
+    def solve(self, L, G, active, w, e_all, b):
+        """``[dX; dw]`` of the Newton system with blocks ``L``, ``G`` (:meth:`SteadyStateProgram._newton_blocks`)
+        on the links ``active`` (a,) with force densities ``w`` (a,), from the vectors ``e_all`` (m, 3) of every
+        link, or None where the iteration does not converge."""
         from .errors import NumericalBreakdown
-        from .solvers import make_factorization
 
-        a, nf = B.shape
-        L = sp.kron(B.T @ sp.diags(w) @ B, sp.identity(3), format="csr")
-        G = sp.kron(B, np.ones((1, 3)), format="coo")
-        G.data *= e[G.row, G.col % 3]
-        G = G.tocsr()
+        nf = L.shape[0] // 3
+        a = len(active)
         Gt = G.T.tocsr()
         b1, b2 = b[:3 * nf], b[3 * nf:]
         norm_j = float(max(abs(L).sum(axis=1).max() + abs(Gt).sum(axis=1).max(), abs(G).sum(axis=1).max()))
         scale = float(np.abs(b).max())
+        e = e_all[active]
+        typical = float(np.median(np.abs(w))) if a else 1.0
+        penalty = AUGMENTED_PENALTY * np.maximum(np.abs(w), 1e-3 * typical) / np.einsum("ij,ij->i", e, e)
 
         def iterate():
             dX = np.zeros(3 * nf)
@@ -640,30 +655,26 @@ class _AugmentedSolver:
                 elif k - best[2] >= 5:
                     break        # at the rounding floor of the penalised matrix
                 # correction of the current (dX, dw) against the residuals: the same iteration on the error
-                dX = dX + self._factor.solve((res1 + Gt @ (penalty * res2))[:, None])[:, 0]
+                dX = dX + self._interior.factor.solve((res1 + Gt @ (penalty * res2))[:, None])[:, 0]
                 dw = dw + penalty * (G @ dX + b2)
             # an inexact Newton step: its backward error relative to the right-hand side (which falls with the
             # Newton residual) still gives a quadratic-enough step where it is this small
             return best[1] if best[0] <= AUGMENTED_ACCEPT else None
 
-        length2 = np.einsum("ij,ij->i", e, e)
-        typical = float(np.median(np.abs(w))) if a else 1.0
-        penalty = AUGMENTED_PENALTY * np.maximum(np.abs(w), 1e-3 * typical) / length2
-        K = (L + Gt @ sp.diags(penalty) @ G).tocsr()
-        upper = sp.triu(K, format="csr")
-        upper.sort_indices()
-        pattern = (upper.indptr.tobytes(), upper.indices.tobytes())
         try:
-            if self._factor is not None and self._pattern == pattern:
+            if self._factored:
                 d = iterate()
                 if d is not None:
                     return d
-            else:
-                self._factor, self._pattern = make_factorization(upper), pattern
-            self._factor.factor(upper.data)
+            # L + G^T D G: the interior point's block matrix over the active links, D in place of w / s
+            m = len(e_all)
+            w_full, penalty_full = np.zeros(m), np.zeros(m)
+            w_full[active], penalty_full[active] = w, penalty
+            self._interior.factorise(w_full, penalty_full, e_all)
+            self._factored = True
             return iterate()
         except NumericalBreakdown:
-            self._factor = None
+            self._factored = False
             return None
 
 

@@ -372,96 +372,99 @@ def form_find(network: ThrustNetwork, options: ThrustOptions | None = None, call
         The program of :mod:`formfind.steady` is solved at thrust scale ``c`` (at the fixed point every edge
         that carries force has ``|e| = c |ê|``); its force densities, evaluated like any iterate, ask for the
         thrust scale ``t`` of the height fit (or the rise), and a root search on ``t(c) = c``
-        (:func:`_find_scale`) finds the steady state's own scale. Each interior point is made exact by Newton's
-        method on its active set (:meth:`SteadyStateProgram.refine`), and the next scale starts from the last
-        exact state by the same Newton iteration, so a jump typically costs one program and 2-4 continuations.
-        Slack links go to the weight floor (they are the vanishing edges). Gives up (None) after
-        ``STEADY_MAX_FAILURES`` programs not fully solved, at the time limit, or when no scale within
-        ``STEADY_ACCEPT`` of its fit was found; ``steady_info["status"]`` says which.
+        (:func:`_find_scale`) finds the steady state's own scale. Near that root (or where the interior point
+        stopped short) a solution is made exact by Newton's method on its active set
+        (:meth:`SteadyStateProgram.refine`), and the next scale starts from the last exact state by the same
+        Newton iteration, so a jump typically costs one to three programs and 2-4 continuations. Slack links go
+        to the weight floor (they are the vanishing edges). Gives up (None) after ``STEADY_MAX_FAILURES``
+        scales whose program was not solved, at the time limit, or when no scale within ``STEADY_ACCEPT`` of its
+        fit was found; ``steady_info["status"]`` says which.
         """
         t_begin = time.perf_counter()
         program = SteadyStateProgram(x_hat, edges_act, free_idx, len_hat)
         loads_free = state["loads"][free_idx]
         log_floor = np.log(opts.weight_floor)
         found = {}                    # c -> (u, gap, slack edges) of every program solved
+        # the iterate jumped from: an exact equilibrium near the steady state, the interior point's warm start
+        last = SteadyState(x=ev.x, w=ev.w, slack=np.zeros(len(ev.w), dtype=bool), status="iterate",
+                           iterations=0, time_s=0.0)
+        exact = None                  # the last steady state made exact by Newton's method
+        failed = 0                    # scales whose program was not (fully) solved
+        unsettled = False             # a solved program's refinement did not settle
+        steady_info.update(programs=0, interior_point_iterations=0, refined=0, continued=0)
+
+        def time_left():
+            if opts.time_limit is None:
+                return None
+            limit = opts.time_limit - (time.perf_counter() - t0)
+            if limit <= 0:
+                raise TimeoutError
+            return limit
+
+        def count_failure():
+            nonlocal failed
+            failed += 1
+            if failed >= STEADY_MAX_FAILURES:
+                raise _SearchAbandoned
+
+        def gap_of(sol, c):
+            """(log-weights, t(c) - c, floored edges) of a steady state, or None where it breaks down."""
+            w = c * sol.w
+            w_max = float(w.max())
+            keep = ~sol.slack & (w > opts.weight_floor * w_max)
+            u = np.full(len(w), np.log(w_max) + log_floor)
+            u[keep] = np.log(w[keep])
+            try:
+                evaluate(u)
+            except NumericalBreakdown:
+                return None
+            return u, float(state["t"]) - c, int((~keep).sum())
 
         def scale_gap(c):
             """t(c) - c: the thrust scale the height fit (or the rise) asks of the steady state at scale c."""
-            def time_left():
-                if opts.time_limit is None:
-                    return None
-                limit = opts.time_limit - (time.perf_counter() - t0)
-                if limit <= 0:
-                    raise TimeoutError
-                return limit
-
-            def gap_of(sol):
-                """(log-weights, t(c) - c, floored edges) of a steady state, or None where it breaks down."""
-                w = c * sol.w
-                w_max = float(w.max())
-                keep = ~sol.slack & (w > opts.weight_floor * w_max)
-                u = np.full(len(w), np.log(w_max) + log_floor)
-                u[keep] = np.log(w[keep])
-                try:
-                    evaluate(u)
-                except NumericalBreakdown:
-                    return None
-                return u, float(state["t"]) - c, int((~keep).sum())
-
+            nonlocal last, exact, unsettled
             time_left()
             # continuation: Newton on the last exact steady state's active set, at the new scale; the program
             # only where that fails (the active set moved too far)
-            sol = program.refine(exact[-1], c, loads_free, max_solves=CONTINUE_MAX_SOLVES) if exact else None
+            sol = program.refine(exact, c, loads_free, max_solves=CONTINUE_MAX_SOLVES) if exact else None
             if sol is not None:
                 steady_info["continued"] += 1
-                result = gap_of(sol)
+                result = gap_of(sol, c)
             else:
                 # warm-started from the nearest equilibrium at hand, and cold (from the input) where that fails
-                for start in (solved[-1] if solved else iterate, None):
+                for start in (last, None):
                     sol = program.solve(c, loads_free, time_limit=time_left(), backend=opts.backend, start=start)
                     steady_info["programs"] += 1
                     if sol is not None:
                         break
                 if sol is None:
-                    failed[0] += 1
-                    if failed[0] >= STEADY_MAX_FAILURES:
-                        raise _SearchAbandoned
+                    count_failure()
                     return None
                 steady_info["interior_point_iterations"] += sol.iterations
-                result = gap_of(sol)
+                result = gap_of(sol, c)
                 # far from the steady scale the interior point's gap (its state is 1e-9 from the optimum) steers
                 # the search as well as an exact one would: refine only near the root, or an inexact solution
                 # (once a refinement of a solved program has not settled, the next scales' will not either:
                 # dome-tri at 1e5 vertices spent 22 s on each, the jump then uses the interior point's state)
-                near = abs(result[1]) <= STEADY_REFINE_NEAR * c if result is not None else False
+                near = result is not None and abs(result[1]) <= STEADY_REFINE_NEAR * c
                 if result is not None and (sol.status != "Solved" or (near and not unsettled)):
                     refined = program.refine(sol, c, loads_free)
                     if refined is not None:
                         steady_info["refined"] += 1
                         sol = refined
-                        result = gap_of(sol)
+                        result = gap_of(sol, c)
                     elif sol.status != "Solved":
-                        failed[0] += 1
-                        if failed[0] >= STEADY_MAX_FAILURES:
-                            raise _SearchAbandoned
+                        count_failure()
                     else:
-                        unsettled.append(c)
-            solved.append(sol)
+                        unsettled = True
+            last = sol
             if sol.status.endswith("refined"):
-                exact.append(sol)
+                exact = sol
             if result is None:
                 return None
             found[c] = result
             return result[1]
 
-        # the iterate jumped from: an exact equilibrium near the steady state, the interior point's warm start
-        iterate = SteadyState(x=ev.x, w=ev.w, slack=np.zeros(len(ev.w), dtype=bool), status="iterate",
-                              iterations=0, time_s=0.0)
-        exact = []                    # steady states made exact by Newton's method, last one last
-        solved = []                   # every steady state found (exact or not): the next program's warm start
-        failed = [0]                  # programs not (fully) solved
-        unsettled = []                # scales whose solved program's refinement did not settle
-        steady_info.update(programs=0, interior_point_iterations=0, refined=0, continued=0)
         # start from the current iterate's scale; before the first step that is the arbitrary scale of w = 1,
         # and the input's own lengths (c = 1, always feasible: the input spans its supports) are nearer
         c0 = float(state["t"]) if state["steps"] > 0 else 1.0
@@ -471,8 +474,8 @@ def form_find(network: ThrustNetwork, options: ThrustOptions | None = None, call
             steady_info["status"] = "not used: the time limit was reached during the search"
         except _SearchAbandoned:
             # near the smallest scale at which the links span the supports the program is nearly infeasible and
-            # the interior point does not finish (vault with openings at 1e4 vertices: 12 programs, 268 s)
-            steady_info["status"] = (f"not used: the programs of {failed[0]} scales were not solved (nearly infeasible "
+            # the interior point does not finish
+            steady_info["status"] = (f"not used: the programs of {failed} scales were not solved (nearly infeasible "
                                      f"near the scale searched)")
         steady_info["time_s"] = time.perf_counter() - t_begin
         if not found:
