@@ -442,12 +442,14 @@ def form_find(network: ThrustNetwork, options: ThrustOptions | None = None, call
                     return None
                 steady_info["interior_point_iterations"] += sol.iterations
                 result = gap_of(sol, c)
-                # far from the steady scale the interior point's gap (its state is 1e-9 from the optimum) steers
-                # the search as well as an exact one would: refine only near the root, or an inexact solution
-                # (once a refinement of a solved program has not settled, the next scales' will not either:
-                # dome-tri at 1e5 vertices spent 22 s on each, the jump then uses the interior point's state)
+                # far from the steady scale the interior point's gap steers the search as well as an exact one
+                # would (its state is 1e-9 from the optimum, 1e-6 where it stopped short, "AlmostSolved"): refine
+                # only near the root (dome-tri at 1e4 vertices spent 1.7 s refining an AlmostSolved program whose
+                # gap was 2.5e-3); and once a refinement of a solved program has not settled, the next scales'
+                # will not either (dome-tri at 1e5 vertices spent 22 s on each; the jump then uses the interior
+                # point's state)
                 near = result is not None and abs(result[1]) <= STEADY_REFINE_NEAR * c
-                if result is not None and (sol.status != "Solved" or (near and not unsettled)):
+                if near and (sol.status != "Solved" or not unsettled):
                     refined = program.refine(sol, c, loads_free)
                     if refined is not None:
                         steady_info["refined"] += 1
@@ -581,17 +583,26 @@ def _find_scale(gap_at, c0: float, max_evaluations: int, rtol: float) -> float |
             side, high = "high", (c, gap)
         if low is not None and high is not None and abs(high[0] - low[0]) <= rtol * c:
             return c                                # bracketed as tightly as asked (a steep or broken t(c))
+        secant = None
+        if previous is not None and previous[1] != gap and abs(gap) <= 0.5 * abs(previous[1]):
+            secant = c - gap * (c - previous[0]) / (gap - previous[1])
         if low is not None and high is not None and np.isfinite(low[1]):
-            # Illinois: when the same end survives twice, halve its gap so the other end moves
-            if kept == "high" and side == "low":
-                high = (high[0], 0.5 * high[1])
-            elif kept == "low" and side == "high":
-                low = (low[0], 0.5 * low[1])
             (a, ga), (b, gb) = low, high
-            nxt = b - gb * (b - a) / (gb - ga)
-            kept = "high" if side == "low" else "low"
-            if not (a < nxt < b) and not (b < nxt < a):
-                nxt = 0.5 * (a + b)
+            if secant is not None and min(a, b) < secant < max(a, b):
+                # the secant through the last two scales, while it stays in the bracket and the gap at least
+                # halves: near the root t(c) is smooth, and regula falsi's far end (the first scales) is stale
+                nxt, kept = secant, None
+            else:
+                # Illinois: when the same end survives twice, halve its gap so the other end moves
+                if kept == "high" and side == "low":
+                    high = (high[0], 0.5 * high[1])
+                elif kept == "low" and side == "high":
+                    low = (low[0], 0.5 * low[1])
+                (a, ga), (b, gb) = low, high
+                nxt = b - gb * (b - a) / (gb - ga)
+                kept = "high" if side == "low" else "low"
+                if not (a < nxt < b) and not (b < nxt < a):
+                    nxt = 0.5 * (a + b)
         elif low is not None and high is not None:
             nxt = 0.5 * (low[0] + high[0])          # below: infeasible, above: too long
         elif previous is not None and previous[1] != gap:

@@ -222,6 +222,16 @@ def test_find_scale_brackets_steep_and_infeasible_gaps():
     assert _find_scale(lambda c: None, 1.0, 5, 1e-10) is None       # nothing solvable at the input's lengths
     linear = _find_scale(lambda c: 0.5 * (1.2 - c), 1.0, 10, 1e-12)
     assert linear == pytest.approx(1.2, rel=1e-11)
+    # curved like dome-tri's t(c) - c near its root: once bracketed, the secant of the last two scales finishes
+    # (regula falsi with the stale first scale needed one more)
+    calls.clear()
+
+    def curved(c):
+        calls.append(c)
+        return -2.2 * (c - 0.99877) - 400.0 * (c - 0.99877) ** 2
+
+    assert _find_scale(curved, 0.99733, 30, 1e-12) == pytest.approx(0.99877, rel=1e-12)
+    assert len(calls) <= 8
 
 
 def test_search_gives_up_and_the_run_goes_on_as_without_the_jump(monkeypatch):
