@@ -26,6 +26,9 @@ __all__ = ["PerfectOptions", "perfect_laplacian", "mean_curvature_normal", "exis
            "is_planar"]
 
 
+STEADY_MODES = ("auto", "start", "off")
+
+
 @dataclass(frozen=True)
 class PerfectOptions:
     """Options of :func:`perfect_laplacian` (one default each; unknown names raise).
@@ -35,6 +38,12 @@ class PerfectOptions:
     normalise : apply line 5 of Algorithm 1 (None: planar yes, spatial no).
     backend : factorisation backend (``auto``, ``pardiso``, ``cholmod``, ``qdldl``, ``splu``, ``cholespy``).
     check_existence : run the existence LP of Section 4 (None: when the mesh has <= 20000 free vertices).
+    steady : planar meshes (zero right-hand side): ``"auto"`` / ``"start"`` try, before the first step, the
+        positive weights under which the input is its own Tutte embedding (linear precision,
+        :mod:`formfind.precision`), the steady state of every planar mesh that admits a perfect Laplacian;
+        found, the run jumps there and the update verifies it; ``"off"`` never tries (the weights then depend
+        on the iteration path). Ignored for meshes in space and with ``accel="none"`` (the plain update stays
+        plain).
     """
 
     tol: float = 1e-6
@@ -47,11 +56,16 @@ class PerfectOptions:
     normalise: bool | None = None
     backend: str = "auto"
     check_existence: bool | None = None
+    steady: str = "auto"
 
-    def iteration(self) -> IterationOptions:
+    def __post_init__(self):
+        if self.steady not in STEADY_MODES:
+            raise OptionError(f"steady must be one of {', '.join(STEADY_MODES)}, got {self.steady!r}")
+
+    def iteration(self, rescue_after: int | None = None) -> IterationOptions:
         return IterationOptions(tol=self.tol, max_iters=self.max_iters, accel=self.accel, memory=self.memory,
                                 weight_floor=self.weight_floor, time_limit=self.time_limit,
-                                record_iterates=self.record_iterates)
+                                record_iterates=self.record_iterates, rescue_after=rescue_after)
 
 
 def is_planar(vertices: np.ndarray, rel_tol: float = 1e-10) -> bool:
@@ -415,8 +429,27 @@ def perfect_laplacian(mesh: PolygonMesh, fixed=None, rhs="auto", w0=None, option
         dx = x - x_hat
         return float(np.sqrt(np.einsum("ij,ij->i", dx, dx).max()) / (diag if diag > 0 else 1.0))
 
-    outcome = iterate_weights(evaluate, u0, diag, opts.iteration(), callback=callback, deviation=deviation)
+    steady_info: dict = {}
+    jump = None
+    if planar and normalise and not np.any(g) and opts.steady != "off" and opts.accel != "none" and len(edges_act):
+        def jump(ev):
+            """Log-weights (m_active,) with linear precision (the input is then the fixed point), or None."""
+            from .precision import LinearPrecision
+            t_begin = time.perf_counter()
+            found = LinearPrecision.of_mesh(x_hat, edges_act, free_idx, opts.backend).positive_weights(ev.w)
+            steady_info.update({k: v for k, v in found.items() if k != "weights"})
+            steady_info["time_s"] = time.perf_counter() - t_begin
+            return None if found["weights"] is None else np.log(found["weights"])
+
+    outcome = iterate_weights(evaluate, u0, diag, opts.iteration(rescue_after=0 if jump else None),
+                              callback=callback, deviation=deviation, rescue=jump)
     ev = outcome.evaluation
+    message = outcome.message
+    if outcome.rescued_at is not None:
+        message += (f" (jumped before the first step to positive weights with linear precision: "
+                    f"{steady_info['steps']} affine-scaling steps, {steady_info['time_s']:.3g} s)")
+    if steady_info:
+        steady_info["jumped_at"] = outcome.rescued_at
     w = full_w(ev.w)
     ratio = np.exp(ev.f)
     alive = ev.w >= 1e-12 * ev.w.max()
@@ -433,7 +466,7 @@ def perfect_laplacian(mesh: PolygonMesh, fixed=None, rhs="auto", w0=None, option
     if planar:
         warnings_ += _nonconvex_fixed_loops(mesh, fixed_mask)
     extra = {"backend": system.backend_name, "rejected_steps": outcome.rejected_steps, **outcome.stats,
-             "timings": {k: float(v) for k, v in system.timings.items()}}
+             "timings": {k: float(v) for k, v in system.timings.items()}, "steady_state": steady_info}
     if planar:
         flips = flipped_faces(mesh, ev.x)
         extra["flipped_faces"] = flips["flipped"]
@@ -442,10 +475,11 @@ def perfect_laplacian(mesh: PolygonMesh, fixed=None, rhs="auto", w0=None, option
             warnings_.append(f"{len(flips['flipped'])} faces flipped (first: face {flips['flipped'][0]}); "
                              f"the fixed boundary is probably not convex (Tutte's guarantee needs a convex one)")
     result = PerfectResult(
-        kind="perfect", method="update" if opts.accel == "none" else
-        f"update+{resolve_accel(opts.accel, int(active.sum()))}", mesh=mesh,
+        kind="perfect", method=("update" if opts.accel == "none" else
+                                f"update+{resolve_accel(opts.accel, int(active.sum()))}")
+        + ("+steady" if outcome.rescued_at is not None else ""), mesh=mesh,
         vertices=ev.x, weights=w, fixed=held, target=g, converged=outcome.converged, status=outcome.status,
-        message=outcome.message, iterations=outcome.iterations, time_s=time.perf_counter() - t0,
+        message=message, iterations=outcome.iterations, time_s=time.perf_counter() - t0,
         history=outcome.history, evaluations=outcome.evaluations, iterates=outcome.iterates,
         options={k: v for k, v in asdict(opts).items()}, warnings=warnings_, extra=extra,
         mu=mu, planar=planar, existence=existence)
