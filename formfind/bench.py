@@ -332,8 +332,9 @@ def run_case(spec: dict, checkpoint=None) -> dict:
     res = runner("auto", int(spec["max_iters"]))     # the product's default acceleration
     total = time.perf_counter() - t2
     loop = float(res.history["time"][-1]) if len(res.history.get("time", [])) else total
-    # the steady-state jump (thrust networks) is no per-iteration cost: its time is reported on its own and
-    # taken out of the per-iteration split, so iteration / floor still compares one iteration with one solve
+    # the steady-state jump (thrust networks: the convex program; planar: linear-precision weights) is no
+    # per-iteration cost: its time is reported on its own and taken out of the per-iteration split, so
+    # iteration / floor still compares one iteration with one solve
     steady = res.extra.get("steady_state") or {}
     steady_s = float(steady.get("time_s", 0.0) or 0.0)
     row["accelerated"] = {"iterations": int(res.iterations), "evaluations": int(res.evaluations),

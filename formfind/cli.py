@@ -91,6 +91,9 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
                        description=f"Perfect Laplacian (planar or in space). Example: {EXAMPLES['perfect']}")
     p.add_argument("input", help="mesh file (.obj, .off, .ply)")
     p.add_argument("--fixed", default=None, help="fixed-vertex rule (default boundary-all); see README")
+    p.add_argument("--steady", choices=["auto", "start", "off"], default="auto",
+                   help="planar meshes: try positive weights with linear precision (the input is then its own "
+                        "Tutte embedding) before the first step (auto, start) or never (off)")
     _common(p)
 
     p = sub.add_parser("solve", help="thrust network of a structure (self-supporting form finding)",
@@ -292,7 +295,7 @@ def cmd_perfect(args):
     try:
         result = perfect_laplacian(mesh, fixed=fixed, w0=w0, tol=args.tol, max_iters=args.max_iters,
                                    accel=args.accel, backend=args.backend, time_limit=args.time_limit, callback=cb,
-                                   record_iterates=args.record_iterates)
+                                   record_iterates=args.record_iterates, steady=args.steady)
     finally:
         if bar is not None:
             bar.close()

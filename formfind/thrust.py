@@ -124,6 +124,9 @@ class ThrustOptions:
         jumps once to the steady state solved as a convex program (:mod:`formfind.steady`) and goes on
         from there; "start": jump before the first step; "off": never. Solved by formfind's own interior
         point (warm-started from the iterate); ignored with ``accel="none"`` (the plain update stays plain).
+        A flat input's plan (its planar perfect Laplacian) tries linear-precision weights before the first
+        step instead (:mod:`formfind.precision`; ``PerfectOptions.steady``), reported in
+        ``extra["plan_steady_state"]``.
     """
 
     method: str = "update"
@@ -876,14 +879,16 @@ def _flat_moving_plan(network, opts, t0, loads, callback, w0=None):
                              options=PerfectOptions(tol=opts.tol, max_iters=opts.max_iters, accel=plan_accel,
                                                     memory=opts.memory, weight_floor=opts.weight_floor,
                                                     time_limit=opts.time_limit, backend=opts.backend,
-                                                    record_iterates=opts.record_iterates, check_existence=False),
+                                                    record_iterates=opts.record_iterates, check_existence=False,
+                                                    steady=opts.steady),
                              callback=callback)
     plan = np.column_stack([pres.vertices[:, :2], mesh.vertices[:, 2]])
     held = supp | ~mesh.referenced
     plan, w_plan, canon, canon_warning = _canonical_plan_weights(network, plan, pres.weights, loads, opts)
     x, w, t, system = _vertical_solve(network, w_plan, plan, loads, opts.rise, opts.backend)
     extra = {"backend": system.backend_name, "thrust_scale": float(1.0 / t), "plan_method": "perfect-laplacian",
-             "rejected_steps": pres.extra.get("rejected_steps", 0), "plan_weights": canon}
+             "rejected_steps": pres.extra.get("rejected_steps", 0), "plan_weights": canon,
+             "plan_steady_state": pres.extra.get("steady_state", {})}
     warnings_ = list(pres.warnings) + ([canon_warning] if canon_warning else [])
     res = _result_from_state(network, opts, t0, x, w, loads, held, pres.status, pres.message, pres.iterations,
                              pres.history, extra, warnings_, pres.method)

@@ -312,9 +312,10 @@ def test_resume_of_a_flat_input_starts_from_the_saved_weights():
     inner = ~mesh.boundary_vertex_mask
     P[inner, :2] += rng.uniform(-0.25, 0.25, (int(inner.sum()), 2))
     net = ThrustNetwork(PolygonMesh.from_faces(P, F), np.flatnonzero(mesh.boundary_vertex_mask), LoadCase())
-    a = form_find(net, rise=1.5, tol=1e-9)
+    # the plan's linear-precision jump would make the first run short already; resume is tested on the update
+    a = form_find(net, rise=1.5, tol=1e-9, steady="off")
     assert a.converged and a.iterations > 10
-    b = form_find(net, rise=1.5, tol=1e-9, w0=a.weights)
+    b = form_find(net, rise=1.5, tol=1e-9, w0=a.weights, steady="off")
     assert b.iterations <= 0.5 * a.iterations, (b.iterations, a.iterations)
 
 

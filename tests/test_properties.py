@@ -16,10 +16,12 @@ The invariances compare positions (to 1e-6 of the diagonal: the stopping rule's 
 the force densities reach 1e6-1e13 times the median and the geometry no longer determines them - two converged
 runs then differ by up to a third of the largest force density, by a self-stress of the common geometry (its
 free-vertex forces 1e-7 of its edge forces or less), which :func:`assert_same_state` checks instead. Flat
-inputs (form diagrams with a rise) are left out of the invariances: the plan does not fix their force
-densities, and two vertex orders can converge to heights 3e-5 of the diagonal apart (README, Known
-limitations); the balance property covers them, and with ``fixed_plan=True`` (a unique QP choice of the force
-densities) they commute exactly.
+inputs (form diagrams with a rise): the plan does not fix their force densities. Where the plan admits positive
+weights with linear precision the run takes those found from w = 1 (formfind.precision), which depend on the
+plan alone, and the invariances hold to rounding; other plans (free boundary vertices, vanishing edges) can
+converge to heights 3e-5 of the diagonal apart in two vertex orders (README, Known limitations) and are left out
+of the invariances; the balance property covers them, and with ``fixed_plan=True`` (a unique QP choice of the
+force densities) they commute exactly.
 
 A generated case that does not converge within ``MAX_ITERS`` is not a failure of the property as long as it
 reports it honestly: status ``max_iters`` (or ``diverged`` when the force densities grow without bound),
@@ -233,6 +235,45 @@ def test_flat_input_with_a_fixed_plan_commutes_with_permutations_and_rigid_motio
     assert float(np.abs((rc.vertices - shift) @ R - ra.vertices).max()) / diag <= 1e-9
     np.testing.assert_allclose(rb.weights[edge_map(ra.mesh, rb.mesh, perm)], ra.weights, rtol=1e-7,
                                atol=1e-9 * float(ra.weights.max()))
+
+
+@settings(max_examples=40, **SETTINGS)
+@given(thrust_cases(planar=True), st.randoms(use_true_random=False), st.floats(-np.pi, np.pi),
+       st.tuples(*[st.floats(-50.0, 50.0)] * 3))
+def test_flat_input_whose_plan_has_linear_precision_commutes_with_permutations_and_rigid_motions(case, rnd, angle,
+                                                                                                   shift):
+    """Flat inputs with the moving plan: where the plan admits positive weights with linear precision, the run
+    jumps to those found from w = 1 by affine scaling (formfind.precision), which depend on the plan alone, so
+    the heights no longer depend on the iteration path: vertex orders and rigid motions give the same heights
+    and force densities. Plans without such weights (free boundary vertices, vanishing edges) keep their
+    path-dependent heights and are only counted (README, Known limitations)."""
+    ra = solve(case)
+    jumped = ra.extra.get("plan_steady_state", {}).get("jumped_at") == 1
+    COUNTS[f"flat plan jump: {'made' if jumped else 'not made'}"] += 1
+    if not jumped:
+        return
+    n = case.network.mesh.n_vertices
+    perm = np.arange(n)
+    rnd.shuffle(perm)
+    perm = np.asarray(perm, dtype=np.int64)
+    rb = solve(case, permute_network(case.network, perm))
+    rc = solve(case, rigid_motion_network(case.network, angle, np.asarray(shift)))
+    for r in (rb, rc):
+        assert r.extra["plan_steady_state"]["jumped_at"] == 1, r.extra["plan_steady_state"]
+    if not (comparable(ra, rb, "flat plan with linear precision") and comparable(ra, rc, "flat plan with linear "
+                                                                                         "precision")):
+        return
+    c, s = np.cos(angle), np.sin(angle)
+    R = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    diag = case.network.mesh.bbox_diagonal
+    dx = max(float(np.abs(rb.vertices[perm] - ra.vertices).max()),
+             float(np.abs((rc.vertices - np.asarray(shift)) @ R - ra.vertices).max())) / diag
+    COUNTS["flat plan with linear precision: max position difference"] = max(
+        COUNTS["flat plan with linear precision: max position difference"], dx)
+    assert dx <= 1e-9
+    np.testing.assert_allclose(rb.weights[edge_map(ra.mesh, rb.mesh, perm)], ra.weights, rtol=1e-7,
+                               atol=1e-9 * float(ra.weights.max()))
+    np.testing.assert_allclose(rc.weights, ra.weights, rtol=1e-7, atol=1e-9 * float(ra.weights.max()))
 
 
 FLAT_V = np.array([[x, y, 0.0] for x in (0.0, 1.0, 2.0) for y in (0.0, 0.75, 1.5, 2.25, 3.0)])
