@@ -64,15 +64,18 @@ def test_laplace_jacobian_matches_central_differences(monkeypatch, kind):
 
 
 def test_newton_on_a_planar_grid_reaches_the_anderson_fixed_point_in_fewer_iterations():
-    """The bench's graded tensor-product grid (a regular subdivision: the fixed point is the input)."""
+    """The bench's graded tensor-product grid (a regular subdivision: the fixed point is the input). The
+    update itself is compared (``steady="off"``): by default both jump to linear-precision weights first."""
     from formfind.bench import _planar_grid
     from formfind.perfect import perfect_laplacian
     mesh = _planar_grid(400)
     fixed = mesh.boundary_vertex_mask.copy()
-    runs = {a: perfect_laplacian(mesh, fixed=fixed, tol=1e-8, accel=a, check_existence=False)
+    runs = {a: perfect_laplacian(mesh, fixed=fixed, tol=1e-8, accel=a, check_existence=False, steady="off")
             for a in ("newton", "anderson", "none")}
+    runs["jump"] = perfect_laplacian(mesh, fixed=fixed, tol=1e-8, check_existence=False)
     assert all(r.converged for r in runs.values())
     assert runs["newton"].iterations * 3 <= runs["anderson"].iterations
+    assert runs["jump"].iterations * 3 <= runs["newton"].iterations
     for r in runs.values():   # every one returns the input: the plan of a regular subdivision is its own fixed point
         assert r.deviation["deviation_max"] <= 1e-7
 
