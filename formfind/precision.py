@@ -17,6 +17,10 @@ scaling is repeated, at most ``MAX_STEPS`` times. Each step is one factorisation
 Laplacian of the free vertices (2 n_free rows, the mesh's sparsity), pattern and symbolic analysis fixed.
 From ``w = 1`` the answer depends on the mesh alone (not on the vertex order): the canonical perfect Laplacian
 nearest the combinatorial one.
+
+:class:`ReducedEquilibrium` applies the same affine scaling to a converged plan's horizontal equilibrium
+(a flat form diagram's self-stress, :func:`formfind.thrust._canonical_plan_weights`), with the forces of edges
+held fixed on the right-hand side and the across-chain equations of vertices on straight chains dropped.
 """
 from __future__ import annotations
 
@@ -133,12 +137,15 @@ class LinearPrecision:
         d = (x[edges[:, 1]] - x[edges[:, 0]]) @ basis.T
         local = -np.ones(len(x), dtype=np.int64)
         local[free_index] = np.arange(len(free_index))
-        return cls(d, local[edges], len(free_index), backend)
+        out = cls(d, local[edges], len(free_index), backend)
+        out.basis = basis                   # (2, 3): the plane's axes, in which A's rows are written
+        return out
 
-    def defect(self, w: np.ndarray) -> float:
-        """``max |A w|`` relative to ``max |A| max |w|`` (0: the mesh is in equilibrium under ``w``)."""
+    def defect(self, w: np.ndarray, rhs: np.ndarray | None = None) -> float:
+        """``max |A w - rhs|`` relative to ``max |A| max |w|`` (0: the mesh is in equilibrium under ``w``)."""
         w = np.asarray(w, dtype=np.float64)
-        return float(np.abs(self.A @ w).max() / (self._scale * max(float(np.abs(w).max()), 1e-300)))
+        r = self.A @ w if rhs is None else self.A @ w - rhs
+        return float(np.abs(r).max() / (self._scale * max(float(np.abs(w).max()), 1e-300))) if len(r) else 0.0
 
     def _factorise(self, D: np.ndarray) -> None:
         from .solvers import make_factorization
@@ -148,7 +155,8 @@ class LinearPrecision:
         data[self._diag] += 1e-13 * float(data[self._diag].max())
         t0 = time.perf_counter()
         if self._factor is None:
-            pattern = sp.csr_matrix((np.ones(len(data)), self._indices, self._indptr), shape=(2 * self.n_free,) * 2)
+            rows = len(self._indptr) - 1
+            pattern = sp.csr_matrix((np.ones(len(data)), self._indices, self._indptr), shape=(rows, rows))
             self._factor = make_factorization(pattern, self.backend)
             t1 = time.perf_counter()
             self.timings["analysis"] += t1 - t0
@@ -162,10 +170,16 @@ class LinearPrecision:
         self.timings["solve"] += time.perf_counter() - t0
         return y
 
-    def positive_weights(self, w_start: np.ndarray, max_steps: int = MAX_STEPS) -> dict:
+    def positive_weights(self, w_start: np.ndarray, max_steps: int = MAX_STEPS, rhs: np.ndarray | None = None,
+                         precision_tol: float = PRECISION_TOL) -> dict:
         """Positive weights with linear precision, by affine scaling from ``w_start`` (m,) > 0.
 
-        Returns a dict: ``weights`` (m,) scaled to a largest weight of 1, or None where none was found;
+        ``rhs`` (rows of A,), optional: solve ``A w = rhs`` instead (forces of other edges, held fixed, that
+        these weights must balance); the answer is then not rescaled, so the start should be of the right scale.
+        ``precision_tol``: the relative defect (:meth:`defect`) at which the equations count as solved.
+
+        Returns a dict: ``weights`` (m,) scaled to a largest weight of 1 (with ``rhs``: as found), or None where
+        none was found;
         ``status`` (``"solved"`` or why not), ``steps`` (factorisations), ``defect`` (:meth:`defect` of the
         answer or of the last iterate), ``min_weight_share`` (smallest / largest weight), ``time_s``.
         """
@@ -176,24 +190,30 @@ class LinearPrecision:
         if self.m == 0 or not (np.isfinite(w).all() and w.min() > 0):
             out.update(status="not used: no active edges or non-positive start", time_s=0.0)
             return out
-        w /= w.max()
+        homogeneous = rhs is None
+        b = np.zeros(self.A.shape[0]) if homogeneous else np.asarray(rhs, dtype=np.float64)
+
+        def rescale(v):
+            return v / v.max() if homogeneous else v
+
+        w = rescale(w)
         try:
             for _ in range(max_steps):
-                if self.defect(w) <= PRECISION_TOL:
+                if self.defect(w, b) <= precision_tol:
                     break
                 D = w * w
                 self._factorise(D)
                 out["steps"] += 1
-                delta = -D * (self.At @ self._solve(self.A @ w))
+                delta = -D * (self.At @ self._solve(self.A @ w - b))
                 # one step of iterative refinement with the same factor: the full step's defect to rounding
                 full = w + delta
-                full = full - D * (self.At @ self._solve(self.A @ full))
-                if not (np.isfinite(full).all() and self.defect(full) <= SINGULAR_DEFECT):
+                full = full - D * (self.At @ self._solve(self.A @ full - b))
+                if not (np.isfinite(full).all() and self.defect(full, b) <= SINGULAR_DEFECT):
                     out["status"] = ("not used: the equations A w = 0 are singular here (fewer independent edges "
                                      "than 2 per free vertex, e.g. hexagons): no projection onto them")
                     break
                 if full.min() > MIN_WEIGHT_SHARE * full.max() > 0:
-                    w = full / full.max()
+                    w = rescale(full)
                     out["step_lengths"].append(1.0)
                     continue
                 delta = full - w
@@ -204,17 +224,111 @@ class LinearPrecision:
                                      f"{alpha:.2g} of the way; some edges must vanish, Section 3.3)")
                     break
                 out["step_lengths"].append(min(alpha, 1.0))
-                w = w + min(alpha, 1.0) * delta
-                w /= w.max()
+                w = rescale(w + min(alpha, 1.0) * delta)
         except NumericalBreakdown as exc:
             out["status"] = f"not used: the factorisation of A D A^T failed ({exc})"
-        out["defect"] = self.defect(w)
+        out["defect"] = self.defect(w, b)
         out["min_weight_share"] = float(w.min() / w.max())
         if not out["status"]:
-            if out["defect"] <= PRECISION_TOL and w.min() > MIN_WEIGHT_SHARE:
+            if out["defect"] <= precision_tol and w.min() > MIN_WEIGHT_SHARE * w.max():
                 out.update(status="solved", weights=w)
             else:
                 out["status"] = (f"not used: linear precision not reached in {out['steps']} steps (defect "
                                  f"{out['defect']:.2g})")
         out["time_s"] = time.perf_counter() - t0
         return out
+
+
+class ReducedEquilibrium(LinearPrecision):
+    """The horizontal equilibrium of a plan with the degenerate directions of nearly collinear vertices dropped.
+
+    At a free vertex whose edges are all (nearly) collinear - a vertex on a straight chain, the usual end of
+    edges vanishing in a form diagram's plan - the equation across the chain has coefficients of the size of
+    the chain's kink, which at a converged plan is rounding or the stopping tolerance: that equation says
+    nothing a solver can use, and keeping it makes ``A D A^T`` nearly singular. Each free vertex's two rows are
+    written in the frame of its edge directions' principal axes (``M_i = sum_e u_e u_e^T`` over the vertex's
+    edges, ``u_e`` unit): both rows are kept where ``lambda_min(M_i) / lambda_max(M_i) >= collinear``, only the
+    one along the chain otherwise, none at a vertex without edges. Then :meth:`positive_weights` as for
+    :class:`LinearPrecision` (same affine scaling), on the kept rows.
+
+    Parameters
+    ----------
+    plane_vectors : (m, 2) in-plane edge vectors ``x_j - x_i`` (m); ends_free : (m, 2) local free index or -1;
+    n_free : free vertices; collinear : the eigenvalue ratio below which a vertex counts as on a straight chain.
+    """
+
+    def __init__(self, plane_vectors: np.ndarray, ends_free: np.ndarray, n_free: int, collinear: float,
+                 backend: str = "auto"):
+        d = np.asarray(plane_vectors, dtype=np.float64)
+        ends = np.asarray(ends_free, dtype=np.int64)
+        m, nf = len(d), int(n_free)
+        self.m, self.n_free, self.backend = m, nf, backend
+        # principal axes of each free vertex's edge directions (2 x 2 symmetric, closed form)
+        u = d / np.maximum(np.linalg.norm(d, axis=1), 1e-300)[:, None]
+        M = np.zeros((nf, 3))                                  # (xx, xy, yy)
+        for end in (0, 1):
+            k = np.flatnonzero(ends[:, end] >= 0)
+            for c, (a, b) in enumerate(((0, 0), (0, 1), (1, 1))):
+                M[:, c] += np.bincount(ends[k, end], weights=u[k, a] * u[k, b], minlength=nf)
+        half_gap = np.hypot(0.5 * (M[:, 0] - M[:, 2]), M[:, 1])
+        mean = 0.5 * (M[:, 0] + M[:, 2])
+        lam_max, lam_min = mean + half_gap, mean - half_gap
+        angle = 0.5 * np.arctan2(2.0 * M[:, 1], M[:, 0] - M[:, 2])    # of the major axis
+        major = np.column_stack([np.cos(angle), np.sin(angle)])
+        minor = np.column_stack([-major[:, 1], major[:, 0]])
+        keep_major = lam_max > 0
+        keep_minor = keep_major & (lam_min >= collinear * lam_max)
+        self.collinear_vertices = np.flatnonzero(keep_major & ~keep_minor)
+        self.kept_rows = np.flatnonzero(np.column_stack([keep_major, keep_minor]).ravel())
+        self.rotation = (major, minor)
+        rows, cols, vals = [], [], []
+        for end, sign in ((0, 1.0), (1, -1.0)):
+            k = np.flatnonzero(ends[:, end] >= 0)
+            v = ends[k, end]
+            for axis, frame in enumerate((major, minor)):
+                rows.append(2 * v + axis)
+                cols.append(k)
+                vals.append(sign * np.einsum("ij,ij->i", d[k], frame[v]))
+        full = sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+                             shape=(2 * nf, m))
+        self.A = full[self.kept_rows].tocsr()
+        self.At = self.A.T
+        self._scale = float(np.abs(d).max()) if m else 1.0
+        self._build_general_pattern()
+        self._factor = None
+        self.timings = {"factorisation": 0.0, "solve": 0.0, "analysis": 0.0}
+
+    def rotate(self, vectors: np.ndarray) -> np.ndarray:
+        """(n_free, 2) vectors in the plane's axes -> the kept rows' components (len(kept_rows),)."""
+        major, minor = self.rotation
+        both = np.column_stack([np.einsum("ij,ij->i", vectors, major), np.einsum("ij,ij->i", vectors, minor)])
+        return both.ravel()[self.kept_rows]
+
+    def _build_general_pattern(self) -> None:
+        """The slots of ``A D A^T = sum_e D_e a_e a_e^T`` (upper triangle, every diagonal entry present) for any A."""
+        r = self.A.shape[0]
+        At = sp.csc_matrix(self.A)
+        col_of = np.repeat(np.arange(self.m), np.diff(At.indptr))
+        row, val = At.indices.astype(np.int64), At.data
+        # all pairs of nonzeros within a column (at most 4 per column here: two vertices, two rows each)
+        order = np.argsort(col_of, kind="stable")
+        row, val, col_of = row[order], val[order], col_of[order]
+        start = np.repeat(At.indptr[:-1], np.diff(At.indptr))
+        count = np.repeat(np.diff(At.indptr), np.diff(At.indptr))
+        pos = np.arange(len(row)) - start
+        p_idx, q_idx = [], []
+        for offset in range(int(count.max()) if len(count) else 0):
+            ok = pos + offset < count
+            p_idx.append(np.flatnonzero(ok))
+            q_idx.append(np.flatnonzero(ok) + offset)
+        p = np.concatenate(p_idx) if p_idx else np.zeros(0, dtype=np.int64)
+        q = np.concatenate(q_idx) if q_idx else np.zeros(0, dtype=np.int64)
+        lo, hi = np.minimum(row[p], row[q]), np.maximum(row[p], row[q])
+        keys = np.concatenate([np.arange(r, dtype=np.int64) * (r + 1), lo * r + hi])
+        uniq, inverse = np.unique(keys, return_inverse=True)
+        self._indices = (uniq % r).astype(np.int64)
+        self._indptr = np.concatenate([[0], np.cumsum(np.bincount(uniq // r, minlength=r))]).astype(np.int64)
+        self._diag = inverse[:r]
+        self._slot = inverse[r:]
+        self._edge_of = col_of[p]
+        self._value = val[p] * val[q]
