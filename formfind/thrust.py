@@ -726,6 +726,14 @@ def _result_from_state(network, opts, t0, x, w, loads, held, status, message, it
 
 VANISHED_SLACK = 10.0   # a vanishing edge whose removal moves its ends by <= max(VANISHED_SLACK * tol,
 VANISHED_FLOOR = 1e-6   # VANISHED_FLOOR) * diagonal is below the plan's precision
+SETTLED_SLACK = 1e-6     # an edge of a converged plan has settled at its length (eq. 8's fixed point) where its
+SETTLED_SLACK_TOL = 100  # length ratio is within SETTLED_SLACK + SETTLED_SLACK_TOL * tol * diagonal / length of
+                         # the plan's common ratio; a shorter one is still shrinking (its force density vanishing)
+COLLINEAR = 1e-8         # a free vertex whose edge directions' principal-axis ratio is below this is on a straight
+                         # chain (kink ~1e-4 rad): its across-chain equation is dropped from the self-stress
+SELF_STRESS_PRECISION = 1e-11  # relative defect of the kept equations at which the self-stress counts as found
+SELF_STRESS_SHIFT = 100.0      # ... and the plan, solved again with it, must move by at most this * tol * diagonal
+                               # (it moves by about the dropped kinks, ~tol: at 1 tol two vertex orders split)
 
 
 def _independent_parts(n, edges, kept, held):
@@ -751,7 +759,42 @@ def _independent_parts(n, edges, kept, held):
     return len(uniq), labels, bool(reached.all())
 
 
-def _canonical_plan_weights(network, plan, w, loads, opts):
+def _canonical_self_stress(plan, edges, w, settled, gone, free_idx, opts, skip=False):
+    """Affine scaling from ``w = 1`` on the plan's horizontal equilibrium over the ``settled`` (m,) edges.
+
+    Solves ``A_S(plan) w_S = -A_R(plan) w_R`` (:class:`formfind.precision.ReducedEquilibrium`: across-chain
+    rows of collinear vertices dropped) for the settled edges ``S``, the other active edges ``R`` (still
+    shrinking: their force densities stay the update's own; ``gone`` ones at 0) held fixed. Returns the dict of
+    :meth:`LinearPrecision.positive_weights` without ``step_lengths``, plus ``collinear_vertices`` (count), with
+    ``weights`` (m,): the settled edges' answer, ``w`` elsewhere, where ``status == "solved"``."""
+    from .precision import ReducedEquilibrium
+    if skip:
+        return {"status": "not needed: the plan run jumped to such weights before its first step"}
+    if not settled.any():
+        return {"status": "not used: no edge has settled at its length"}
+    k = np.flatnonzero(settled)
+    rest = np.where(settled | gone, 0.0, w)
+    scale = float(w[k].max())
+    x = np.asarray(plan, dtype=np.float64)[:, :2]
+    local = -np.ones(len(x), dtype=np.int64)
+    local[free_idx] = np.arange(len(free_idx))
+    try:
+        eq = ReducedEquilibrium(x[edges[k, 1]] - x[edges[k, 0]], local[edges[k]], len(free_idx), COLLINEAR,
+                                backend=opts.backend)
+        rhs = -eq.rotate(metrics.laplacian_apply(x, rest / scale, edges)[free_idx])
+        out = eq.positive_weights(np.ones(len(k)), rhs=rhs, precision_tol=SELF_STRESS_PRECISION)
+    except NumericalBreakdown as exc:
+        return {"status": f"not used: {exc}"}
+    out.pop("step_lengths", None)
+    out["collinear_vertices"] = int(len(eq.collinear_vertices))
+    if out["weights"] is not None:
+        full = np.where(gone, 0.0, w)
+        full[k] = out["weights"] * scale
+        out["weights"] = full
+    return out
+
+
+def _canonical_plan_weights(network, plan, w, loads, opts, already_canonical=False):
     """Force densities for a plan found by the planar update (flat input) that the plan leaves undetermined.
 
     When edges vanish and split the plan into parts held independently (e.g. arches between supports, joined
@@ -765,9 +808,20 @@ def _canonical_plan_weights(network, plan, w, loads, opts):
        their free ends by at most ``max(VANISHED_SLACK * tol, VANISHED_FLOOR) * diagonal`` (first-order estimate
        ``w_e |e| / sum_j w_ij``) are vanished: set to the update's floor (``weight_floor`` times the largest;
        positive, counted as vanishing);
-    2. the free vertices fall into parts (connected through the other free-free edges). With one part nothing
-       is undetermined and the update's own pair is returned unchanged (bit for bit);
-    3. with several parts, the plan is solved again with the floored weights (an exact pair, closer to the
+    2. the self-stress: on the edges settled at their length (eq. 8's fixed point: a force density > 0 only
+       where ``|e| = c |ê|``, ``c`` the plan's common length ratio) the plan's horizontal equilibrium has a cone
+       of positive solutions, the update's own among them, and where in it the update ends depends on its path.
+       The solution found from ``w = 1`` by affine scaling (:class:`formfind.precision.ReducedEquilibrium`,
+       with the edges still shrinking held at the update's force densities and the across-chain equations of
+       vertices on straight chains dropped: their coefficients are the plan's rounding) depends on the plan
+       alone and replaces it; the plan is then solved again with it (an exact pair; it moves by the dropped
+       equations' defect, at most ``SELF_STRESS_SHIFT * tol * diagonal``, or the step is not used). Where no
+       such solution is found the update's force densities stay; a plan run that jumped to linear-precision
+       weights from ``w = 1`` before its first step and lost no edge has them already. Reported in
+       ``extra["plan_weights"]["self_stress"]``;
+    3. the free vertices fall into parts (connected through the other free-free edges). With one part and no
+       step 2, nothing is undetermined and the update's own pair is returned unchanged (bit for bit);
+    4. with several parts, the plan is solved again with the floored weights (an exact pair, closer to the
        fixed point, where those edges are 0) and every part is given the rise on its own: its force densities
        are scaled so that ``max z over the part - min support z = rise`` - the result each part would have if it
        were solved alone. A part without load keeps the scale of the loaded parts. Reported by a warning and
@@ -777,7 +831,8 @@ def _canonical_plan_weights(network, plan, w, loads, opts):
     ----------
     network : ThrustNetwork; plan : (n, 3) the update's positions (z = input heights); w : (m,) its force densities
     (an exact pair with ``plan``); loads : (n,) kN; opts : ThrustOptions (``tol``, ``rise``, ``weight_floor``,
-    ``backend``).
+    ``backend``); already_canonical : the plan run jumped to linear-precision weights from ``w = 1`` (step 2 is
+    then skipped unless edges vanished).
 
     Returns
     -------
@@ -802,20 +857,50 @@ def _canonical_plan_weights(network, plan, w, loads, opts):
     end_w = np.where(free[edges], diag_k[edges], np.inf)               # (m, 2): inf at held ends
     effect = w * length / np.maximum(end_w.min(axis=1), 1e-300)
     gone = pos_w & (effect <= max(VANISHED_SLACK * opts.tol, VANISHED_FLOOR) * diag) & (w < 1e-3 * float(w.max()))
-    # 2. independent parts
-    n_parts, labels, reached = _independent_parts(n, edges, pos_w & ~gone, held)
-    info.update(n_parts=int(n_parts), n_vanished=int(gone.sum()))
-    if n_parts <= 1:
-        return plan, w, info, None
-    if not reached:
+    info["n_vanished"] = int(gone.sum())
+    w_floored = np.where(gone, opts.weight_floor * float(w.max()), w)
+    carried = pos_w & ~gone
+    # 2. the self-stress found from w = 1 on the edges settled at their length
+    input_length = np.linalg.norm(mesh.vertices[edges[:, 1], :2] - mesh.vertices[edges[:, 0], :2], axis=1)
+    ratio = length / np.maximum(input_length, 1e-300)
+    c = float(np.median(ratio[carried & (w >= 1e-3 * float(w.max()))]))
+    slack = SETTLED_SLACK + SETTLED_SLACK_TOL * opts.tol * diag / np.maximum(length, 1e-300)
+    settled = carried & (ratio >= c * (1.0 - slack))
+    stress = _canonical_self_stress(plan, edges, w, settled, gone, np.flatnonzero(free), opts,
+                                    skip=already_canonical and not gone.any())
+    w1 = w_floored if stress.get("weights") is None else np.where(gone, w_floored, stress["weights"])
+    stress.pop("weights", None)
+    stress.update(settled_edges=int(settled.sum()), shrinking_edges=int((carried & ~settled).sum()))
+    info["self_stress"] = stress
+    # 3. independent parts
+    n_parts, labels, reached = _independent_parts(n, edges, carried, held)
+    info["n_parts"] = int(n_parts)
+    if n_parts > 1 and not reached:
         info["failed"] = "a part would be held only through vanished edges"
+        n_parts = 1
+    if n_parts <= 1 and stress["status"] != "solved":
         return plan, w, info, None
-    # 3. the plan without the vanished edges, then one scale per part from the rise
-    w1 = np.where(gone, opts.weight_floor * float(w.max()), w)
+    # the plan again with the new force densities (the vanished edges at the floor)
     system = LaplacianSystem(n, edges, supp, inert=~mesh.referenced, backend=opts.backend)
-    system.factor(w1)
-    plan1 = system.solve(np.column_stack([plan[:, :2], np.zeros(n)]), np.zeros((n, 3)))
-    plan1[:, 2] = plan[:, 2]
+
+    def plan_of(weights):
+        system.factor(weights)
+        p = system.solve(np.column_stack([plan[:, :2], np.zeros(n)]), np.zeros((n, 3)))
+        p[:, 2] = plan[:, 2]
+        return p, float(np.abs(p[:, :2] - plan[:, :2]).max() / (diag if diag > 0 else 1.0))
+
+    plan1, shift = plan_of(w1)
+    if stress["status"] == "solved":
+        stress["plan_shift"] = shift
+        if shift > SELF_STRESS_SHIFT * opts.tol:
+            stress["status"] = f"not used: the plan moved by {shift:.2g} of the diagonal with it"
+            if n_parts <= 1:
+                return plan, w, info, None
+            w1 = w_floored
+            plan1, shift = plan_of(w1)
+    if n_parts <= 1:
+        return plan1, w1, info, None
+    # 4. one scale per part from the rise
     free_idx = system.free_index
     sol = system.solve_free(np.column_stack([system.rhs(plan1)[:, 2], loads[free_idx]]))
     z_h, z_p = sol[:, 0], sol[:, 1]
@@ -884,7 +969,9 @@ def _flat_moving_plan(network, opts, t0, loads, callback, w0=None):
                              callback=callback)
     plan = np.column_stack([pres.vertices[:, :2], mesh.vertices[:, 2]])
     held = supp | ~mesh.referenced
-    plan, w_plan, canon, canon_warning = _canonical_plan_weights(network, plan, pres.weights, loads, opts)
+    jumped = pres.extra.get("steady_state", {}).get("jumped_at") is not None
+    plan, w_plan, canon, canon_warning = _canonical_plan_weights(network, plan, pres.weights, loads, opts,
+                                                                 already_canonical=jumped)
     x, w, t, system = _vertical_solve(network, w_plan, plan, loads, opts.rise, opts.backend)
     extra = {"backend": system.backend_name, "thrust_scale": float(1.0 / t), "plan_method": "perfect-laplacian",
              "rejected_steps": pres.extra.get("rejected_steps", 0), "plan_weights": canon,

@@ -18,10 +18,10 @@ runs then differ by up to a third of the largest force density, by a self-stress
 free-vertex forces 1e-7 of its edge forces or less), which :func:`assert_same_state` checks instead. Flat
 inputs (form diagrams with a rise): the plan does not fix their force densities. Where the plan admits positive
 weights with linear precision the run takes those found from w = 1 (formfind.precision), which depend on the
-plan alone, and the invariances hold to rounding; other plans (free boundary vertices, vanishing edges) can
-converge to heights 3e-5 of the diagonal apart in two vertex orders (README, Known limitations) and are left out
-of the invariances; the balance property covers them, and with ``fixed_plan=True`` (a unique QP choice of the
-force densities) they commute exactly.
+plan alone, and the invariances hold to rounding; for other plans (free boundary vertices, vanishing edges) the
+converged plan's self-stress is found from w = 1 the same way, and the invariances hold to the stopping
+tolerance (before, two vertex orders converged to heights up to 3.7e-4 of the diagonal apart). With
+``fixed_plan=True`` (a unique QP choice of the force densities) they commute exactly.
 
 A generated case that does not converge within ``MAX_ITERS`` is not a failure of the property as long as it
 reports it honestly: status ``max_iters`` (or ``diverged`` when the force densities grow without bound),
@@ -240,40 +240,44 @@ def test_flat_input_with_a_fixed_plan_commutes_with_permutations_and_rigid_motio
 @settings(max_examples=40, **SETTINGS)
 @given(thrust_cases(planar=True), st.randoms(use_true_random=False), st.floats(-np.pi, np.pi),
        st.tuples(*[st.floats(-50.0, 50.0)] * 3))
-def test_flat_input_whose_plan_has_linear_precision_commutes_with_permutations_and_rigid_motions(case, rnd, angle,
-                                                                                                   shift):
-    """Flat inputs with the moving plan: where the plan admits positive weights with linear precision, the run
-    jumps to those found from w = 1 by affine scaling (formfind.precision), which depend on the plan alone, so
-    the heights no longer depend on the iteration path: vertex orders and rigid motions give the same heights
-    and force densities. Plans without such weights (free boundary vertices, vanishing edges) keep their
-    path-dependent heights and are only counted (README, Known limitations)."""
+def test_flat_input_with_the_moving_plan_commutes_with_permutations_and_rigid_motions(case, rnd, angle, shift):
+    """Flat inputs with the moving plan. The plan does not fix the force densities (its self-stresses), so
+    the heights would depend on the iteration path; they are chosen from the plan alone instead. Where the
+    input plan admits positive weights with linear precision the run jumps to those found from w = 1 by affine
+    scaling (formfind.precision): vertex orders and rigid motions then agree to rounding. Otherwise the
+    converged plan's self-stress is found from w = 1 the same way (formfind.thrust._canonical_self_stress, on
+    the edges settled at their length, across-chain equations of straight chains dropped): they agree to the
+    stopping tolerance. Runs whose self-stress step was not used are compared the same way and counted."""
     ra = solve(case)
-    jumped = ra.extra.get("plan_steady_state", {}).get("jumped_at") == 1
-    COUNTS[f"flat plan jump: {'made' if jumped else 'not made'}"] += 1
-    if not jumped:
-        return
+    jumped = ra.extra.get("plan_steady_state", {}).get("jumped_at") is not None
+    kind = "jumped" if jumped else ra.extra["plan_weights"].get("self_stress", {}).get("status", "-").split(":")[0]
+    COUNTS[f"flat moving plan: {kind}"] += 1
     n = case.network.mesh.n_vertices
     perm = np.arange(n)
     rnd.shuffle(perm)
     perm = np.asarray(perm, dtype=np.int64)
     rb = solve(case, permute_network(case.network, perm))
     rc = solve(case, rigid_motion_network(case.network, angle, np.asarray(shift)))
-    for r in (rb, rc):
-        assert r.extra["plan_steady_state"]["jumped_at"] == 1, r.extra["plan_steady_state"]
-    if not (comparable(ra, rb, "flat plan with linear precision") and comparable(ra, rc, "flat plan with linear "
-                                                                                         "precision")):
+    if jumped:
+        for r in (rb, rc):
+            assert r.extra["plan_steady_state"]["jumped_at"] is not None, r.extra["plan_steady_state"]
+    what = f"flat moving plan ({'jumped' if jumped else 'converged plan'})"
+    if not (comparable(ra, rb, what) and comparable(ra, rc, what)):
         return
     c, s = np.cos(angle), np.sin(angle)
     R = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-    diag = case.network.mesh.bbox_diagonal
-    dx = max(float(np.abs(rb.vertices[perm] - ra.vertices).max()),
-             float(np.abs((rc.vertices - np.asarray(shift)) @ R - ra.vertices).max())) / diag
-    COUNTS["flat plan with linear precision: max position difference"] = max(
-        COUNTS["flat plan with linear precision: max position difference"], dx)
-    assert dx <= 1e-9
-    np.testing.assert_allclose(rb.weights[edge_map(ra.mesh, rb.mesh, perm)], ra.weights, rtol=1e-7,
-                               atol=1e-9 * float(ra.weights.max()))
-    np.testing.assert_allclose(rc.weights, ra.weights, rtol=1e-7, atol=1e-9 * float(ra.weights.max()))
+    if jumped:
+        diag = case.network.mesh.bbox_diagonal
+        dx = max(float(np.abs(rb.vertices[perm] - ra.vertices).max()),
+                 float(np.abs((rc.vertices - np.asarray(shift)) @ R - ra.vertices).max())) / diag
+        COUNTS[f"{what}: max position difference"] = max(COUNTS[f"{what}: max position difference"], dx)
+        assert dx <= 1e-9
+        np.testing.assert_allclose(rb.weights[edge_map(ra.mesh, rb.mesh, perm)], ra.weights, rtol=1e-7,
+                                   atol=1e-9 * float(ra.weights.max()))
+        np.testing.assert_allclose(rc.weights, ra.weights, rtol=1e-7, atol=1e-9 * float(ra.weights.max()))
+        return
+    assert_same_state(ra, rb, rb.vertices[perm], edge_map(ra.mesh, rb.mesh, perm), what)
+    assert_same_state(ra, rc, (rc.vertices - np.asarray(shift)) @ R, np.arange(len(ra.weights)), what)
 
 
 FLAT_V = np.array([[x, y, 0.0] for x in (0.0, 1.0, 2.0) for y in (0.0, 0.75, 1.5, 2.25, 3.0)])
@@ -307,6 +311,68 @@ def test_flat_input_permutation_commutes_with_the_solve():
         assert rb.converged and rb.residual_max_rel <= 1e-9
         worst = max(worst, float(np.abs(rb.vertices[perm] - ra.vertices).max()) / net.mesh.bbox_diagonal)
     assert worst <= 1e-6, f"heights differ by {worst:.2e} of the diagonal between vertex orders"
+
+
+# found by the moving-plan invariance property (hypothesis, 2026-12-18): a flat 5 x 7 form diagram with four
+# hexagons, 23 supports and its drawn loads (full precision: rounded to 4 digits the same network falls on the
+# other side of the vanished-edge test in one vertex order, its parts differ, and the heights 5.7e-2 apart with
+# or without the self-stress step - Known limitations); nine edges vanish and leave vertices on straight chains
+SELF_STRESS_X = [0.0, 0.5000025, 1.000005, 1.5000075000000002, 2.00001]
+SELF_STRESS_Y = [0.0, 1.1280202343923702, 2.2560404687847404, 3.3840607031771106, 4.512080937569481, 5.640101171961851,
+                 6.768121406354221]
+SELF_STRESS_V = np.array([[x, y, 0.0] for x in SELF_STRESS_X for y in SELF_STRESS_Y])
+SELF_STRESS_F = [[0, 7, 8, 1], [1, 8, 9, 2], [2, 9, 10, 3], [3, 10, 11, 4], [4, 11, 12, 5], [7, 14, 15, 8],
+                 [8, 15, 16, 9], [9, 16, 17, 10], [11, 18, 19, 12], [14, 21, 22, 15], [15, 22, 23, 16],
+                 [16, 23, 24, 17], [21, 28, 29, 22], [22, 29, 30, 23], [23, 30, 31, 24], [26, 33, 34, 27],
+                 [5, 12, 19, 20, 13, 6], [24, 31, 32, 33, 26, 25], [10, 17, 24, 25, 18, 11], [18, 25, 26, 27, 20, 19]]
+SELF_STRESS_SUPPORTS = [0, 1, 2, 3, 4, 5, 6, 7, 13, 14, 18, 20, 21, 22, 26, 27, 28, 29, 30, 31, 32, 33, 34]
+SELF_STRESS_LOADS = [0.3763253585730713, 0.7526507171461426, 0.7526507171461424, 0.7526507171461426,
+                     0.7526507171461424, 1.2657958425500233, 0.5017671447640952, 0.7526507171461424,
+                     1.5053014342922848, 1.5053014342922848, 1.6307432204833088, 1.6307432204833086,
+                     1.2544178619102375, 0.5017671447640952, 0.7526507171461424, 1.5053014342922846,
+                     2.2260739707155617, 1.2544178619102375, 1.3798596481012613, 1.3798596481012615,
+                     1.0035342895281905, 0.7526507171461424, 4.3778317055234615, 1.5053014342922848,
+                     1.7561850066743327, 1.5053014342922855, 1.3798596481012615, 0.8780925033371664,
+                     0.37632535857307137, 0.7526507171461427, 0.7526507171461424, 0.8780925033371664,
+                     0.5017671447640952, 0.8780925033371664, 0.3763253585730711]
+SELF_STRESS_PERM = [2, 13, 20, 19, 28, 15, 6, 4, 16, 24, 8, 18, 0, 26, 1, 12, 10, 21, 27, 9, 11, 33, 23, 3, 25, 29,
+                    17, 31, 30, 14, 34, 22, 32, 7, 5]
+
+
+def test_flat_input_self_stress_of_the_converged_plan_is_chosen_from_the_plan_alone(monkeypatch):
+    """The converged plan admits a cone of force densities (its free vertices on straight chains, four parts);
+    the update ended at path-dependent ones, and two vertex orders converged to heights 1e-4 of the diagonal
+    apart. The self-stress is now found from w = 1 by affine scaling on the plan's own equilibrium (across-
+    chain equations dropped), and the two orders agree to the stopping tolerance."""
+    from formfind import thrust as thrust_module
+    from formfind.loads import LoadCase
+    from formfind.mesh import PolygonMesh
+    from formfind.thrust import ThrustNetwork
+    net = ThrustNetwork(PolygonMesh.from_faces(SELF_STRESS_V, SELF_STRESS_F), SELF_STRESS_SUPPORTS,
+                        LoadCase(thickness=0.0, point_loads=np.array(SELF_STRESS_LOADS)))
+    perm = np.array(SELF_STRESS_PERM)
+    kw = dict(tol=1e-8, max_iters=400, rise=0.4002359930798995, backend=BACKEND)
+    diag = net.mesh.bbox_diagonal
+
+    def both():
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", FormfindWarning)
+            return form_find(net, **kw), form_find(permute_network(net, perm), **kw)
+
+    ra, rb = both()
+    assert ra.converged and rb.converged and max(ra.residual_max_rel, rb.residual_max_rel) <= 1e-9
+    stress = ra.extra["plan_weights"]["self_stress"]
+    assert stress["status"] == "solved" and stress["collinear_vertices"] > 0, stress
+    assert stress["plan_shift"] <= 100 * kw["tol"]
+    assert np.all(ra.weights[ra.active] > 0)
+    new = float(np.abs(rb.vertices[perm] - ra.vertices).max()) / diag
+    assert new <= 1e-6, new
+    # the update's own force densities (the step switched off) depend on the vertex order
+    monkeypatch.setattr(thrust_module, "_canonical_self_stress", lambda *a, **k: {"status": "switched off"})
+    oa, ob = both()
+    assert oa.converged and ob.converged
+    old = float(np.abs(ob.vertices[perm] - oa.vertices).max()) / diag
+    assert old >= 1e-5 and old >= 100 * new, (old, new)
 
 
 # found by the balance property: a flat 7 x 7 form diagram with 9 hexagons and two interior columns (9, 15)
