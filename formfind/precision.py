@@ -38,6 +38,10 @@ SINGULAR_DEFECT = 1e-9        # a full step that leaves this much defect: A D A^
 FRACTION_TO_BOUNDARY = 0.9    # a partial step keeps every weight at least 10 % of itself
 MIN_STEP = 1e-3               # ... and one shorter than this means no positive solution near: give up
 PRECISION_TOL = 1e-13         # |A w| <= this * max|A| |w| (relative): linear precision reached
+SETTLED_STEP = 1e-12          # until_settled: a step this small (relative to the largest weight) ends the iteration
+ROUNDING_DEFECT = 1e-15       # ... as does a defect at the rounding level
+VANISHING_SHARE = 1e-9        # allow_vanishing: a weight driven below this share leaves (near sqrt of the 1e-13
+                              # diagonal shift of A D A^T the steps stop moving it: it would stall there)
 MIN_WEIGHT_SHARE = 1e-12      # the answer's smallest weight relative to its largest (CONTRACT.md's vanishing
                               # threshold): below it an edge is vanishing, not a positive weight
 
@@ -171,12 +175,20 @@ class LinearPrecision:
         return y
 
     def positive_weights(self, w_start: np.ndarray, max_steps: int = MAX_STEPS, rhs: np.ndarray | None = None,
-                         precision_tol: float = PRECISION_TOL) -> dict:
+                         precision_tol: float = PRECISION_TOL, allow_vanishing: bool = False,
+                         until_settled: bool = False) -> dict:
         """Positive weights with linear precision, by affine scaling from ``w_start`` (m,) > 0.
 
         ``rhs`` (rows of A,), optional: solve ``A w = rhs`` instead (forces of other edges, held fixed, that
         these weights must balance); the answer is then not rescaled, so the start should be of the right scale.
         ``precision_tol``: the relative defect (:meth:`defect`) at which the equations count as solved.
+        ``allow_vanishing``: weights that the steps drive below ``VANISHING_SHARE`` of the largest are set to 0
+        and leave the iteration (edges every solution near the start must lose: affine scaling approaches such a
+        face of the cone by a factor of about 10 per step); the answer then has zeros, counted in ``vanished``.
+        ``until_settled``: do not stop at the first iterate within ``precision_tol`` but where a step changes
+        the weights by less than ``SETTLED_STEP`` of the largest (or after ``max_steps``): the answer is then
+        the iteration's limit, not the iterate that crossed a threshold (two nearby inputs cross it at
+        different steps).
 
         Returns a dict: ``weights`` (m,) scaled to a largest weight of 1 (with ``rhs``: as found), or None where
         none was found;
@@ -197,10 +209,23 @@ class LinearPrecision:
             return v / v.max() if homogeneous else v
 
         w = rescale(w)
+        frozen = np.zeros(self.m, dtype=bool)
+
+        def settled(w_before) -> bool:
+            """Freeze the weights that vanish (``allow_vanishing``, in place); True where the iteration has
+            settled (``until_settled``: a small step that froze nothing)."""
+            newly = False
+            if allow_vanishing:
+                low = w < VANISHING_SHARE * w.max()
+                newly = bool(np.any(low & ~frozen))
+                frozen[:] |= low
+                w[frozen] = 0.0
+            return until_settled and not newly and np.abs(w - w_before).max() <= SETTLED_STEP * w.max()
         try:
             for _ in range(max_steps):
-                if self.defect(w, b) <= precision_tol:
+                if self.defect(w, b) <= (ROUNDING_DEFECT if until_settled else precision_tol):
                     break
+                w_before = w
                 D = w * w
                 self._factorise(D)
                 out["steps"] += 1
@@ -212,11 +237,13 @@ class LinearPrecision:
                     out["status"] = ("not used: the equations A w = 0 are singular here (fewer independent edges "
                                      "than 2 per free vertex, e.g. hexagons): no projection onto them")
                     break
-                if full.min() > MIN_WEIGHT_SHARE * full.max() > 0:
-                    w = rescale(full)
+                if full[~frozen].min() > MIN_WEIGHT_SHARE * full.max() > 0:
+                    w = rescale(np.where(frozen, 0.0, full))
                     out["step_lengths"].append(1.0)
+                    if settled(w_before):
+                        break
                     continue
-                delta = full - w
+                delta = np.where(frozen, 0.0, full - w)
                 shrink = delta < 0
                 alpha = FRACTION_TO_BOUNDARY * float(np.min(-w[shrink] / delta[shrink])) if shrink.any() else 1.0
                 if not (np.isfinite(alpha) and alpha >= MIN_STEP):
@@ -225,12 +252,15 @@ class LinearPrecision:
                     break
                 out["step_lengths"].append(min(alpha, 1.0))
                 w = rescale(w + min(alpha, 1.0) * delta)
+                if settled(w_before):
+                    break
         except NumericalBreakdown as exc:
             out["status"] = f"not used: the factorisation of A D A^T failed ({exc})"
         out["defect"] = self.defect(w, b)
-        out["min_weight_share"] = float(w.min() / w.max())
+        out["min_weight_share"] = float(w[~frozen].min() / w.max())
+        out["vanished"] = int(frozen.sum())
         if not out["status"]:
-            if out["defect"] <= precision_tol and w.min() > MIN_WEIGHT_SHARE * w.max():
+            if out["defect"] <= precision_tol and w[~frozen].min() > MIN_WEIGHT_SHARE * w.max():
                 out.update(status="solved", weights=w)
             else:
                 out["status"] = (f"not used: linear precision not reached in {out['steps']} steps (defect "

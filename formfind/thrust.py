@@ -731,7 +731,9 @@ SETTLED_SLACK_TOL = 100  # length ratio is within SETTLED_SLACK + SETTLED_SLACK_
                          # the plan's common ratio; a shorter one is still shrinking (its force density vanishing)
 COLLINEAR = 1e-8         # a free vertex whose edge directions' principal-axis ratio is below this is on a straight
                          # chain (kink ~1e-4 rad): its across-chain equation is dropped from the self-stress
-SELF_STRESS_PRECISION = 1e-11  # relative defect of the kept equations at which the self-stress counts as found
+SELF_STRESS_PRECISION = 1e-8   # relative defect of the kept equations at which the self-stress (the affine
+                               # scaling's limit) counts as found; the plan's move decides the rest
+SELF_STRESS_STEPS = 40         # affine-scaling steps at most (edges the plan forces to 0 shrink ~10x a step)
 SELF_STRESS_SHIFT = 100.0      # ... and the plan, solved again with it, must move by at most this * tol * diagonal
                                # (it moves by about the dropped kinks, ~tol: at 1 tol two vertex orders split)
 
@@ -782,7 +784,8 @@ def _canonical_self_stress(plan, edges, w, settled, gone, free_idx, opts, skip=F
         eq = ReducedEquilibrium(x[edges[k, 1]] - x[edges[k, 0]], local[edges[k]], len(free_idx), COLLINEAR,
                                 backend=opts.backend)
         rhs = -eq.rotate(metrics.laplacian_apply(x, rest / scale, edges)[free_idx])
-        out = eq.positive_weights(np.ones(len(k)), rhs=rhs, precision_tol=SELF_STRESS_PRECISION)
+        out = eq.positive_weights(np.ones(len(k)), max_steps=SELF_STRESS_STEPS, rhs=rhs,
+                                  precision_tol=SELF_STRESS_PRECISION, allow_vanishing=True, until_settled=True)
     except NumericalBreakdown as exc:
         return {"status": f"not used: {exc}"}
     out.pop("step_lengths", None)
@@ -791,6 +794,8 @@ def _canonical_self_stress(plan, edges, w, settled, gone, free_idx, opts, skip=F
         full = np.where(gone, 0.0, w)
         full[k] = out["weights"] * scale
         out["weights"] = full
+        out["forced_zero"] = np.zeros(len(w), dtype=bool)
+        out["forced_zero"][k] = out["weights"][k] == 0.0
     return out
 
 
@@ -868,38 +873,42 @@ def _canonical_plan_weights(network, plan, w, loads, opts, already_canonical=Fal
     settled = carried & (ratio >= c * (1.0 - slack))
     stress = _canonical_self_stress(plan, edges, w, settled, gone, np.flatnonzero(free), opts,
                                     skip=already_canonical and not gone.any())
-    w1 = w_floored if stress.get("weights") is None else np.where(gone, w_floored, stress["weights"])
-    stress.pop("weights", None)
+    forced = stress.pop("forced_zero", None)
+    found = stress.pop("weights", None)
     stress.update(settled_edges=int(settled.sum()), shrinking_edges=int((carried & ~settled).sum()))
     info["self_stress"] = stress
+    system = LaplacianSystem(n, edges, supp, inert=~mesh.referenced, backend=opts.backend)
+
+    def plan_of(weights):
+        """The plan solved again with ``weights`` (an exact pair) and its move (share of the diagonal)."""
+        system.factor(weights)
+        p = system.solve(np.column_stack([plan[:, :2], np.zeros(n)]), np.zeros((n, 3)))
+        p[:, 2] = plan[:, 2]
+        return p, float(np.abs(p[:, :2] - plan[:, :2]).max() / (diag if diag > 0 else 1.0))
+
+    w1, plan1 = w_floored, None
+    if found is not None:
+        # edges the self-stress must lose vanish like those of step 1 (floored, counted, and out of the parts)
+        gone_s = gone | forced
+        w_s = np.where(gone_s, opts.weight_floor * float(w.max()), found)
+        plan_s, shift = plan_of(w_s)
+        stress["plan_shift"] = shift
+        if shift > SELF_STRESS_SHIFT * opts.tol:
+            stress["status"] = f"not used: the plan moved by {shift:.2g} of the diagonal with it"
+        else:
+            gone, w1, plan1 = gone_s, w_s, plan_s
+            info["n_vanished"] = int(gone.sum())
+            carried = pos_w & ~gone
     # 3. independent parts
     n_parts, labels, reached = _independent_parts(n, edges, carried, held)
     info["n_parts"] = int(n_parts)
     if n_parts > 1 and not reached:
         info["failed"] = "a part would be held only through vanished edges"
         n_parts = 1
-    if n_parts <= 1 and stress["status"] != "solved":
-        return plan, w, info, None
-    # the plan again with the new force densities (the vanished edges at the floor)
-    system = LaplacianSystem(n, edges, supp, inert=~mesh.referenced, backend=opts.backend)
-
-    def plan_of(weights):
-        system.factor(weights)
-        p = system.solve(np.column_stack([plan[:, :2], np.zeros(n)]), np.zeros((n, 3)))
-        p[:, 2] = plan[:, 2]
-        return p, float(np.abs(p[:, :2] - plan[:, :2]).max() / (diag if diag > 0 else 1.0))
-
-    plan1, shift = plan_of(w1)
-    if stress["status"] == "solved":
-        stress["plan_shift"] = shift
-        if shift > SELF_STRESS_SHIFT * opts.tol:
-            stress["status"] = f"not used: the plan moved by {shift:.2g} of the diagonal with it"
-            if n_parts <= 1:
-                return plan, w, info, None
-            w1 = w_floored
-            plan1, shift = plan_of(w1)
     if n_parts <= 1:
-        return plan1, w1, info, None
+        return (plan, w, info, None) if plan1 is None else (plan1, w1, info, None)
+    if plan1 is None:                  # the plan again with the vanished edges at the floor
+        plan1, _ = plan_of(w1)
     # 4. one scale per part from the rise
     free_idx = system.free_index
     sol = system.solve_free(np.column_stack([system.rhs(plan1)[:, 2], loads[free_idx]]))

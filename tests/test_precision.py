@@ -152,3 +152,34 @@ def test_tilted_plane_and_the_plain_update():
     assert plain.extra["steady_state"] == {} and plain.method == "update"
     with pytest.raises(OptionError, match="steady"):
         perfect_laplacian(mesh, steady="always")
+
+
+def test_edges_every_solution_must_lose_vanish_and_the_iteration_runs_to_its_limit():
+    """A free vertex at (1, 0) held by edges to (0, 0), (2, 0) and (1, 1): equilibrium forces the transverse
+    force density to 0. Plain affine scaling cannot reach a positive answer; with ``allow_vanishing`` the edge
+    leaves at the weight floor and the two collinear edges balance (w_1 = w_2, their lengths being equal)."""
+    d = np.array([[-1.0, 0.0], [1.0, 0.0], [0.0, 1.0]])   # x_j - x_i from the free vertex (end 0) to the supports
+    ends = np.array([[0, -1], [0, -1], [0, -1]])
+    plain = LinearPrecision(d, ends, 1, backend="splu").positive_weights(np.ones(3))
+    assert plain["status"] != "solved"
+    found = LinearPrecision(d, ends, 1, backend="splu").positive_weights(
+        np.ones(3), max_steps=40, allow_vanishing=True, until_settled=True)
+    assert found["status"] == "solved" and found["vanished"] == 1
+    w = found["weights"]
+    assert w[2] == 0.0 and abs(w[0] - w[1]) <= 1e-12 * w.max() and found["defect"] <= 1e-13
+
+
+def test_a_straight_chain_drops_its_across_equation():
+    """A free vertex on a chain kinked by 1e-9 rad between two supports: the across-chain equation's
+    coefficients are 1e-9, so A D A^T is singular to rounding and LinearPrecision gives up; ReducedEquilibrium
+    drops that row (one collinear vertex) and balances the chain along it (w_1 |e_1| = w_2 |e_2|)."""
+    from formfind.precision import ReducedEquilibrium
+    d = np.array([[-1.0, 0.0], [2.0, 2e-9]])
+    ends = np.array([[0, -1], [0, -1]])
+    assert LinearPrecision(d, ends, 1, backend="splu").positive_weights(np.ones(2))["status"] != "solved"
+    eq = ReducedEquilibrium(d, ends, 1, collinear=1e-8, backend="splu")
+    assert len(eq.collinear_vertices) == 1 and eq.A.shape == (1, 2)
+    found = eq.positive_weights(np.ones(2))
+    assert found["status"] == "solved"
+    w = found["weights"]
+    np.testing.assert_allclose(w[0] * 1.0, w[1] * np.hypot(2.0, 2e-9), rtol=1e-12)
