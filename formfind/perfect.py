@@ -60,7 +60,7 @@ class PerfectOptions:
 
     def __post_init__(self):
         if self.steady not in STEADY_MODES:
-            raise OptionError(f"steady must be one of {', '.join(STEADY_MODES)}, got {self.steady!r}")
+            raise OptionError(f"unknown steady {self.steady!r}; choose one of {', '.join(STEADY_MODES)}")
 
     def iteration(self, rescue_after: int | None = None) -> IterationOptions:
         return IterationOptions(tol=self.tol, max_iters=self.max_iters, accel=self.accel, memory=self.memory,

@@ -46,6 +46,20 @@ MIN_WEIGHT_SHARE = 1e-12      # the answer's smallest weight relative to its lar
                               # threshold): below it an edge is vanishing, not a positive weight
 
 
+def _equilibrium_matrix(d: np.ndarray, ends: np.ndarray, n_free: int) -> sp.csr_matrix:
+    """A (2 n_free, m), rows ``(2 i, 2 i + 1)`` the x and y equilibrium of free vertex ``i``: the free end i of
+    edge (i, j) gets ``+d``, the free end j gets ``-d`` (``d`` (m, 2) the edge vectors ``x_j - x_i``)."""
+    rows, cols, vals = [], [], []
+    for end, sign in ((0, 1.0), (1, -1.0)):
+        k = np.flatnonzero(ends[:, end] >= 0)
+        for a in range(2):
+            rows.append(2 * ends[k, end] + a)
+            cols.append(k)
+            vals.append(sign * d[k, a])
+    return sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+                         shape=(2 * n_free, len(d)))
+
+
 class LinearPrecision:
     """The linear-precision equations ``A w = 0`` of a planar mesh and their positive solutions.
 
@@ -62,16 +76,7 @@ class LinearPrecision:
         ends = np.asarray(ends_free, dtype=np.int64)
         m = len(d)
         self.m, self.n_free, self.backend = m, int(n_free), backend
-        # A (2 n_free, m): the free end i of edge (i, j) gets +d, the free end j gets -d
-        rows, cols, vals = [], [], []
-        for end, sign in ((0, 1.0), (1, -1.0)):
-            k = np.flatnonzero(ends[:, end] >= 0)
-            for a in range(2):
-                rows.append(2 * ends[k, end] + a)
-                cols.append(k)
-                vals.append(sign * d[k, a])
-        self.A = sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
-                               shape=(2 * self.n_free, m))
+        self.A = _equilibrium_matrix(d, ends, self.n_free)
         self.At = self.A.T                  # CSC view: products only
         self._scale = float(np.abs(d).max()) if m else 1.0
         self._build_normal_pattern(d, ends)
@@ -304,24 +309,17 @@ class ReducedEquilibrium(LinearPrecision):
         mean = 0.5 * (M[:, 0] + M[:, 2])
         lam_max, lam_min = mean + half_gap, mean - half_gap
         angle = 0.5 * np.arctan2(2.0 * M[:, 1], M[:, 0] - M[:, 2])    # of the major axis
-        major = np.column_stack([np.cos(angle), np.sin(angle)])
-        minor = np.column_stack([-major[:, 1], major[:, 0]])
+        cos, sin = np.cos(angle), np.sin(angle)
         keep_major = lam_max > 0
         keep_minor = keep_major & (lam_min >= collinear * lam_max)
         self.collinear_vertices = np.flatnonzero(keep_major & ~keep_minor)
         self.kept_rows = np.flatnonzero(np.column_stack([keep_major, keep_minor]).ravel())
-        self.rotation = (major, minor)
-        rows, cols, vals = [], [], []
-        for end, sign in ((0, 1.0), (1, -1.0)):
-            k = np.flatnonzero(ends[:, end] >= 0)
-            v = ends[k, end]
-            for axis, frame in enumerate((major, minor)):
-                rows.append(2 * v + axis)
-                cols.append(k)
-                vals.append(sign * np.einsum("ij,ij->i", d[k], frame[v]))
-        full = sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
-                             shape=(2 * nf, m))
-        self.A = full[self.kept_rows].tocsr()
+        # T (2 nf, 2 nf) block diagonal: vertex i's rows (major, minor) = [[cos, sin], [-sin, cos]] (x, y)
+        rows = np.repeat(np.arange(2 * nf), 2)
+        cols = (2 * np.repeat(np.arange(nf), 2)[:, None] + np.array([0, 1])).ravel()
+        vals = np.column_stack([cos, sin, -sin, cos]).ravel()
+        self._frames = sp.csr_matrix((vals, (rows, cols)), shape=(2 * nf, 2 * nf))
+        self.A = (self._frames @ _equilibrium_matrix(d, ends, nf))[self.kept_rows].tocsr()
         self.At = self.A.T
         self._scale = float(np.abs(d).max()) if m else 1.0
         self._build_general_pattern()
@@ -330,9 +328,7 @@ class ReducedEquilibrium(LinearPrecision):
 
     def rotate(self, vectors: np.ndarray) -> np.ndarray:
         """(n_free, 2) vectors in the plane's axes -> the kept rows' components (len(kept_rows),)."""
-        major, minor = self.rotation
-        both = np.column_stack([np.einsum("ij,ij->i", vectors, major), np.einsum("ij,ij->i", vectors, minor)])
-        return both.ravel()[self.kept_rows]
+        return (self._frames @ np.asarray(vectors, dtype=np.float64).ravel())[self.kept_rows]
 
     def _build_general_pattern(self) -> None:
         """The slots of ``A D A^T = sum_e D_e a_e a_e^T`` (upper triangle, every diagonal entry present) for any A."""
@@ -341,8 +337,6 @@ class ReducedEquilibrium(LinearPrecision):
         col_of = np.repeat(np.arange(self.m), np.diff(At.indptr))
         row, val = At.indices.astype(np.int64), At.data
         # all pairs of nonzeros within a column (at most 4 per column here: two vertices, two rows each)
-        order = np.argsort(col_of, kind="stable")
-        row, val, col_of = row[order], val[order], col_of[order]
         start = np.repeat(At.indptr[:-1], np.diff(At.indptr))
         count = np.repeat(np.diff(At.indptr), np.diff(At.indptr))
         pos = np.arange(len(row)) - start

@@ -37,7 +37,7 @@ from .laplacian import LaplacianSystem
 from .loads import LoadCase, vertex_loads
 from .mesh import PolygonMesh
 from .options import make_options
-from .perfect import PerfectOptions, flipped_faces, perfect_laplacian
+from .perfect import STEADY_MODES, PerfectOptions, flipped_faces, perfect_laplacian
 from .results import ThrustResult
 from .steady import CONTINUE_MAX_SOLVES, SteadyState, SteadyStateProgram
 
@@ -91,7 +91,6 @@ class ThrustNetwork:
         return cls(structure.mesh, structure.supports, case, name=structure.name)
 
 
-STEADY_MODES = ("auto", "start", "off")
 STEADY_AFTER = 30      # "auto": iterations of the update without convergence before the steady-state jump,
 STEADY_VANISHING_AFTER = 20   # ... or from this iteration on as soon as an edge is vanishing (accel.VANISHING_SHARE)
 STEADY_SOLVES = 20      # scales tried at most in the search for the steady state's own thrust scale (the vault with
@@ -768,7 +767,8 @@ def _canonical_self_stress(plan, edges, w, settled, gone, free_idx, opts, skip=F
     rows of collinear vertices dropped) for the settled edges ``S``, the other active edges ``R`` (still
     shrinking: their force densities stay the update's own; ``gone`` ones at 0) held fixed. Returns the dict of
     :meth:`LinearPrecision.positive_weights` without ``step_lengths``, plus ``collinear_vertices`` (count), with
-    ``weights`` (m,): the settled edges' answer, ``w`` elsewhere, where ``status == "solved"``."""
+    ``weights`` (m,): the settled edges' answer (0 where the plan forces an edge to vanish), ``w`` elsewhere,
+    where ``status == "solved"``."""
     from .precision import ReducedEquilibrium
     if skip:
         return {"status": "not needed: the plan run jumped to such weights before its first step"}
@@ -794,8 +794,6 @@ def _canonical_self_stress(plan, edges, w, settled, gone, free_idx, opts, skip=F
         full = np.where(gone, 0.0, w)
         full[k] = out["weights"] * scale
         out["weights"] = full
-        out["forced_zero"] = np.zeros(len(w), dtype=bool)
-        out["forced_zero"][k] = out["weights"][k] == 0.0
     return out
 
 
@@ -873,14 +871,16 @@ def _canonical_plan_weights(network, plan, w, loads, opts, already_canonical=Fal
     settled = carried & (ratio >= c * (1.0 - slack))
     stress = _canonical_self_stress(plan, edges, w, settled, gone, np.flatnonzero(free), opts,
                                     skip=already_canonical and not gone.any())
-    forced = stress.pop("forced_zero", None)
     found = stress.pop("weights", None)
     stress.update(settled_edges=int(settled.sum()), shrinking_edges=int((carried & ~settled).sum()))
     info["self_stress"] = stress
-    system = LaplacianSystem(n, edges, supp, inert=~mesh.referenced, backend=opts.backend)
+    system = None
 
     def plan_of(weights):
         """The plan solved again with ``weights`` (an exact pair) and its move (share of the diagonal)."""
+        nonlocal system
+        if system is None:              # built only where a plan is solved again
+            system = LaplacianSystem(n, edges, supp, inert=~mesh.referenced, backend=opts.backend)
         system.factor(weights)
         p = system.solve(np.column_stack([plan[:, :2], np.zeros(n)]), np.zeros((n, 3)))
         p[:, 2] = plan[:, 2]
@@ -889,7 +889,7 @@ def _canonical_plan_weights(network, plan, w, loads, opts, already_canonical=Fal
     w1, plan1 = w_floored, None
     if found is not None:
         # edges the self-stress must lose vanish like those of step 1 (floored, counted, and out of the parts)
-        gone_s = gone | forced
+        gone_s = gone | (settled & (found == 0.0))
         w_s = np.where(gone_s, opts.weight_floor * float(w.max()), found)
         plan_s, shift = plan_of(w_s)
         stress["plan_shift"] = shift
