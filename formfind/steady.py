@@ -61,7 +61,11 @@ SADDLE_AUGMENTED_MIN = 20000   # rows from which the Newton systems are solved b
                                # 0.3-0.7 s a refinement with qdldl)
 AUGMENTED_PENALTY = 1e6        # the links' penalty, relative to their force densities per length squared
 AUGMENTED_ITERATIONS = 40
-AUGMENTED_TOL = 1e-13          # backward error of a step: done
+AUGMENTED_TOL = 1e-13          # backward error of a step: done ...
+AUGMENTED_FORCING = 0.1        # ... or, an inexact Newton step, each block's residual within the refinement's
+                               # current residual (at most this) of its right-hand side (Dembo, Eisenstat &
+                               # Steihaug: still quadratic; dome-tri at 1e4 vertices: the same 7 Newton steps
+                               # with 85 triangular solves instead of 220, 0.73 s instead of 1.24 s)
 AUGMENTED_ACCEPT = 1e-10       # ... accepted where the iteration stops gaining (the penalty's conditioning)
 SADDLE_PARDISO_MIN = 150000  # rows from which PARDISO (symmetric indefinite) factorises instead of qdldl
                             # (5e4 rows, 1e4 vertices: 0.66 vs 0.53 s a refinement; 5e5 rows: 8.6 s vs over 60 s)
@@ -160,6 +164,8 @@ class SteadyStateProgram:
             return None
         t0 = time.perf_counter()
         if solver == "clarabel":
+            if self._interior is not None:
+                self._interior.last = None      # no tangent for another solver's solution
             out = self._solve_clarabel(c, loads_free, f_max, time_limit)
         else:
             base = self.x_hat if start is None else start.x
@@ -182,6 +188,19 @@ class SteadyStateProgram:
         share = w / w.max() if w.size and w.max() > 0 else np.zeros_like(w)
         slack = gap > share      # complementarity: a slack link's gap exceeds its multiplier's share
         return SteadyState(x=x, w=w, slack=slack, status=status, iterations=iterations, time_s=elapsed)
+
+    def scale_tangent(self, c: float, loads_free: np.ndarray) -> np.ndarray | None:
+        """``dw / dc`` (m_active,) kN/m per unit of ``c``: the sensitivity of the force densities of the last
+        :meth:`solve` (formfind's interior point, at this ``c`` and these loads) to the thrust scale, on its
+        active set (:meth:`_InteriorPoint.scale_tangent`), or None where there is none (another solver, no
+        solution, a singular matrix)."""
+        if self._interior is None:
+            return None
+        f_max = float(np.max(loads_free)) if len(loads_free) else 0.0
+        dw = self._interior.scale_tangent()
+        if dw is None or not f_max > 0:
+            return None
+        return dw * f_max / (self.unit * c)
 
     def _interior_point(self, backend: str = "auto") -> "_InteriorPoint":
         """formfind's interior point for this program, built once (its block matrix's pattern is analysed once and
@@ -282,7 +301,8 @@ class SteadyStateProgram:
                 L, G = self._newton_blocks(B, w, e)
                 delta = None
                 if solver is not None:
-                    delta = solver.solve(L, G, A, w, x[E[:, 1]] - x[E[:, 0]], rhs)
+                    delta = solver.solve(L, G, A, w, x[E[:, 1]] - x[E[:, 0]], rhs,
+                                         forcing=min(AUGMENTED_FORCING, max(res, 0.5 * REFINE_TOL / res)))
                 if delta is None:     # small systems, or the augmented iteration did not converge
                     if fallback is None:
                         fallback = _SaddleSolver()
@@ -440,6 +460,7 @@ IPM_BACKTRACKS = 8      # halvings of a step that would increase the residuals .
 IPM_GROWTH = 4.0        # ... by more than this factor
 IPM_PATIENCE = 25       # iterations without a new best before giving up
 IPM_STEP_TO_BOUNDARY = 0.99
+TANGENT_SLACK_FLOOR = 1e-10   # the scale tangent's smallest slack, of l^2
 
 
 class _InteriorPoint:
@@ -539,7 +560,8 @@ class _InteriorPoint:
             s = np.maximum(0.5 * (l2 - np.einsum("ij,ij->i", e, e)), IPM_WARM_MARGIN * l2)
             w = np.maximum(np.asarray(w0, dtype=np.float64), IPM_WARM_MARGIN * float(np.max(w0)))
         q_scale = max(float(np.abs(phi).max()), 1e-300)
-        best = (np.inf, None, None, 0)
+        self.last = None
+        best = (np.inf, None, None, 0, None)
         for iteration in range(1, IPM_MAX_ITER + 1):
             if time_limit is not None and time.perf_counter() - t_begin > time_limit:
                 return None
@@ -550,9 +572,10 @@ class _InteriorPoint:
             error = max(float(np.abs(r_d).max()) / force, float(np.abs(r_p / l2).max()),
                         float(np.max(w * s / lengths)) / force)
             if error <= IPM_TOL:
+                self.last = (X, s, w, l2)
                 return X, w, iteration, "Solved"
             if error < best[0]:
-                best = (error, X, w, iteration)
+                best = (error, X, w, iteration, s)
             elif (best[0] <= IPM_ACCEPT and error > 1e3 * best[0]) or iteration - best[3] >= IPM_PATIENCE:
                 break       # lost to rounding (the reduced matrix's condition grows like 1 / mu)
             try:
@@ -599,8 +622,41 @@ class _InteriorPoint:
                 a_p, a_d = 0.5 * a_p, 0.5 * a_d
             X, s, w, e = X_new, s_new, w_new, e_new
         if best[0] <= IPM_ACCEPT:
+            self.last = (best[1], best[4], best[2], l2)
             return best[1], best[2], best[3], "AlmostSolved"
         return None
+
+    def scale_tangent(self):
+        """``dw / d ln c`` (m,) at the last solution :meth:`solve` returned: the derivative of its force densities
+        (scaled units) along the central path as every link length ``l`` scales with ``c``, or None.
+
+        Differentiating stationarity ``q + B^T (w e) = 0``, the lengths ``|e|^2 / 2 - l^2 / 2 + s = 0`` and the
+        complementarity products ``w s`` (held) in ``ln c`` (``d l^2 / d ln c = 2 l^2``) gives the Newton system
+        of the interior point with right-hand side ``(0, -l^2, 0)``: one factorisation at the solution and one
+        solve. At a solution of small complementarity it is the optimum's sensitivity on its active set, to a few
+        digits only (the matrix's condition grows like ``1 / mu``: 1e-4 relative on a two-link arch, 1e-2 on the
+        pavilion vault), which is plenty for the scale search's first step (:func:`formfind.thrust._find_scale`)."""
+        from .errors import NumericalBreakdown
+
+        if self.last is None:
+            return None
+        X, s, w, l2 = self.last
+        if s is None or not (np.all(s > 0) and np.all(w > 0)):
+            return None
+        # links whose slack fell to rounding level (1e-20 of l^2 on the cross vault) would make the matrix
+        # numerically singular: a floor turns their constraint into a stiff penalty (exact to about the floor)
+        s = np.maximum(s, TANGENT_SLACK_FLOOR * l2)
+        e = self.B @ X + self.h
+        try:
+            self.factorise(w, w / s, e)
+        except NumericalBreakdown:
+            return None
+        r_p = -l2
+        rhs = -(self.Bt @ (e * (w * r_p / s)[:, None]))
+        dX = self.factor.solve(rhs.reshape(-1, 1)).reshape(self.nf, 3)
+        g = np.einsum("ij,ij->i", e, self.B @ dX)
+        dw = (w * r_p + w * g) / s
+        return dw if np.isfinite(dw).all() else None
 
 
 class _AugmentedSolver:
@@ -621,7 +677,7 @@ class _AugmentedSolver:
         self._interior = interior
         self._factored = False    # whether the interior point's factor holds this solver's last matrix
 
-    def solve(self, L, G, active, w, e_all, b):
+    def solve(self, L, G, active, w, e_all, b, forcing: float = 0.0):
         """``[dX; dw]`` of the Newton system with blocks ``L``, ``G`` (:meth:`SteadyStateProgram._newton_blocks`)
         on the links ``active`` (a,) with force densities ``w`` (a,), from the vectors ``e_all`` (m, 3) of every
         link, or None where the iteration does not converge."""
@@ -633,6 +689,7 @@ class _AugmentedSolver:
         b1, b2 = b[:3 * nf], b[3 * nf:]
         norm_j = float(max(abs(L).sum(axis=1).max() + abs(Gt).sum(axis=1).max(), abs(G).sum(axis=1).max()))
         scale = float(np.abs(b).max())
+        b1_max, b2_max = float(np.abs(b1).max(initial=0.0)), float(np.abs(b2).max(initial=0.0))
         e = e_all[active]
         typical = float(np.median(np.abs(w))) if a else 1.0
         penalty = AUGMENTED_PENALTY * np.maximum(np.abs(w), 1e-3 * typical) / np.einsum("ij,ij->i", e, e)
@@ -648,7 +705,8 @@ class _AugmentedSolver:
                     break
                 size = float(max(np.abs(dX).max(initial=0.0), np.abs(dw).max(initial=0.0)))
                 error = max(float(np.abs(res1).max()), float(np.abs(res2).max())) / (scale + norm_j * size)
-                if error <= AUGMENTED_TOL:
+                if error <= AUGMENTED_TOL or (float(np.abs(res1).max(initial=0.0)) <= forcing * b1_max
+                                              and float(np.abs(res2).max(initial=0.0)) <= forcing * b2_max):
                     return np.concatenate([dX, dw])
                 if error < 0.5 * best[0]:
                     best = (error, np.concatenate([dX, dw]), k)

@@ -97,10 +97,12 @@ STEADY_SOLVES = 20      # scales tried at most in the search for the steady stat
                         # openings at 1e4 vertices: 17, its t(c) - c kinks where links change sides)
 STEADY_MAX_FAILURES = 3    # ... and gives up after this many scales whose program was not solved
 STEADY_ACCEPT = 1e-6       # ... and the jump is made only if it came this close
-STEADY_SCALE_TOL = 1e-9    # ... which ends when the thrust scale the fit asks for is this close (relative)
+STEADY_SCALE_TOL = 1e-9    # ... which ends when the thrust scale the fit asks for is this close (relative), or a
+                           # tenth of the run's tolerance where that is larger
 FIRST_SCALE_STEP = 0.1     # ... whose first step is this fraction of the gap (slopes of t(c) - c: -2.3 on dome-tri,
                            # -20 on the vault with openings; 0.5 helped dome-tri at 1e4, 5.7 -> 4.2 s, and cost
                            # the cross vault, the fan vault and the perturbed cross vault 1.3-3.2 s more each)
+TANGENT_STEP = 0.01         # ... or the tangent's prediction over this fraction of the gap, where it has one
 STEADY_REFINE_NEAR = 1e-4  # ... refining a program's solution only where its gap is within this (relative)
 
 
@@ -377,7 +379,7 @@ def form_find(network: ThrustNetwork, options: ThrustOptions | None = None, call
         (:func:`_find_scale`) finds the steady state's own scale. Near that root (or where the interior point
         stopped short) a solution is made exact by Newton's method on its active set
         (:meth:`SteadyStateProgram.refine`), and the next scale starts from the last exact state by the same
-        Newton iteration, so a jump typically costs one to three programs and 2-4 continuations. Slack links go
+        Newton iteration, so a jump typically costs one to three programs and 1-2 continuations. Slack links go
         to the weight floor (they are the vanishing edges). Gives up (None) after ``STEADY_MAX_FAILURES``
         scales whose program was not solved, at the time limit, or when no scale within ``STEADY_ACCEPT`` of its
         fit was found; ``steady_info["status"]`` says which.
@@ -409,9 +411,10 @@ def form_find(network: ThrustNetwork, options: ThrustOptions | None = None, call
             if failed >= STEADY_MAX_FAILURES:
                 raise _SearchAbandoned
 
-        def gap_of(sol, c):
-            """(log-weights, t(c) - c, floored edges) of a steady state, or None where it breaks down."""
-            w = c * sol.w
+        def gap_of(sol, c, w=None):
+            """(log-weights, t(c) - c, floored edges) of a steady state (with force densities ``w`` instead of
+            its own where given), or None where it breaks down."""
+            w = c * (sol.w if w is None else w)
             w_max = float(w.max())
             keep = ~sol.slack & (w > opts.weight_floor * w_max)
             u = np.full(len(w), np.log(w_max) + log_floor)
@@ -444,6 +447,8 @@ def form_find(network: ThrustNetwork, options: ThrustOptions | None = None, call
                     return None
                 steady_info["interior_point_iterations"] += sol.iterations
                 result = gap_of(sol, c)
+                if result is not None:
+                    slopes[c] = tangent_slope(sol, c, result[1])
                 # far from the steady scale the interior point's gap steers the search as well as an exact one
                 # would (its state is 1e-9 from the optimum, 1e-6 where it stopped short, "AlmostSolved"): refine
                 # only near the root (dome-tri at 1e4 vertices spent 1.7 s refining an AlmostSolved program whose
@@ -469,11 +474,30 @@ def form_find(network: ThrustNetwork, options: ThrustOptions | None = None, call
             found[c] = result
             return result[1]
 
+        slopes = {}                   # c -> d(t - c)/dc predicted by that scale's program's tangent
+
+        def tangent_slope(sol, c, gap):
+            """``d(t(c) - c)/dc`` at a program's scale, from its force densities' sensitivity to ``c``
+            (:meth:`SteadyStateProgram.scale_tangent`: one factorisation) and one evaluation of the weights it
+            predicts a small step on, or None: the search then takes Newton steps (dome-tri at 1e4 vertices: one
+            program fewer, its first step lands 1.5e-5 from the root instead of 1.1e-3)."""
+            dw = program.scale_tangent(c, loads_free)
+            if dw is None or gap == 0:
+                return None
+            step = TANGENT_STEP * abs(gap) * np.sign(gap)
+            predicted = gap_of(sol, c + step, np.maximum(sol.w + step * dw, 0.0))
+            if predicted is None:
+                return None
+            return (predicted[1] - gap) / step
+
         # start from the current iterate's scale; before the first step that is the arbitrary scale of w = 1,
         # and the input's own lengths (c = 1, always feasible: the input spans its supports) are nearer
         c0 = float(state["t"]) if state["steps"] > 0 else 1.0
         try:
-            _find_scale(scale_gap, c0, STEADY_SOLVES, STEADY_SCALE_TOL)
+            # the update verifies the jump and finishes it: a scale a tenth of its tolerance off needs no more
+            # continuations (the pavilion vault at 1e4 vertices: one fewer, 0.2 s)
+            scale_tol = min(max(STEADY_SCALE_TOL, 0.1 * opts.tol), STEADY_ACCEPT)
+            _find_scale(scale_gap, c0, STEADY_SOLVES, scale_tol, slope_at=slopes.get)
         except TimeoutError:
             steady_info["status"] = "not used: the time limit was reached during the search"
         except _SearchAbandoned:
@@ -554,15 +578,25 @@ class _SearchAbandoned(Exception):
     """The steady state's scale search gave up (too many programs not solved)."""
 
 
-def _find_scale(gap_at, c0: float, max_evaluations: int, rtol: float) -> float | None:
+def _usable_slope(slope_at, c) -> bool:
+    """Whether ``slope_at(c)`` gives a slope Newton's method can use (finite, negative: ``t(c) - c`` falls)."""
+    slope = slope_at(c) if slope_at is not None else None
+    return slope is not None and bool(np.isfinite(slope)) and slope < 0
+
+
+def _find_scale(gap_at, c0: float, max_evaluations: int, rtol: float, slope_at=None) -> float | None:
     """Root of ``gap_at(c) = t(c) - c`` near ``c0``: the steady state's own thrust scale.
 
     ``t(c) - c`` decreases in ``c`` (longer links stand higher, so the height fit asks for a smaller scale) and
-    can be steep (a slope of -20 on a vault with openings), so the search brackets the root and steps by
-    regula falsi with the Illinois modification inside the bracket, by the secant (extrapolation, at most 4x the
-    last step) before, and by a tenth of the gap for the first step. ``gap_at`` returns None where the links are
-    too short to span the supports (the root lies above). Stops when ``|gap| <= rtol c`` or after
-    ``max_evaluations``; returns the last ``c`` tried that met the tolerance, or None.
+    can be steep (a slope of -130 near the root on a vault with openings), so the search brackets the root and
+    steps by regula falsi with the Illinois modification inside the bracket (by the secant of the last two scales
+    while that stays inside and the gap at least halves); before the root is bracketed, by Newton's method on the
+    slope ``slope_at(c)`` where that gives one (negative: the program's tangent,
+    :meth:`formfind.steady.SteadyStateProgram.scale_tangent`; the first step kept between a hundredth and twice
+    the gap), else by the secant (extrapolation, at most 4x the last step) and, for the first step, by a tenth of
+    the gap. ``gap_at`` returns None where the links are too short to span the supports (the root lies above).
+    Stops when ``|gap| <= rtol c`` or after ``max_evaluations``; returns the last ``c`` tried that met the
+    tolerance, or None.
     """
     low = high = None            # (c, gap): gap > 0 below the root, gap < 0 above it
     kept = None                  # which end the last regula falsi step kept ("low"/"high"), for Illinois
@@ -607,6 +641,16 @@ def _find_scale(gap_at, c0: float, max_evaluations: int, rtol: float) -> float |
                     nxt = 0.5 * (a + b)
         elif low is not None and high is not None:
             nxt = 0.5 * (low[0] + high[0])          # below: infeasible, above: too long
+        elif _usable_slope(slope_at, c):
+            # Newton's method on the program's tangent: near-quadratic where t(c) is curved (the cross vaults at
+            # 1e4 vertices: one program fewer than the secant), kept between a hundredth and twice the gap and,
+            # after the first step, within 4x the last one
+            step = float(np.clip(-gap / slope_at(c), -2.0 * abs(gap), 2.0 * abs(gap)))
+            step = step if abs(step) >= 0.01 * abs(gap) else 0.01 * gap
+            if previous is not None:
+                limit = 4.0 * abs(c - previous[0])
+                step = float(np.clip(step, -limit, limit))
+            nxt = c + step
         elif previous is not None and previous[1] != gap:
             nxt = c - gap * (c - previous[0]) / (gap - previous[1])
             limit = 4.0 * abs(c - previous[0])

@@ -234,6 +234,48 @@ def test_find_scale_brackets_steep_and_infeasible_gaps():
     assert len(calls) <= 8
 
 
+    # with the slope the first program's tangent predicts, the first step is a Newton step: the linear gap's root
+    # in the second evaluation (a tenth of the gap would take four), and a wrong sign falls back to that tenth
+    calls.clear()
+    line = lambda c: calls.append(c) or -2.2 * (c - 0.99877)      # noqa: E731
+    assert _find_scale(line, 0.99733, 30, 1e-12, slope_at=lambda c: -2.2) == pytest.approx(0.99877, rel=1e-12)
+    assert len(calls) == 2
+    calls.clear()
+    assert _find_scale(line, 0.99733, 30, 1e-12, slope_at=lambda c: 3.0) == pytest.approx(0.99877, rel=1e-12)
+    assert calls[1] == pytest.approx(0.99733 + 0.1 * 2.2 * (0.99877 - 0.99733), rel=1e-14)
+
+
+def test_scale_tangent_closed_form_and_finite_differences():
+    """dw/dc of the interior point's solution: the two-link arch has w(c) = P / (2 h), h = sqrt(c^2 L^2 - a^2), so
+    dw/dc = -P c L^2 / (2 h^3); on the pavilion vault it matches central differences of two programs on the
+    links that carry force to a few percent."""
+    a, h0, P = 3.0, 4.0, 7.0
+    V = np.array([[-a, 0, 0], [0, 0, h0], [a, 0, 0]], dtype=float)
+    mesh = PolygonMesh.from_faces(V, [], lines=np.array([[0, 1], [1, 2]]))
+    L = np.hypot(a, h0)
+    prog = SteadyStateProgram(V, mesh.edges, np.array([1]), mesh.edge_lengths())
+    assert prog.scale_tangent(1.0, np.array([P])) is None            # nothing solved yet
+    for c in (0.8, 1.0, 1.3):
+        prog.solve(c, np.array([P]))
+        h = np.sqrt((c * L) ** 2 - a ** 2)
+        # the central path's tangent at the interior point's last iterate: the optimum's to about 1e-4
+        np.testing.assert_allclose(prog.scale_tangent(c, np.array([P])), -P * c * L ** 2 / (2 * h ** 3), rtol=1e-3)
+    net = _grid_vault(size=81)
+    prog, active, free = _program(net)
+    loads = net.vertex_loads()[free]
+    c, dc = 1.0, 1e-5
+    st = prog.solve(c, loads)
+    tangent = prog.scale_tangent(c, loads)
+    hi, lo = prog.solve(c + dc, loads), prog.solve(c - dc, loads)
+    central = (hi.w - lo.w) / (2 * dc)
+    carrying = ~st.slack & ~hi.slack & ~lo.slack & (st.w > 1e-3 * st.w.max())
+    assert carrying.sum() > 0.5 * len(st.w)
+    # the reduced matrix's condition grows like 1 / mu at the last iterate: a few digits only (1.1e-2 measured),
+    # plenty for a Newton step on the scale
+    error = np.linalg.norm(tangent[carrying] - central[carrying]) / np.linalg.norm(central[carrying])
+    assert error <= 0.05, error
+
+
 def test_search_gives_up_and_the_run_goes_on_as_without_the_jump(monkeypatch):
     """Where the interior point does not solve the program (nearly infeasible near the scale searched), the search
     stops after three scales and the run continues exactly as it would without the jump."""
