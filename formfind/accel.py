@@ -71,9 +71,6 @@ class IterationOptions:
     rescue_after : with a ``rescue`` callable (:func:`iterate_weights`), the iteration after which a run that
         has not converged asks it once for log-weights near the fixed point (0: before the first step; None:
         never).
-    rescue_vanishing_after : ... or the earlier iteration from which it asks as soon as an edge's force density
-        has fallen below ``VANISHING_SHARE`` of the largest (the coarsening has begun, Section 3.3: the update
-        approaches such a fixed point slowly, one group of vanishing edges after another). None: not earlier.
     """
 
     tol: float = 1e-6
@@ -86,7 +83,6 @@ class IterationOptions:
     record_iterates: bool = False
     detect_divergence: bool = False
     rescue_after: int | None = None
-    rescue_vanishing_after: int | None = None
 
     def __post_init__(self):
         if not (np.isfinite(self.tol) and self.tol > 0):
@@ -535,16 +531,9 @@ def _growing_edges(u, r, options, heavier_than: float) -> np.ndarray:
     return np.flatnonzero(heavy & (r > GROWTH_TOL))
 
 
-VANISHING_SHARE = 1e-6   # a force density below this share of the largest: the edge is vanishing
-
-
-def _rescue_due(k: int, u: np.ndarray, options: IterationOptions) -> bool:
-    """Whether iteration ``k`` (log-weights ``u``) is the time to ask the rescue (see :class:`IterationOptions`)."""
-    if options.rescue_after is not None and k >= options.rescue_after:
-        return True
-    early = options.rescue_vanishing_after
-    return (early is not None and k >= early and u.size > 0
-            and bool(np.any(u < float(u.max()) + np.log(VANISHING_SHARE))))
+def _rescue_due(k: int, options: IterationOptions) -> bool:
+    """Whether iteration ``k`` is the time to ask the rescue (see :class:`IterationOptions`)."""
+    return options.rescue_after is not None and k >= options.rescue_after
 
 
 def resolve_accel(accel: str, n_edges: int) -> str:
@@ -676,7 +665,7 @@ def _iterate_weights(evaluate: Callable[[np.ndarray], Evaluation], u0: np.ndarra
             break
         newton = None
         jumped = False
-        if rescue is not None and not rescue_asked and _rescue_due(k, u, options):
+        if rescue is not None and not rescue_asked and _rescue_due(k, options):
             rescue_asked = True
             target = rescue(ev)
             if target is None:

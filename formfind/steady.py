@@ -513,13 +513,16 @@ class _InteriorPoint:
             rows.append(3 * lo + a), cols.append(3 * hi + b), flat.append(9 * k + 3 * a + b)
             sign.append(-np.ones(len(k)))
         rows, cols = np.concatenate(rows), np.concatenate(cols)
-        self._flat, self._sign = np.concatenate(flat), np.concatenate(sign)
+        flat, sign = np.concatenate(flat), np.concatenate(sign)
         size = 3 * nf
-        keys, self._slot = np.unique(rows * size + cols, return_inverse=True)
+        keys, slot = np.unique(rows * size + cols, return_inverse=True)
         indptr = np.zeros(size + 1, dtype=np.int64)
         np.cumsum(np.bincount(keys // size, minlength=size), out=indptr[1:])
         self._indptr, self._indices = indptr, (keys % size).astype(np.int64)
         self._nnz = len(keys)
+        # the matrix's values from the links' 3 x 3 blocks (flattened, (9 m,)) in one sparse product: the scatter of
+        # block entries to their slots, summed where blocks overlap (dome-tri at 1e4: 1.5 ms, a bincount 6 ms)
+        self._assembly = sp.csr_matrix((sign, (slot.ravel(), flat)), shape=(self._nnz, 9 * m))
         self.factor = None       # the backend's factorisation of the last matrix :meth:`factorise` was given
 
     def factorise(self, w, stiffness, e):
@@ -533,7 +536,7 @@ class _InteriorPoint:
             self.factor = make_factorization(pattern, self.backend)
         A = stiffness[:, None, None] * (e[:, :, None] * e[:, None, :])
         A[:, [0, 1, 2], [0, 1, 2]] += w[:, None]
-        self.factor.factor(np.bincount(self._slot, weights=self._sign * A.ravel()[self._flat], minlength=self._nnz))
+        self.factor.factor(self._assembly @ A.ravel())
 
     def solve(self, X0, lengths, phi, time_limit=None, w0=None):
         """(X, w, iterations, status) at ``lengths`` (m,) under ``phi`` (n_free,), or None.
