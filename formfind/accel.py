@@ -70,7 +70,10 @@ class IterationOptions:
         when the largest force density exceeds 1e13 times the median (no equilibrium with finite forces).
     rescue_after : with a ``rescue`` callable (:func:`iterate_weights`), the iteration after which a run that
         has not converged asks it once for log-weights near the fixed point (0: before the first step; None:
-        never).
+        never) ...
+    rescue_wait : ... or up to this many iterations later while the estimated distance to the fixed point is
+        within ``RESCUE_NEAR`` tol (a run about to converge on its own: the hex shell at 1e4 vertices, 2 tol at
+        iteration 20, converges at 25).
     """
 
     tol: float = 1e-6
@@ -83,6 +86,7 @@ class IterationOptions:
     record_iterates: bool = False
     detect_divergence: bool = False
     rescue_after: int | None = None
+    rescue_wait: int = 10
 
     def __post_init__(self):
         if not (np.isfinite(self.tol) and self.tol > 0):
@@ -531,9 +535,16 @@ def _growing_edges(u, r, options, heavier_than: float) -> np.ndarray:
     return np.flatnonzero(heavy & (r > GROWTH_TOL))
 
 
-def _rescue_due(k: int, options: IterationOptions) -> bool:
-    """Whether iteration ``k`` is the time to ask the rescue (see :class:`IterationOptions`)."""
-    return options.rescue_after is not None and k >= options.rescue_after
+RESCUE_NEAR = 100.0   # an estimated distance within this many tol: the run is about to converge, the rescue waits
+
+
+def _rescue_due(k: int, dist: float, verifying: bool, options: IterationOptions) -> bool:
+    """Whether iteration ``k``, with the estimated distance ``dist`` to the fixed point and a convergence claim
+    being ``verifying`` or not, is the time to ask the rescue (see :class:`IterationOptions`)."""
+    if options.rescue_after is None or k < options.rescue_after:
+        return False
+    near = verifying or dist <= RESCUE_NEAR * options.tol
+    return k >= options.rescue_after + options.rescue_wait or not near
 
 
 def resolve_accel(accel: str, n_edges: int) -> str:
@@ -665,7 +676,7 @@ def _iterate_weights(evaluate: Callable[[np.ndarray], Evaluation], u0: np.ndarra
             break
         newton = None
         jumped = False
-        if rescue is not None and not rescue_asked and _rescue_due(k, options):
+        if rescue is not None and not rescue_asked and _rescue_due(k, dist, verifying > 0, options):
             rescue_asked = True
             target = rescue(ev)
             if target is None:

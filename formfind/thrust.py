@@ -93,7 +93,8 @@ class ThrustNetwork:
 
 STEADY_AFTER = 20      # "auto": iterations of the update without convergence before the steady-state jump (30,
                        # or 20 once an edge vanished, until 2026-12-19: at 20 the jump's warm start is as good and
-                       # dome-tri at 1e4 vertices converges in 2.0-2.5 s instead of 2.7-3.8 s)
+                       # dome-tri at 1e4 vertices converges in 2.0-2.5 s instead of 2.7-3.8 s), up to 10 more
+                       # while the run is about to converge on its own (accel.RESCUE_NEAR)
 STEADY_SOLVES = 20      # scales tried at most in the search for the steady state's own thrust scale (the vault with
                         # openings at 1e4 vertices: 17, its t(c) - c kinks where links change sides)
 STEADY_MAX_FAILURES = 3    # ... and gives up after this many scales whose program was not solved

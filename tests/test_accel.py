@@ -81,3 +81,18 @@ def test_an_exact_funicular_arch_is_called_converged_at_once():
     r = form_find(ThrustNetwork.from_structure(load_structure("arch", size=1000)), max_iters=3000)
     assert r.converged and r.iterations <= 30, (r.iterations, r.message)
     assert r.deviation["deviation_max"] <= 1e-10 and r.residual_max_rel <= 1e-9
+
+
+def test_rescue_waits_while_the_run_is_about_to_converge():
+    """The jump is asked for at ``rescue_after`` unless the run is about to converge on its own (estimated
+    distance within RESCUE_NEAR tol, or a claim being verified); then up to ``rescue_wait`` iterations later."""
+    from formfind.accel import RESCUE_NEAR, IterationOptions, _rescue_due
+    opts = IterationOptions(tol=1e-6, rescue_after=20, rescue_wait=10)
+    assert not _rescue_due(19, np.inf, False, opts)
+    assert _rescue_due(20, np.inf, False, opts)
+    assert _rescue_due(20, 2.0 * RESCUE_NEAR * 1e-6, False, opts)
+    assert not _rescue_due(20, 2e-6, False, opts)            # the hex shell at 1e4 vertices, 2 tol at 20
+    assert not _rescue_due(22, np.inf, True, opts)           # plain verification steps report no distance yet
+    assert _rescue_due(30, 2e-6, True, opts)
+    assert not _rescue_due(1000, np.inf, False, IterationOptions(rescue_after=None))
+    assert _rescue_due(0, np.inf, False, IterationOptions(rescue_after=0))
