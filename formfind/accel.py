@@ -71,9 +71,12 @@ class IterationOptions:
     rescue_after : with a ``rescue`` callable (:func:`iterate_weights`), the iteration after which a run that
         has not converged asks it once for log-weights near the fixed point (0: before the first step; None:
         never) ...
-    rescue_wait : ... or up to this many iterations later while the estimated distance to the fixed point is
-        within ``RESCUE_NEAR`` tol (a run about to converge on its own: the hex shell at 1e4 vertices, 2 tol at
-        iteration 20, converges at 25).
+    rescue_vanishing_after : ... or the earlier iteration from which it asks as soon as an edge's force density
+        has fallen below ``VANISHING_SHARE`` of the largest (the coarsening has begun, Section 3.3: the update
+        approaches such a fixed point slowly, one group of vanishing edges after another). None: not earlier.
+    rescue_wait : ... and in either case up to this many iterations later while the estimated distance to the
+        fixed point is within ``RESCUE_NEAR`` tol or a convergence claim is being verified (a run about to
+        converge on its own).
     """
 
     tol: float = 1e-6
@@ -86,6 +89,7 @@ class IterationOptions:
     record_iterates: bool = False
     detect_divergence: bool = False
     rescue_after: int | None = None
+    rescue_vanishing_after: int | None = None
     rescue_wait: int = 10
 
     def __post_init__(self):
@@ -535,16 +539,24 @@ def _growing_edges(u, r, options, heavier_than: float) -> np.ndarray:
     return np.flatnonzero(heavy & (r > GROWTH_TOL))
 
 
-RESCUE_NEAR = 100.0   # an estimated distance within this many tol: the run is about to converge, the rescue waits
+VANISHING_SHARE = 1e-6   # a force density below this share of the largest: the edge is vanishing
+RESCUE_NEAR = 100.0      # an estimated distance within this many tol: the run is about to converge, the rescue waits
 
 
-def _rescue_due(k: int, dist: float, verifying: bool, options: IterationOptions) -> bool:
-    """Whether iteration ``k``, with the estimated distance ``dist`` to the fixed point and a convergence claim
-    being ``verifying`` or not, is the time to ask the rescue (see :class:`IterationOptions`)."""
-    if options.rescue_after is None or k < options.rescue_after:
+def _rescue_due(k: int, u: np.ndarray, dist: float, verifying: bool, options: IterationOptions) -> bool:
+    """Whether iteration ``k`` (log-weights ``u``), with the estimated distance ``dist`` to the fixed point and a
+    convergence claim being ``verifying`` or not, is the time to ask the rescue (see :class:`IterationOptions`)."""
+    due = []        # the iterations from which the triggers that hold are due
+    if options.rescue_after is not None and k >= options.rescue_after:
+        due.append(options.rescue_after)
+    early = options.rescue_vanishing_after
+    if (early is not None and k >= early and u.size > 0
+            and bool(np.any(u < float(u.max()) + np.log(VANISHING_SHARE)))):
+        due.append(early)
+    if not due:
         return False
     near = verifying or dist <= RESCUE_NEAR * options.tol
-    return k >= options.rescue_after + options.rescue_wait or not near
+    return k >= min(due) + options.rescue_wait or not near
 
 
 def resolve_accel(accel: str, n_edges: int) -> str:
@@ -676,7 +688,7 @@ def _iterate_weights(evaluate: Callable[[np.ndarray], Evaluation], u0: np.ndarra
             break
         newton = None
         jumped = False
-        if rescue is not None and not rescue_asked and _rescue_due(k, dist, verifying > 0, options):
+        if rescue is not None and not rescue_asked and _rescue_due(k, u, dist, verifying > 0, options):
             rescue_asked = True
             target = rescue(ev)
             if target is None:

@@ -91,10 +91,11 @@ class ThrustNetwork:
         return cls(structure.mesh, structure.supports, case, name=structure.name)
 
 
-STEADY_AFTER = 20      # "auto": iterations of the update without convergence before the steady-state jump (30,
-                       # or 20 once an edge vanished, until 2026-12-19: at 20 the jump's warm start is as good and
-                       # dome-tri at 1e4 vertices converges in 2.0-2.5 s instead of 2.7-3.8 s), up to 10 more
-                       # while the run is about to converge on its own (accel.RESCUE_NEAR)
+STEADY_AFTER = 30      # "auto": iterations of the update without convergence before the steady-state jump,
+STEADY_VANISHING_AFTER = 20   # ... or from this iteration on as soon as an edge is vanishing (accel.VANISHING_SHARE),
+                       # in both cases up to 10 more while the run is about to converge on its own (accel.RESCUE_NEAR).
+                       # 20 for all was tried (2026-12-19): dome-tri at 1e4 vertices 10 % faster, but the pavilion
+                       # vault at 1e5 starts farther from its steady scale and needs two programs (35 s, not 26)
 STEADY_SOLVES = 20      # scales tried at most in the search for the steady state's own thrust scale (the vault with
                         # openings at 1e4 vertices: 17, its t(c) - c kinks where links change sides)
 STEADY_MAX_FAILURES = 3    # ... and gives up after this many scales whose program was not solved
@@ -156,13 +157,14 @@ class ThrustOptions:
             raise OptionError(f"rise must be a positive number of metres, got {self.rise}")
 
     def iteration(self) -> IterationOptions:
-        rescue_after = None
+        rescue_after = early = None
         if self.accel != "none":
             rescue_after = {"auto": STEADY_AFTER, "start": 0, "off": None}[self.steady]
+            early = STEADY_VANISHING_AFTER if self.steady == "auto" else None
         return IterationOptions(tol=self.tol, max_iters=self.max_iters, accel=self.accel, memory=self.memory,
                                 weight_floor=self.weight_floor, time_limit=self.time_limit,
                                 record_iterates=self.record_iterates, detect_divergence=True,
-                                rescue_after=rescue_after)
+                                rescue_after=rescue_after, rescue_vanishing_after=early)
 
 
 def _prepare(network: ThrustNetwork):

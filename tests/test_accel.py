@@ -84,15 +84,23 @@ def test_an_exact_funicular_arch_is_called_converged_at_once():
 
 
 def test_rescue_waits_while_the_run_is_about_to_converge():
-    """The jump is asked for at ``rescue_after`` unless the run is about to converge on its own (estimated
-    distance within RESCUE_NEAR tol, or a claim being verified); then up to ``rescue_wait`` iterations later."""
-    from formfind.accel import RESCUE_NEAR, IterationOptions, _rescue_due
+    """The jump is asked for at ``rescue_after`` (or at ``rescue_vanishing_after`` once an edge vanishes) unless
+    the run is about to converge on its own (estimated distance within RESCUE_NEAR tol, or a claim being
+    verified); then up to ``rescue_wait`` iterations later."""
+    from formfind.accel import RESCUE_NEAR, VANISHING_SHARE, IterationOptions, _rescue_due
     opts = IterationOptions(tol=1e-6, rescue_after=20, rescue_wait=10)
-    assert not _rescue_due(19, np.inf, False, opts)
-    assert _rescue_due(20, np.inf, False, opts)
-    assert _rescue_due(20, 2.0 * RESCUE_NEAR * 1e-6, False, opts)
-    assert not _rescue_due(20, 2e-6, False, opts)            # the hex shell at 1e4 vertices, 2 tol at 20
-    assert not _rescue_due(22, np.inf, True, opts)           # plain verification steps report no distance yet
-    assert _rescue_due(30, 2e-6, True, opts)
-    assert not _rescue_due(1000, np.inf, False, IterationOptions(rescue_after=None))
-    assert _rescue_due(0, np.inf, False, IterationOptions(rescue_after=0))
+    u = np.zeros(5)
+    assert not _rescue_due(19, u, np.inf, False, opts)
+    assert _rescue_due(20, u, np.inf, False, opts)
+    assert _rescue_due(20, u, 2.0 * RESCUE_NEAR * 1e-6, False, opts)
+    assert not _rescue_due(20, u, 2e-6, False, opts)            # 2 tol at 20: about to converge
+    assert not _rescue_due(22, u, np.inf, True, opts)           # plain verification steps report no distance yet
+    assert _rescue_due(30, u, 2e-6, True, opts)
+    assert not _rescue_due(1000, u, np.inf, False, IterationOptions(rescue_after=None))
+    assert _rescue_due(0, u, np.inf, False, IterationOptions(rescue_after=0))
+    # the earlier trigger: once an edge's force density is below VANISHING_SHARE of the largest
+    early = IterationOptions(tol=1e-6, rescue_after=30, rescue_vanishing_after=20)
+    vanishing = np.array([0.0, np.log(0.1 * VANISHING_SHARE)])
+    assert not _rescue_due(25, u, np.inf, False, early) and _rescue_due(20, vanishing, np.inf, False, early)
+    assert not _rescue_due(19, vanishing, np.inf, False, early) and _rescue_due(30, u, np.inf, False, early)
+    assert not _rescue_due(20, vanishing, 2e-6, False, early) and _rescue_due(30, vanishing, 2e-6, False, early)
