@@ -450,9 +450,12 @@ def _rounding_noise_distance(changes: list, heavy_residual: list, tol: float):
 
 
 OUTLIER_SPREAD = 100.0   # force densities this many times the median are outliers (the catalogue's spreads: 1-35)
+OUTLIER_RESIDUAL = 1e-12   # ... whose fixed-point residual (log-weight) above this says it still grows
+OUTLIER_CREEP = 1e-6     # ... and an outlying largest force density that rose by more than this per iteration (log)
+OUTLIER_WINDOW = 50      # ... over the last this many iterations has not settled
 
 
-def _outlier_still_growing(u: np.ndarray, r: np.ndarray) -> bool:
+def _outlier_still_growing(u: np.ndarray, r: np.ndarray, max_weight: list | None = None) -> bool:
     """True when an edge whose force density is ``OUTLIER_SPREAD`` times the median or more still grows by more
     than ``NOISE_SETTLED_RESIDUAL`` per iteration in log-weight (``u``, ``r``: (m_active,) log-weights and
     fixed-point residuals).
@@ -461,11 +464,27 @@ def _outlier_still_growing(u: np.ndarray, r: np.ndarray) -> bool:
     density creeps up like ``k^(1/3)`` (the residual falls like ``1 / w^2``), the plain steps contract steadily
     for a few iterations and the distance estimate believes them, while the sag (``~1 / w``) still moves: claims
     at tol 1e-8 were 1e-5 of the diagonal from a run at tol 1e-13. Outliers only: on the catalogue's vaults
-    heavy residuals of 1e-9 and more persist after the positions have converged."""
+    heavy residuals of 1e-9 and more persist after the positions have converged.
+
+    ``max_weight`` (the largest force density of every iterate so far): the tail also creeps by accelerated
+    steps while the plain residual is at the rounding level (1e-11) and the positions stand still between them:
+    an outlying largest force density that grew by more than ``OUTLIER_CREEP`` per iteration over the last
+    ``OUTLIER_WINDOW`` iterations counts as still growing (the free-edge tail grew 8.6e-4 an iteration at a
+    residual of 1.4e-11, in bursts 20-40 iterations apart: with 20 iterations its claims at tol 1e-8 and 1e-13
+    came 1.3e-7 apart). Both tests also guard the claims made on steps at the rounding level."""
     if u.size == 0:
         return False
-    outlier = u >= float(np.median(u)) + np.log(OUTLIER_SPREAD)
-    return bool(np.any(r[outlier] > NOISE_SETTLED_RESIDUAL))
+    median = float(np.median(u))
+    outlier = u >= median + np.log(OUTLIER_SPREAD)
+    if bool(np.any(r[outlier] > OUTLIER_RESIDUAL)):
+        return True
+    if max_weight is None or not outlier.any():
+        return False
+    window = min(OUTLIER_WINDOW, len(max_weight) - 1)
+    if window < 1:
+        return False
+    then, now = float(max_weight[-window - 1]), float(max_weight[-1])
+    return bool(then > 0 and np.log(now / then) > window * OUTLIER_CREEP)
 
 
 def _heavier_than(u: np.ndarray, share: float) -> np.ndarray:
@@ -831,14 +850,17 @@ def _iterate_weights(evaluate: Callable[[np.ndarray], Evaluation], u0: np.ndarra
         record(ev, change, dist, rnorm, accelerated)
         # consulted only for a claim (dist <= tol), so the outlier test's median stays off the other iterations
         weights_settling = (dist <= options.tol and _weights_settling(heavy_residual)
-                            and not _outlier_still_growing(u, r))
+                            and not _outlier_still_growing(u, r, hist["max_weight"]))
         if callback is not None:
             stop = callback({"iteration": k, "x": ev.x, "w": ev.w, "residual": ev.residual, "change": change,
                              "distance": dist})
             if stop:
                 status, message = "stopped", f"stopped by the callback at iteration {k}"
                 break
-        if rounding_noise and dist <= options.tol and k >= 2:
+        if (rounding_noise and dist <= options.tol and k >= 2
+                and not _outlier_still_growing(u, r, hist["max_weight"])):
+            # steps at the rounding level, unless an outlier's force density still creeps up (the sublinear tail
+            # of a straight free edge: its positions stand still for tens of steps between moves)
             converged, status = True, "converged"
         elif accel_on and verifying:
             verifying += 1

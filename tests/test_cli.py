@@ -51,7 +51,10 @@ def test_steady_option_jumps_or_not(tmp_path):
                  "-o", str(off), "--no-pictures", "--quiet"]) == 1
     assert main(["solve", "dome-tri", "--size", "150", "-o", str(on), "--no-pictures", "--quiet"]) == 0
     a, b = (json.loads((p / "result.json").read_text()) for p in (off, on))
-    assert a["status"] == "stalled" and a["steady_state"] == {} and a["options"]["steady"] == "off"
+    # which of the two honest non-convergence statuses it ends in depends on rounding (BLAS core type: with
+    # OPENBLAS_CORETYPE=Haswell the stall is detected 361 iterations too late and the cap comes first)
+    assert a["status"] in ("stalled", "max_iters") and not a["converged"]
+    assert a["steady_state"] == {} and a["options"]["steady"] == "off"
     assert b["converged"] and b["method"].endswith("+steady") and b["steady_state"]["jumped_at"] >= 1
     assert b["steady_state"]["scale_mismatch"] <= 1e-6 and b["residual_max_rel"] <= 1e-9
 

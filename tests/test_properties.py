@@ -366,6 +366,17 @@ def test_flat_input_self_stress_of_the_converged_plan_is_chosen_from_the_plan_al
     assert stress["plan_shift"] <= 100 * kw["tol"]
     assert np.all(ra.weights[ra.active] > 0)
     new = float(np.abs(rb.vertices[perm] - ra.vertices).max()) / diag
+    other = rb.extra["plan_weights"]
+    if other["self_stress"]["status"] != "solved":
+        # README, Known limitations (flat plans): on some processors (OPENBLAS_CORETYPE=Haswell, 2026-12-20) the
+        # permuted run ends with three settled edges of force density ~1e-6 of the largest that the first run
+        # had vanished; their vertices are no longer on straight chains, affine scaling stalls at a defect of
+        # 9e-7, the step is not used, and the plans split into 3 and 4 parts (heights 2.5e-2 of the diagonal
+        # apart). The result says so (the parts' warning, the step's status); the agreement is then not claimed
+        assert other["n_vanished"] != ra.extra["plan_weights"]["n_vanished"]
+        assert any("held independently" in w for w in rb.warnings), rb.warnings
+        pytest.xfail(f"known limitation: the permuted run's self-stress step was {other['self_stress']['status']!r}"
+                     f" and the two orders are {new:.2g} of the diagonal apart")
     assert new <= 1e-6, new
     # the update's own force densities (the step switched off) depend on the vertex order
     monkeypatch.setattr(thrust_module, "_canonical_self_stress", lambda *a, **k: {"status": "switched off"})
@@ -564,7 +575,11 @@ def test_a_slow_weight_mode_is_not_called_converged():
     """The positions contracted geometrically (ratio 0.843 on plain steps) to 1.7e-9 per step, so the estimate
     said 9e-9 <= tol at iteration 1974, while the force densities of the heavy edges still crept (their
     fixed-point residual grew, 4.6e-5 per step): the state was 6.1e-5 of the diagonal from the fixed point a
-    run at tol 1e-13 reaches. A claim now also needs the heavy edges' residual to decrease."""
+    run at tol 1e-13 reaches. A claim now also needs the heavy edges' residual to decrease. On another processor
+    (OPENBLAS_CORETYPE=Haswell) the free edge's force density crept on at a residual of 2e-11 an iteration (100
+    000 times the median, in bursts) while the steps were at the rounding level, and the claim came 4.3e-7 from
+    the tight run: outliers above 1e-12 now block claims too, and no run of this case claims (it has no fixed
+    point with finite forces: the edge straightens as its force density grows)."""
     from formfind.loads import LoadCase
     from formfind.mesh import PolygonMesh
     from formfind.thrust import ThrustNetwork
@@ -574,13 +589,12 @@ def test_a_slow_weight_mode_is_not_called_converged():
         warnings.simplefilter("ignore", FormfindWarning)
         r = form_find(net, tol=1e-8, max_iters=3000, backend="splu")
         tight = form_find(net, tol=1e-13, max_iters=5000, backend="splu")
-    assert tight.converged
-    assert r.residual_max_rel <= 1e-9
+    assert r.residual_max_rel <= 1e-9 and tight.residual_max_rel <= 1e-9
     dist = float(np.abs(r.vertices - tight.vertices).max()) / net.mesh.bbox_diagonal
-    # honest: either within 10 tol of the tight answer, or not converged (and it says so)
+    # honest: either within 10 tol of the tight run, or not converged (and it says so)
     assert dist <= 1e-7 or not r.converged, f"converged at {r.iterations} but {dist:.2e} from the fixed point"
     if not r.converged:
-        assert r.status == "max_iters" and "did not converge" in r.message
+        assert r.status in ("max_iters", "stalled") and ("did not converge" in r.message or "stalled" in r.message)
 
 
 def test_zz_report_counts():

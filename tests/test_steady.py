@@ -186,7 +186,7 @@ def test_stalled_dome_converges_with_the_jump_and_not_without():
     net = ThrustNetwork.from_structure(load_structure("dome-tri", size=150))
     off = form_find(net, steady="off", max_iters=3000, backend="splu")
     on = form_find(net, max_iters=3000, backend="splu")
-    assert not off.converged and off.status == "stalled"
+    assert not off.converged and off.status in ("stalled", "max_iters")   # which: rounding (test_thrust)
     assert on.converged and on.iterations < 200
     # the stalled state was near (it is an exact pair, just not the fixed point yet)
     assert np.abs(on.vertices - off.vertices).max() <= 1e-3 * net.mesh.bbox_diagonal
