@@ -96,6 +96,20 @@ class _Splu(Factorization):
         return self._lu.solve(np.asarray(rhs, dtype=np.float64))
 
 
+def _mkl_runtime_beside_python() -> str | None:
+    """The MKL runtime library in this environment's own ``lib`` folder (where the ``mkl`` wheel puts it), or
+    None. Looked up by name, without recursion: pypardiso's fallback globs all of ``sys.prefix/lib*/**``
+    (0.3 s on a fresh venv, paid by the first PARDISO factorisation of every process)."""
+    import glob
+    import sys
+    patterns = ("lib/libmkl_rt.so*", "lib/libmkl_rt*.dylib", "Library/bin/mkl_rt*.dll")
+    for pattern in patterns:
+        found = sorted(glob.glob(f"{sys.prefix}/{pattern}"), key=len)
+        if found:
+            return found[0]
+    return None
+
+
 class _Pardiso(Factorization):
     name = "pardiso"
     reuses_symbolic = True
@@ -105,9 +119,12 @@ class _Pardiso(Factorization):
 
     def _analyse(self):
         import os
-        import pypardiso
+        if _Pardiso._library_path is None:
+            _Pardiso._library_path = _mkl_runtime_beside_python()
         if _Pardiso._library_path is not None:
+            # before the import: importing pypardiso builds a solver, which looks for mkl_rt
             os.environ.setdefault("PYPARDISO_MKL_RT", _Pardiso._library_path)
+        import pypardiso
         solver = pypardiso.PyPardisoSolver(mtype=self.mtype)
         _Pardiso._library_path = getattr(solver.libmkl, "_name", None)
         solver.set_iparm(1, 1)    # no defaults

@@ -203,3 +203,24 @@ def test_non_finite_weights_are_numerical_breakdown():
     w[int(np.flatnonzero(system.active)[0])] = np.nan   # an edge with a free end (inactive ones are ignored)
     with pytest.raises(NumericalBreakdown):
         system.factor(w)
+
+
+@pytest.mark.skipif("pardiso" not in INSTALLED, reason="pypardiso not installed")
+def test_mkl_runtime_is_found_by_name_and_loads():
+    """The MKL runtime is looked up in the environment's own lib folder (no recursive glob of sys.prefix) and
+    is the library PARDISO then runs on: a factorisation with it solves a small system exactly."""
+    import ctypes
+    import os
+
+    from formfind.solvers import _mkl_runtime_beside_python
+
+    path = _mkl_runtime_beside_python()
+    if path is None:
+        pytest.skip("mkl_rt is not in this environment's lib folder (a system MKL): pypardiso's own search applies")
+    assert os.path.isfile(path) and "mkl_rt" in os.path.basename(path)
+    assert hasattr(ctypes.CDLL(path), "pardiso")
+    A = sp.csr_matrix(np.array([[4.0, 1.0, 0.0], [1.0, 3.0, 1.0], [0.0, 1.0, 2.0]]))
+    f = make_factorization(sp.triu(A).tocsr(), "pardiso")
+    f.factor(sp.triu(A).tocsr().data)
+    b = np.array([1.0, 2.0, 3.0])
+    assert np.allclose(A @ f.solve(b), b, rtol=0, atol=1e-14)
