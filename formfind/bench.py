@@ -4,7 +4,8 @@ For each structure and size the benchmark measures
 
 * **setup**: mesh generation + network + :class:`~formfind.laplacian.LaplacianSystem` creation (pattern, scatter
   matrix, symbolic analysis);
-* the **accelerated run** (Anderson on log-weights, :func:`formfind.thrust.form_find` or, for the planar grid,
+* the **accelerated run** (``--repeats N`` times, the figures from the run of median wall time, the repeats
+  checked to agree bit for bit; Anderson on log-weights, :func:`formfind.thrust.form_find` or, for the planar grid,
   :func:`formfind.perfect.perfect_laplacian`): iterations, evaluations (one factorisation + solve each), status,
   and the time per iteration split into assembly / factorisation / solve (from ``LaplacianSystem.timings``) and
   update (the rest of the loop: right-hand sides, scale, residual, Anderson), and the total wall time;
@@ -108,6 +109,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
                         help="run the plain update (iteration ratio) only up to this many vertices (default 1e4)")
     parser.add_argument("--time-limit", type=float, default=300.0,
                         help="seconds per run (accelerated, plain, each peer); default 300")
+    parser.add_argument("--repeats", type=int, default=1,
+                        help="run formfind's accelerated solve this many times per case and report the run of "
+                             "median time (the lower one for an even count; checks that the repeats agree bit "
+                             "for bit); default 1")
     parser.add_argument("--keep-openblas-env", action="store_true",
                         help="keep OPENBLAS_CORETYPE / OPENBLAS_L2_SIZE for the case processes")
     parser.add_argument("-o", "--out", default="bench-out", help="output folder (default bench-out)")
@@ -328,9 +333,18 @@ def run_case(spec: dict, checkpoint=None) -> dict:
                 "setup_analysis_s": float(sys0.timings["analysis"])})
     del sys0
     # ---------------------------------------------------------------- accelerated run (timed, untraced)
-    t2 = time.perf_counter()
-    res = runner("auto", int(spec["max_iters"]))     # the product's default acceleration
-    total = time.perf_counter() - t2
+    # ``repeats`` runs of the product's default acceleration; the row's figures are the run of median wall time
+    # (single runs on a loaded 2-core machine vary by +-20 %), and every repeat must give the same bits
+    runs = []
+    for _ in range(max(int(spec.get("repeats", 1)), 1)):
+        t2 = time.perf_counter()
+        res = runner("auto", int(spec["max_iters"]))
+        runs.append((time.perf_counter() - t2, res))
+    totals = [t for t, _ in runs]
+    total, res = sorted(runs, key=lambda tr: tr[0])[(len(runs) - 1) // 2]
+    identical = all(np.array_equal(r.vertices, res.vertices) and np.array_equal(r.weights, res.weights)
+                    and r.iterations == res.iterations for _, r in runs)
+    del runs
     loop = float(res.history["time"][-1]) if len(res.history.get("time", [])) else total
     # the steady-state jump (thrust networks: the convex program; planar: linear-precision weights) is no
     # per-iteration cost: its time is reported on its own and taken out of the per-iteration split, so
@@ -339,7 +353,8 @@ def run_case(spec: dict, checkpoint=None) -> dict:
     steady_s = float(steady.get("time_s", 0.0) or 0.0)
     row["accelerated"] = {"iterations": int(res.iterations), "evaluations": int(res.evaluations),
                           "converged": bool(res.converged), "status": res.status, "message": res.message,
-                          "total_s": total, "backend": res.extra.get("backend"),
+                          "total_s": total, "repeat_totals_s": totals, "repeats_identical": identical,
+                          "backend": res.extra.get("backend"),
                           "rejected_steps": int(res.extra.get("rejected_steps", 0)),
                           "method": res.method, "krylov_products": int(res.extra.get("krylov_products", 0)),
                           "newton_steps": int(res.extra.get("newton_steps", 0)),
@@ -508,22 +523,28 @@ def _base_row(spec):
 
 def run_bench(sizes=(1000, 10000, 100000, 1000000), structures=("vault", "dome", "shell", "planar"), *, peers=False,
               tol=1e-6, max_iters=5000, plain_max_iters=100000, backend="auto", plain_max_size=10000,
-              time_limit=300.0, keep_openblas_env=False, progress=None) -> dict:
-    """Run every (structure, size) case, each in a fresh subprocess; return the bench.json content."""
+              time_limit=300.0, keep_openblas_env=False, repeats=1, progress=None) -> dict:
+    """Run every (structure, size) case, each in a fresh subprocess; return the bench.json content.
+
+    ``repeats`` runs formfind's accelerated solve that many times per case and reports the run of median wall
+    time (the peers and the plain update run once)."""
+    if int(repeats) < 1:
+        raise ValueError(f"repeats must be >= 1, got {repeats}")
     env, note = _case_env(keep_openblas_env)
     info = machine_info(note)
     options = {"sizes": list(sizes), "structures": list(structures), "peers": bool(peers), "tol": tol,
                "max_iters": max_iters, "plain_max_iters": plain_max_iters, "backend": backend,
                "plain_max_size": plain_max_size, "time_limit": time_limit,
-               "keep_openblas_env": bool(keep_openblas_env)}
+               "keep_openblas_env": bool(keep_openblas_env), "repeats": int(repeats)}
     rows = []
     ipopt_gave_up = set()
     for size in sizes:
         for key in structures:
             spec = {"structure": key, "size": int(size), "tol": tol, "max_iters": max_iters,
                     "plain_max_iters": plain_max_iters, "backend": backend, "time_limit": time_limit,
-                    "plain": size <= plain_max_size, "peers": bool(peers) and key not in ipopt_gave_up}
-            n_runs = 2 + spec["plain"] + 2 * spec["peers"]
+                    "plain": size <= plain_max_size, "peers": bool(peers) and key not in ipopt_gave_up,
+                    "repeats": int(repeats)}
+            n_runs = 1 + int(repeats) + spec["plain"] + 2 * spec["peers"]
             row = _run_one(spec, env, hard_timeout=n_runs * time_limit + 600.0)
             if peers and key != "planar":
                 ip = (row.get("peers") or {}).get("ipopt", {})
@@ -582,6 +603,17 @@ TABLE_HEADER = ["structure", "n", "backend", "method", "setup s", "iters (evals,
                 "plain iters", "plain/accel", "maxrss MB", "traced MB", "peers (time ratio)"]
 
 
+def _total_cell(a: dict) -> str:
+    """The total seconds, with the range over the repeats (and a flag where they disagreed) when repeated."""
+    totals = a.get("repeat_totals_s") or []
+    cell = _fmt(a["total_s"])
+    if len(totals) > 1:
+        cell += f" ({_fmt(min(totals))}-{_fmt(max(totals))}, {len(totals)} runs)"
+    if a.get("repeats_identical") is False:
+        cell += " NOT IDENTICAL"
+    return cell
+
+
 def markdown_table(bench: dict) -> str:
     lines = ["| " + " | ".join(TABLE_HEADER) + " |", "|" + "---|" * len(TABLE_HEADER)]
     for row in bench["rows"]:
@@ -613,7 +645,7 @@ def markdown_table(bench: dict) -> str:
                  str(a.get("method", "-")).replace("update+", "")
                  + (f" (jump {_fmt(a['steady_s'])} s)" if a.get("steady_s") else ""), _fmt(row["setup_s"]),
                  f"{a['iterations']} ({a['evaluations']}, {a.get('krylov_products', 0)})", a["status"], _fmt(a["per_iteration_s"], 1e3), split,
-                 _fmt(a["total_s"]), _fmt(row["floor_used_s"], 1e3),
+                 _total_cell(a), _fmt(row["floor_used_s"], 1e3),
                  f"{_fmt(row['floor_fastest_s'], 1e3)} ({fast})" if fast else "-",
                  _fmt(row["ratio_per_iteration_floor"]), _fmt(row.get("ratio_per_iteration_floor_with_solve")),
                  plain, ratio, _fmt(row.get("maxrss_mb"), digits=4),
@@ -678,6 +710,8 @@ def main(args) -> int:
             raise _UsageError("--max-iters and --plain-max-iters must be >= 1")
         if not (args.time_limit > 0):
             raise _UsageError(f"--time-limit must be positive seconds, got {args.time_limit}")
+        if args.repeats < 1:
+            raise _UsageError(f"--repeats must be >= 1, got {args.repeats}")
         from .solvers import BACKENDS, available_backends
         if args.backend != "auto":
             if args.backend not in BACKENDS:
@@ -692,7 +726,8 @@ def main(args) -> int:
     try:
         bench = run_bench(sizes, structures, peers=args.peers, tol=args.tol, max_iters=args.max_iters,
                           plain_max_iters=args.plain_max_iters, backend=args.backend, plain_max_size=plain_max,
-                          time_limit=args.time_limit, keep_openblas_env=args.keep_openblas_env, progress=progress)
+                          time_limit=args.time_limit, keep_openblas_env=args.keep_openblas_env,
+                          repeats=args.repeats, progress=progress)
         table = markdown_table(bench)
         _write_atomic(Path(args.out), bench, table)
     except KeyboardInterrupt:

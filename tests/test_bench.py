@@ -25,7 +25,7 @@ def test_bench_smoke_run(tmp_path):
     env = dict(os.environ)
     env["PYTHONPATH"] = str(ROOT) + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
     cmd = [sys.executable, "-m", "formfind.bench", "--sizes", "1e3", "--max-iters", "15", "--plain-max-iters",
-           "20", "--time-limit", "2", "--keep-openblas-env", "--quiet", "-o", str(out)]
+           "20", "--time-limit", "2", "--repeats", "2", "--keep-openblas-env", "--quiet", "-o", str(out)]
     proc = subprocess.run(cmd, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=170)
     assert proc.returncode == 0, proc.stderr
     data = json.loads((out / "bench.json").read_text())
@@ -38,6 +38,9 @@ def test_bench_smoke_run(tmp_path):
         assert 500 <= r["n_vertices"] <= 2000
         a = r["accelerated"]
         assert a["iterations"] >= 1 and a["evaluations"] >= a["iterations"]
+        # two repeats of the accelerated run, reported at the (lower) median, and bit-identical (determinism)
+        assert len(a["repeat_totals_s"]) == 2 and a["total_s"] == min(a["repeat_totals_s"])
+        assert a["repeats_identical"] is True
         for k in ("assembly_s", "factorisation_s", "solve_s", "update_s", "per_iteration_s"):
             assert a[k] >= 0
         assert r["floor_used_s"] > 0 and r["ratio_per_iteration_floor"] > 0
@@ -46,6 +49,7 @@ def test_bench_smoke_run(tmp_path):
         assert "iteration_ratio" in r["plain"]
     table = (out / "bench.md").read_text()
     assert table.count("\n| ") == len(rows) + 1
+    assert table.count(", 2 runs)") == len(rows) and "NOT IDENTICAL" not in table
     assert not list(tmp_path.glob(".bench-out.tmp-*"))
 
 
@@ -53,7 +57,7 @@ def test_sizes_parsing_and_bad_usage(tmp_path, capsys):
     assert bench.parse_sizes("1e3, 1e4,2500") == [1000, 10000, 2500]
     p = bench.add_arguments(argparse.ArgumentParser())
     for bad in (["--sizes", "1e3,abc"], ["--sizes", "5"], ["--structures", "vault,cathedral"],
-                ["--backend", "nope"]):
+                ["--backend", "nope"], ["--repeats", "0"]):
         out = tmp_path / "never"
         code = bench.main(p.parse_args(bad + ["-o", str(out)]))
         assert code == 2
