@@ -100,8 +100,11 @@ STEADY_SOLVES = 20      # scales tried at most in the search for the steady stat
                         # openings at 1e4 vertices: 17, its t(c) - c kinks where links change sides)
 STEADY_MAX_FAILURES = 3    # ... and gives up after this many scales whose program was not solved
 STEADY_ACCEPT = 1e-6       # ... and the jump is made only if it came this close
-STEADY_SCALE_TOL = 1e-9    # ... which ends when the thrust scale the fit asks for is this close (relative), or a
-                           # tenth of the run's tolerance where that is larger
+STEADY_SCALE_TOL = 1e-9    # ... which ends when the thrust scale the fit asks for is this close (relative), or
+STEADY_SCALE_SHARE = 0.3   # ... this share of the run's tolerance where that is larger: the update finishes the rest
+                           # (dome-tri at 1e4 vertices: a scale 1.7e-7 off at tol 1e-6 ended 1.3e-8 of the diagonal
+                           # from a run at tol 1e-11, in the same 34 iterations and one continuation (0.15-0.2 s) fewer
+                           # than at 0.1; the other catalogue structures at 1e3 and 1e4 came out the same)
 FIRST_SCALE_STEP = 0.1     # ... whose first step is this fraction of the gap (slopes of t(c) - c: -2.3 on dome-tri,
                            # -20 on the vault with openings; 0.5 helped dome-tri at 1e4, 5.7 -> 4.2 s, and cost
                            # the cross vault, the fan vault and the perturbed cross vault 1.3-3.2 s more each)
@@ -497,9 +500,9 @@ def form_find(network: ThrustNetwork, options: ThrustOptions | None = None, call
         # and the input's own lengths (c = 1, always feasible: the input spans its supports) are nearer
         c0 = float(state["t"]) if state["steps"] > 0 else 1.0
         try:
-            # the update verifies the jump and finishes it: a scale a tenth of its tolerance off needs no more
-            # continuations (the pavilion vault at 1e4 vertices: one fewer, 0.2 s)
-            scale_tol = min(max(STEADY_SCALE_TOL, 0.1 * opts.tol), STEADY_ACCEPT)
+            # the update verifies the jump and finishes it: a scale STEADY_SCALE_SHARE of its tolerance off needs
+            # no more continuations (the pavilion vault at 1e4 vertices: one fewer at a tenth, 0.2 s)
+            scale_tol = min(max(STEADY_SCALE_TOL, STEADY_SCALE_SHARE * opts.tol), STEADY_ACCEPT)
             _find_scale(scale_gap, c0, STEADY_SOLVES, scale_tol, slope_at=slopes.get)
         except TimeoutError:
             steady_info["status"] = "not used: the time limit was reached during the search"
