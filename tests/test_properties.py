@@ -597,6 +597,49 @@ def test_a_slow_weight_mode_is_not_called_converged():
         assert r.status in ("max_iters", "stalled") and ("did not converge" in r.message or "stalled" in r.message)
 
 
+# found by re-sampling thrust_cases(free_edges=True) on 2026-12-20 (README, Known limitations): a narrow vault, a
+# 4 x 6 grid supported all round, its eight free vertices perturbed; everything else on the regular grid
+STRIP_FREE = {
+    7: [0.6639838023631754, 1.6331734299312437, 0.6220394351821684],
+    8: [0.6648773662002327, 3.285275271042688, 0.9372388512755577],
+    9: [0.6676979652911428, 4.92617732688188, 0.9383732266017117],
+    10: [0.6643004416952812, 6.563528602201265, 0.6238489366139209],
+    13: [1.3335954096535116, 1.641488573372901, 0.6255561281341245],
+    14: [1.336092545531378, 3.283810715691902, 0.9364128060653613],
+    15: [1.3352083820174454, 4.917125676959042, 0.9371884005732651],
+    16: [1.331907902947389, 6.568045970583595, 0.6243337172508963],
+}
+
+
+def test_a_claim_where_the_fixed_points_are_not_isolated_is_a_fixed_point_of_its_own_update():
+    """At tol 1e-6 the run claims convergence after 9 iterations 3.0e-5 of the diagonal from where a run at tol
+    1e-15 ends (5889 iterations): not a premature claim, the fixed points are not isolated (the two end states'
+    force densities differ by up to a factor 2 on 38 edges around 8 free vertices). What the claim promises, that
+    its own update goes no further than the tolerance, holds: plain steps from it move the positions 3.3e-7."""
+    from formfind.loads import LoadCase
+    from formfind.mesh import PolygonMesh
+    from formfind.thrust import ThrustNetwork
+    xs, ys = np.array([0.0, 2.0 / 3.0, 4.0 / 3.0, 2.0]), np.arange(6) * (8.202509084054252 / 5.0)
+    V = np.array([[x, y, 0.0] for x in xs for y in ys])
+    for k, p in STRIP_FREE.items():
+        V[k] = p
+    faces = [[6 * i + j, 6 * (i + 1) + j, 6 * (i + 1) + j + 1, 6 * i + j + 1] for i in range(3) for j in range(5)]
+    supports = [k for k in range(24) if k not in STRIP_FREE]
+    net = ThrustNetwork(PolygonMesh.from_faces(V, faces), supports,
+                        LoadCase(thickness=0.28020300754006733, unit_weight=23.149758871562078, live_load=2.0))
+    tol = 1e-6
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", FormfindWarning)
+        r = form_find(net, tol=tol, max_iters=3000, backend=BACKEND)
+        onward = form_find(net, tol=1e-15, max_iters=2000, accel="none", steady="off", w0=r.weights, backend=BACKEND)
+    assert r.residual_max_rel <= 1e-9 and onward.residual_max_rel <= 1e-9
+    if not r.converged:
+        assert r.status in ("max_iters", "stalled"), r.status
+        return
+    moved = float(np.linalg.norm(onward.vertices - r.vertices, axis=1).max()) / net.mesh.bbox_diagonal
+    assert moved <= tol, f"claimed at {r.iterations}, and its own update moves on by {moved:.2e} of the diagonal"
+
+
 def test_zz_report_counts():
     """Print how many generated runs hit the iteration cap (run with -s to see it)."""
     if not COUNTS:
