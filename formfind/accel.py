@@ -865,9 +865,16 @@ def _iterate_weights(evaluate: Callable[[np.ndarray], Evaluation], u0: np.ndarra
         elif accel_on and verifying:
             verifying += 1
             settled = len(plain_ratios) >= 3 and abs(plain_ratios[-1] - plain_ratios[-2]) <= 0.05 * plain_ratios[-1]
+            # an estimate that grows while the steps shrink: a slower mode is coming out under the one the ratios
+            # saw (a claim 2 tol short on a network with force densities 6e14 times the median: ratios 0.960,
+            # 0.968, 0.973, estimates 5.5e-7, 6.1e-7, while its update went on by 2.0e-6)
+            previous = hist["distance"][-2] if len(hist["distance"]) >= 2 else np.inf
+            emerging = bool(np.isfinite(previous) and dist > previous)
             if (len(plain_ratios) >= 2 and dist <= options.tol and (settled or verifying > VERIFY_STEPS)
-                    and weights_settling):
+                    and weights_settling and not emerging):
                 converged, status = True, "converged"
+            elif emerging and verifying <= VERIFY_STEPS:
+                pass                   # go on verifying: the estimate has not stopped growing
             elif settled or verifying > VERIFY_STEPS:
                 verifying = 0          # the claim did not hold: back to accelerated steps
                 plain_ratios, plain_heavy_ratios = [], []

@@ -612,10 +612,12 @@ STRIP_FREE = {
 
 
 def test_a_claim_where_the_fixed_points_are_not_isolated_is_a_fixed_point_of_its_own_update():
-    """At tol 1e-6 the run claims convergence after 9 iterations 3.0e-5 of the diagonal from where a run at tol
-    1e-15 ends (5889 iterations): not a premature claim, the fixed points are not isolated (the two end states'
-    force densities differ by up to a factor 2 on 38 edges around 8 free vertices). What the claim promises, that
-    its own update goes no further than the tolerance, holds: plain steps from it move the positions 3.3e-7."""
+    """At tol 1e-6 the run claimed convergence after 9 iterations 3.0e-5 of the diagonal from where a run at tol
+    1e-15 ends (5889 iterations), and plain steps from the claim moved it only 3.2e-7: not a premature claim, the
+    fixed points are not isolated (the two end states' force densities differ by up to a factor 2 on 38 edges
+    around 8 free vertices). Since a claim also needs the distance estimate to have stopped growing (it rose
+    6.8e-8, 7.4e-8, 8.0e-8 over those plain steps) the run goes on to the jump and claims at 34, 4.6e-6 from the
+    tol-1e-15 run. Either way what a claim promises must hold: its own update goes no further than tol."""
     from formfind.loads import LoadCase
     from formfind.mesh import PolygonMesh
     from formfind.thrust import ThrustNetwork
@@ -627,6 +629,73 @@ def test_a_claim_where_the_fixed_points_are_not_isolated_is_a_fixed_point_of_its
     supports = [k for k in range(24) if k not in STRIP_FREE]
     net = ThrustNetwork(PolygonMesh.from_faces(V, faces), supports,
                         LoadCase(thickness=0.28020300754006733, unit_weight=23.149758871562078, live_load=2.0))
+    tol = 1e-6
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", FormfindWarning)
+        r = form_find(net, tol=tol, max_iters=3000, backend=BACKEND)
+        onward = form_find(net, tol=1e-15, max_iters=2000, accel="none", steady="off", w0=r.weights, backend=BACKEND)
+    assert r.residual_max_rel <= 1e-9 and onward.residual_max_rel <= 1e-9
+    if not r.converged:
+        assert r.status in ("max_iters", "stalled"), r.status
+        return
+    moved = float(np.linalg.norm(onward.vertices - r.vertices, axis=1).max()) / net.mesh.bbox_diagonal
+    assert moved <= tol, f"claimed at {r.iterations}, and its own update moves on by {moved:.2e} of the diagonal"
+
+
+# found by sampling how far the plain update goes on from every claim (2026-12-20): a 7 x 8 grid with holes and
+# hexagons, a nearly straight free edge (force densities 6e14 times the median)
+EMERGE_V = np.array([
+    [0.0, 0.0, 0.0], [0.0, 1.614399070170639, 0.0], [0.0, 3.228798140341278, 0.0], [0.0, 4.843197210511917, 0.0],
+    [0.0, 6.457596280682556, 0.0], [0.0, 8.071995350853195, 0.0], [0.0, 9.686394421023834, 0.0], [0.0,
+    11.300793491194472, 0.0], [0.47040975163028714, 0.0, 0.0], [0.47040975163028714, 1.614399070170639,
+    0.41737440342457616], [0.47040975163028714, 3.228798140341278, 0.6804487283026583], [0.47040975163028714,
+    4.843197210511917, 0.7824981821735413], [0.47040975163028714, 6.457596280682556, 0.7423652147983308],
+    [0.47040975163028714, 8.071995350853195, -2.2655244068974037e-17], [0.47040975163028714, 9.686394421023834,
+    0.34505729506135974], [0.47040975163028714, 11.300793491194472, -1.1327622034487019e-17], [0.9408195032605743,
+    0.0, 0.0], [0.9408195032605743, 1.614399070170639, 0.6725738117595261], [0.9408195032605743, 3.228798140341278,
+    1.0946720014481859], [0.9408195032605743, 4.843197210511917, 1.254646886853682], [0.9408195032605743,
+    6.457596280682556, 1.185134548301313], [0.9408195032605743, 8.071995350853195, 0.9384791945143098],
+    [0.9408195032605743, 9.686394421023834, 0.5473169058179712], [0.9408195032605743, 11.300793491194472,
+    -1.962001689266825e-17], [1.4112292548908614, 0.0, 0.0], [1.4112292548908614, 1.614399070170639,
+    0.7585056370005587], [1.4112292548908614, 3.228798140341278, -2.2655244068974037e-17], [1.4112292548908614,
+    4.843197210511917, 1.4125100246498954], [1.4112292548908614, 6.457596280682556, 1.3322440898994743],
+    [1.4112292548908614, 8.071995350853195, 1.0534695886001473], [1.4112292548908614, 9.686394421023834,
+    0.6138714202741259], [1.4112292548908614, 11.300793491194472, -2.2655244068974037e-17], [1.8816390065211486,
+    0.0, 0.0], [1.8816390065211486, 1.614399070170639, 0.672573811759526], [1.8816390065211486, 3.228798140341278,
+    1.0946720014481859], [1.8816390065211486, 4.843197210511917, 1.2546468868536818], [1.8816390065211486,
+    6.457596280682556, 1.185134548301313], [1.8816390065211486, 8.071995350853195, 0.93847919451431],
+    [1.8816390065211486, 9.686394421023834, 0.5473169058179711], [1.8816390065211486, 11.300793491194472,
+    -1.9620016892668246e-17], [2.3520487581514358, 0.0, 0.0], [2.3520487581514358, 1.614399070170639,
+    0.41737440342457605], [2.3520487581514358, 3.228798140341278, 0.6804487283026581], [2.3520487581514358,
+    4.843197210511917, 0.782498182173541], [2.3520487581514358, 6.457596280682556, 0.7423652147983305],
+    [2.3520487581514358, 8.071995350853195, 0.5902707691739015], [2.3520487581514358, 9.686394421023834,
+    0.3450572950613596], [2.3520487581514358, 11.300793491194472, -1.1327622034487017e-17], [2.8224585097817227,
+    0.0, 0.0], [2.8224585097817227, 1.614399070170639, 8.856291528060505e-18], [2.8224585097817227,
+    3.228798140341278, 1.104361490006725e-17], [2.8224585097817227, 4.843197210511917, 4.91487100363367e-18],
+    [2.8224585097817227, 6.457596280682556, -4.9148710036336715e-18], [2.8224585097817227, 8.071995350853195,
+    -1.104361490006725e-17], [2.8224585097817227, 9.686394421023834, -8.856291528060506e-18], [2.8224585097817227,
+    11.300793491194472, -2.7744672132971112e-33]
+])
+EMERGE_F = [
+    [0, 8, 9, 1], [1, 9, 10, 2], [4, 12, 13, 5], [5, 13, 14, 6], [6, 14, 15, 7], [8, 16, 17, 9], [9, 17, 18, 10],
+    [12, 20, 21, 13], [16, 24, 25, 17], [17, 25, 26, 18], [24, 32, 33, 25], [25, 33, 34, 26], [26, 34, 35, 27], [27,
+    35, 36, 28], [30, 38, 39, 31], [32, 40, 41, 33], [34, 42, 43, 35], [35, 43, 44, 36], [36, 44, 45, 37], [38, 46,
+    47, 39], [40, 48, 49, 41], [42, 50, 51, 43], [43, 51, 52, 44], [44, 52, 53, 45], [45, 53, 54, 46], [46, 54, 55,
+    47], [29, 37, 45, 46, 38, 30], [11, 19, 27, 28, 20, 12], [21, 29, 30, 31, 23, 22], [13, 21, 22, 23, 15, 14],
+    [10, 18, 26, 27, 19, 11], [33, 41, 49, 50, 42, 34], [2, 10, 11, 12, 4, 3], [20, 28, 36, 37, 29, 21]
+]
+EMERGE_S = [0, 1, 2, 3, 4, 5, 6, 7, 8, 13, 15, 16, 24, 26, 32, 40, 48, 49, 50, 51, 52, 53, 54, 55]
+
+
+def test_a_claim_waits_while_the_distance_estimate_still_grows():
+    """The verification steps' ratios rose 0.960, 0.968, 0.973 (a slower mode coming out under the faster one),
+    the estimate with them (5.5e-7, 6.1e-7), and the run claimed at tol 1e-6 after 396 iterations while its own
+    update went on by 2.0e-6 (2 tol). A claim now waits until the estimate stops growing: 410 iterations, and
+    the update goes on by 1.4e-7."""
+    from formfind.loads import LoadCase
+    from formfind.mesh import PolygonMesh
+    from formfind.thrust import ThrustNetwork
+    net = ThrustNetwork(PolygonMesh.from_faces(EMERGE_V, EMERGE_F), EMERGE_S, LoadCase(thickness=0.05, unit_weight=10.0))
     tol = 1e-6
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", FormfindWarning)
