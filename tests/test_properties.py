@@ -597,6 +597,22 @@ def test_a_slow_weight_mode_is_not_called_converged():
         assert r.status in ("max_iters", "stalled") and ("did not converge" in r.message or "stalled" in r.message)
 
 
+def assert_claim_holds_on_its_own_update(net, tol: float, onward_steps: int = 2000) -> None:
+    """What a convergence claim promises: its own (plain) update goes on by at most ``tol`` of the diagonal. Runs
+    ``net`` at ``tol``; a run that does not claim must say so (``max_iters`` or ``stalled``)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", FormfindWarning)
+        r = form_find(net, tol=tol, max_iters=3000, backend=BACKEND)
+        onward = form_find(net, tol=1e-15, max_iters=onward_steps, accel="none", steady="off", w0=r.weights,
+                           backend=BACKEND)
+    assert r.residual_max_rel <= 1e-9 and onward.residual_max_rel <= 1e-9
+    if not r.converged:
+        assert r.status in ("max_iters", "stalled"), r.status
+        return
+    moved = float(np.linalg.norm(onward.vertices - r.vertices, axis=1).max()) / net.mesh.bbox_diagonal
+    assert moved <= tol, f"claimed at {r.iterations}, and its own update moves on by {moved:.2e} of the diagonal"
+
+
 # found by re-sampling thrust_cases(free_edges=True) on 2026-12-20 (README, Known limitations): a narrow vault, a
 # 4 x 6 grid supported all round, its eight free vertices perturbed; everything else on the regular grid
 STRIP_FREE = {
@@ -629,17 +645,7 @@ def test_a_claim_where_the_fixed_points_are_not_isolated_is_a_fixed_point_of_its
     supports = [k for k in range(24) if k not in STRIP_FREE]
     net = ThrustNetwork(PolygonMesh.from_faces(V, faces), supports,
                         LoadCase(thickness=0.28020300754006733, unit_weight=23.149758871562078, live_load=2.0))
-    tol = 1e-6
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", FormfindWarning)
-        r = form_find(net, tol=tol, max_iters=3000, backend=BACKEND)
-        onward = form_find(net, tol=1e-15, max_iters=2000, accel="none", steady="off", w0=r.weights, backend=BACKEND)
-    assert r.residual_max_rel <= 1e-9 and onward.residual_max_rel <= 1e-9
-    if not r.converged:
-        assert r.status in ("max_iters", "stalled"), r.status
-        return
-    moved = float(np.linalg.norm(onward.vertices - r.vertices, axis=1).max()) / net.mesh.bbox_diagonal
-    assert moved <= tol, f"claimed at {r.iterations}, and its own update moves on by {moved:.2e} of the diagonal"
+    assert_claim_holds_on_its_own_update(net, tol=1e-6)
 
 
 # found by sampling how far the plain update goes on from every claim (2026-12-20): a 7 x 8 grid with holes and
@@ -696,17 +702,7 @@ def test_a_claim_waits_while_the_distance_estimate_still_grows():
     from formfind.mesh import PolygonMesh
     from formfind.thrust import ThrustNetwork
     net = ThrustNetwork(PolygonMesh.from_faces(EMERGE_V, EMERGE_F), EMERGE_S, LoadCase(thickness=0.05, unit_weight=10.0))
-    tol = 1e-6
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", FormfindWarning)
-        r = form_find(net, tol=tol, max_iters=3000, backend=BACKEND)
-        onward = form_find(net, tol=1e-15, max_iters=2000, accel="none", steady="off", w0=r.weights, backend=BACKEND)
-    assert r.residual_max_rel <= 1e-9 and onward.residual_max_rel <= 1e-9
-    if not r.converged:
-        assert r.status in ("max_iters", "stalled"), r.status
-        return
-    moved = float(np.linalg.norm(onward.vertices - r.vertices, axis=1).max()) / net.mesh.bbox_diagonal
-    assert moved <= tol, f"claimed at {r.iterations}, and its own update moves on by {moved:.2e} of the diagonal"
+    assert_claim_holds_on_its_own_update(net, tol=1e-6)
 
 
 def test_zz_report_counts():
