@@ -2,13 +2,15 @@
 from __future__ import annotations
 
 import os
+import re
+import warnings
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from formfind import PolygonMesh
-from formfind.errors import LoadError, OptionError, SupportError
+from formfind.errors import FormfindWarning, LoadError, OptionError, SupportError
 from formfind.loads import LoadCase
 from formfind.structures import list_structures, load_structure
 from formfind.thrust import ThrustNetwork, form_find
@@ -226,13 +228,24 @@ def _corpus():
     return base / "corpus" / "selfsupporting-sss"
 
 
+# hex.sss has two vertices no face uses: the reader keeps them inert and says so (issue 8's warning)
+_CORPUS_WARNINGS = {"hex.sss": r"2 unreferenced vertices \(first: 632\) are kept as inert vertices"}
+
+
 @pytest.mark.parametrize("fname", ["twocirc.sss", "vault-pillar.sss", "hex.sss"])
 def test_corpus_networks_converge(fname):
     path = _corpus() / fname
     if not path.exists():
         pytest.skip("shared corpus not present")
     from formfind.io import read_sss
-    s = read_sss(path)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", FormfindWarning)
+        s = read_sss(path)
+    said = [str(w.message) for w in caught if issubclass(w.category, FormfindWarning)]
+    if fname in _CORPUS_WARNINGS:
+        assert any(re.search(_CORPUS_WARNINGS[fname], m) for m in said), said
+    else:
+        assert not said, said
     net = ThrustNetwork(s.mesh, np.flatnonzero(s.pinned), LoadCase(given=s.loads))
     kw = {"rise": 0.3 * s.mesh.bbox_diagonal} if s.flat else {}
     r = form_find(net, max_iters=5000, **kw)
