@@ -50,7 +50,12 @@ REFINE_MAX_SOLVES = 30   # Newton systems at most per refinement (all rounds)
 CONTINUE_MAX_SOLVES = 6  # ... when continuing an exact state to another scale: past that a warm-started interior
                          # point and a refinement from its active set are cheaper (dome-tri at 1e4: a continuation
                          # that used up 30 solves took 8.8 s; the program 0.5 s and its refinement 1.2 s)
-REFINE_DEGENERATE = 1e-6   # a link within this (relative force density or stretch) of both sides is degenerate
+REFINE_DEGENERATE = 1e-6   # a link whose force density is within this (relative) of 0 is degenerate ...
+REFINE_STRETCH = 1e-10     # ... but a slack link stretched by more than this (relative length) joins the active set:
+                           # the update cannot take it back (its weight, at the floor, grows by the stretch per
+                           # iteration), and near a mechanism it moves the state far (a 4 x 6 grid vault: a slack
+                           # link 8.1e-7 too long, tolerated as degenerate under 1e-6, ended a run claimed at tol
+                           # 1e-8 1.2e-5 of the diagonal from the steady state, all of whose links carry force)
 REFINE_TOL = 1e-13    # relative balance (of the largest load or edge force) and length residual: done
 REFINE_ACCEPT = 1e-10  # ... where Newton stops gaining, still accepted up to this
 SADDLE_TOL = 1e-13          # backward error of a Newton system solve (Newton needs no more)
@@ -318,9 +323,10 @@ class SteadyStateProgram:
             w_all[A] = w
             e_all = x[E[:, 1]] - x[E[:, 0]]
             # degenerate links (force density and gap both ~0, as where an edge vanishes sublinearly) may sit
-            # on either side: only clear violations move a link between the sets
+            # on the active side with a force density a little below 0 (returned as slack, at its length); a
+            # slack link longer than its length joins the active set (a stretch the update would not undo)
             w_max = float(w_all.max()) if w_all.size else 0.0
-            stretched = ~active & (np.einsum("ij,ij->i", e_all, e_all) > target * (1.0 + 2.0 * REFINE_DEGENERATE))
+            stretched = ~active & (np.einsum("ij,ij->i", e_all, e_all) > target * (1.0 + 2.0 * REFINE_STRETCH))
             negative = active & (w_all < -REFINE_DEGENERATE * w_max)
             moved = int(stretched.sum() + negative.sum())
             if not moved:

@@ -73,7 +73,9 @@ def honest(result, what: str) -> bool:
         assert result.iterations == MAX_ITERS
         assert "did not converge" in result.message and str(MAX_ITERS) in result.message
     else:
-        assert "diverg" in result.message or "growing" in result.message, result.message
+        # every diverged status (forces growing without bound, loaded vertices stranded on vanishing force
+        # densities) says what it found in the same words
+        assert result.message.startswith("no equilibrium with finite forces"), result.message
     return False
 
 

@@ -318,3 +318,45 @@ def test_large_network_newton_paths_agree_with_the_saddle_factorisation(monkeypa
     assert np.array_equal(other.slack, reference.slack)
     assert np.abs(other.x - reference.x).max() <= 1e-12 * net.mesh.bbox_diagonal
     assert np.abs(other.w - reference.w).max() <= 1e-9 * reference.w.max()
+
+
+# found by a random property run (2026-12-20): a 4 x 6 grid vault supported all round, its eight free vertices
+# lifted and perturbed in plan (a narrow strip: 1 m between the two free rows, 12 m long)
+STRIP_V = np.array([
+    [0, 0, 0], [0, 2.4, 0], [0, 4.8, 0], [0, 7.2, 0], [0, 9.6, 0], [0, 12, 0], [1, 0, 0],
+    [1.00255471, 2.40534771, 0.85584737], [0.9964694, 4.79451449, 1.27724459], [1.00273333, 7.19873428, 1.28185715],
+    [1.00099584, 9.59291779, 0.85564547], [1, 12, 0], [2, 0, 0], [1.9975495, 2.39994877, 0.85436264],
+    [2.00202708, 4.80074732, 1.27876638], [1.99692875, 7.20686599, 1.28134657], [1.99718484, 9.59886858, 0.85483318],
+    [2, 12, 0], [3, 0, 0], [3, 2.4, 0], [3, 4.8, 0], [3, 7.2, 0], [3, 9.6, 0], [3, 12, 0]], dtype=float)
+STRIP_FREE_VERTICES = (7, 8, 9, 10, 13, 14, 15, 16)
+
+
+def _strip_vault():
+    from formfind.loads import LoadCase
+    faces = [[6 * i + j, 6 * (i + 1) + j, 6 * (i + 1) + j + 1, 6 * i + j + 1] for i in range(3) for j in range(5)]
+    supports = [k for k in range(24) if k not in STRIP_FREE_VERTICES]
+    return ThrustNetwork(PolygonMesh.from_faces(STRIP_V, faces), supports,
+                         LoadCase(thickness=0.05078125, unit_weight=10.0))
+
+
+def test_jump_leaves_no_slack_link_stretched():
+    """Section 3.3: at the steady state a vanished edge is no longer than ``c |ê|`` (it would shrink further);
+    a longer one would grow back, from the weight floor by its stretch per iteration - in effect never. The
+    refinement's continuation to a new scale let a slack link end 8.1e-7 too long (its tolerance for degenerate
+    links was 1e-6), and the run claimed convergence at tol 1e-8 one iteration later, 1.2e-5 of the diagonal from
+    the steady state, in which every link of this vault carries force. Now the link joins the active set."""
+    net = _strip_vault()
+    e = net.mesh.edges
+    length_hat = net.mesh.edge_lengths()
+    runs = {accel: form_find(net, tol=1e-8, max_iters=400, accel=accel, backend="splu")
+            for accel in ("anderson", "newton")}
+    for accel, r in runs.items():
+        assert r.converged and r.extra["steady_state"]["jumped_at"] is not None, (accel, r.message)
+        ratio = np.linalg.norm(r.vertices[e[:, 1]] - r.vertices[e[:, 0]], axis=1) / length_hat
+        w = r.weights / r.weights.max()
+        carrying = r.active & (w > 1e-6)
+        c = float(np.median(ratio[carrying]))
+        vanished = r.active & ~carrying
+        assert np.all(ratio[vanished] <= c * (1.0 + 1e-9)), (accel, ratio[vanished] / c - 1.0)
+    d = np.abs(runs["anderson"].vertices - runs["newton"].vertices).max() / net.mesh.bbox_diagonal
+    assert d <= 1e-6, d
