@@ -105,6 +105,12 @@ STEADY_SCALE_SHARE = 0.3   # ... this share of the run's tolerance where that is
                            # (dome-tri at 1e4 vertices: a scale 1.7e-7 off at tol 1e-6 ended 1.3e-8 of the diagonal
                            # from a run at tol 1e-11, in the same 34 iterations and one continuation (0.15-0.2 s) fewer
                            # than at 0.1; the other catalogue structures at 1e3 and 1e4 came out the same)
+STEADY_SCALE_FLOOR = 1e-14  # ... but the scale is searched on, down to this, while its mismatch times the positions'
+                           # sensitivity to the scale is over STEADY_SCALE_SHARE of tol: the update does not always
+                           # finish the rest (a 4 x 6 grid vault: positions move 830 diagonals per unit of scale and
+                           # the update contracts by 1 - 1e-5 along it; a claim at tol 1e-8 from a scale 2.3e-9 off
+                           # was 1.6e-7 from the fixed point that a scale 1e-15 off gives by either acceleration)
+STEADY_SCALE_ROUNDS = 3    # ... in at most this many more rounds of the search, each from the last two scales
 FIRST_SCALE_STEP = 0.1     # ... whose first step is this fraction of the gap (slopes of t(c) - c: -2.3 on dome-tri,
                            # -20 on the vault with openings; 0.5 helped dome-tri at 1e4, 5.7 -> 4.2 s, and cost
                            # the cross vault, the fan vault and the perturbed cross vault 1.3-3.2 s more each)
@@ -426,10 +432,10 @@ def form_find(network: ThrustNetwork, options: ThrustOptions | None = None, call
             u = np.full(len(w), np.log(w_max) + log_floor)
             u[keep] = np.log(w[keep])
             try:
-                evaluate(u)
+                ev_c = evaluate(u)
             except NumericalBreakdown:
                 return None
-            return u, float(state["t"]) - c, int((~keep).sum())
+            return u, float(state["t"]) - c, int((~keep).sum()), ev_c.x
 
         def scale_gap(c):
             """t(c) - c: the thrust scale the height fit (or the rise) asks of the steady state at scale c."""
@@ -504,6 +510,15 @@ def form_find(network: ThrustNetwork, options: ThrustOptions | None = None, call
             # no more continuations (the pavilion vault at 1e4 vertices: one fewer at a tenth, 0.2 s)
             scale_tol = min(max(STEADY_SCALE_TOL, STEADY_SCALE_SHARE * opts.tol), STEADY_ACCEPT)
             _find_scale(scale_gap, c0, STEADY_SOLVES, scale_tol, slope_at=slopes.get)
+            for _ in range(STEADY_SCALE_ROUNDS):
+                # on from exact states only (continuations are Newton steps; a program each is not worth it)
+                asked = _scale_tolerance_for_positions(found, diag, STEADY_SCALE_SHARE * opts.tol, scale_tol)
+                if exact is None or asked is None or len(found) >= STEADY_SOLVES:
+                    break
+                scale_tol = asked
+                c_best, c_near = _best_two_scales(found)
+                _find_scale(scale_gap, c_best, STEADY_SOLVES - len(found), scale_tol, slope_at=slopes.get,
+                            previous=(c_near, found[c_near][1]))
         except TimeoutError:
             steady_info["status"] = "not used: the time limit was reached during the search"
         except _SearchAbandoned:
@@ -515,8 +530,9 @@ def form_find(network: ThrustNetwork, options: ThrustOptions | None = None, call
         if not found:
             steady_info.setdefault("status", "failed: the program was not solved")
             return None
-        c, (u, gap, n_slack) = min(found.items(), key=lambda item: abs(item[1][1]))
-        steady_info.update(thrust_scale=c, scale_mismatch=abs(gap) / c, slack_edges=n_slack)
+        c, (u, gap, n_slack, _) = min(found.items(), key=lambda item: abs(item[1][1]))
+        steady_info.update(thrust_scale=c, scale_mismatch=abs(gap) / c, slack_edges=n_slack,
+                           scale_position_error=_scale_position_error(found, diag))
         if abs(gap) > STEADY_ACCEPT * c:
             # no program at the steady state's own scale: its force densities are not the fixed point's
             steady_info.setdefault("status", "not used: the thrust scale was not found")
@@ -590,7 +606,43 @@ def _usable_slope(slope_at, c) -> bool:
     return slope is not None and bool(np.isfinite(slope)) and slope < 0
 
 
-def _find_scale(gap_at, c0: float, max_evaluations: int, rtol: float, slope_at=None) -> float | None:
+def _best_two_scales(found: dict):
+    """The scale of ``found`` (c -> (u, gap, n_slack, x)) with the smallest gap, and the one nearest to it."""
+    c_best = min(found, key=lambda c: abs(found[c][1]))
+    others = [c for c in found if c != c_best]
+    return c_best, (min(others, key=lambda c: abs(c - c_best)) if others else None)
+
+
+def _scale_position_error(found: dict, diag: float) -> float | None:
+    """How far (share of the diagonal ``diag``) the best scale's steady state is estimated to lie from the one at
+    the root of ``t(c) - c``: its gap over the slope of the gap, times the positions' sensitivity to the scale,
+    both by finite differences with the nearest other scale searched. None with a single scale."""
+    c, c_near = _best_two_scales(found)
+    if c_near is None:
+        return None
+    (_, gap, _, x), (_, gap_near, _, x_near) = found[c], found[c_near]
+    slope = (gap - gap_near) / (c - c_near)
+    if slope == 0 or not np.isfinite(slope):
+        return None
+    sensitivity = float(np.abs(x - x_near).max()) / (diag if diag > 0 else 1.0) / abs(c - c_near)
+    return sensitivity * abs(gap / slope)
+
+
+def _scale_tolerance_for_positions(found: dict, diag: float, share_of_tol: float, rtol: float) -> float | None:
+    """A tighter relative tolerance for the scale search where the best scale's estimated position error
+    (:func:`_scale_position_error`) is over ``share_of_tol``, or None where ``rtol`` is enough (or the floor is
+    reached)."""
+    error = _scale_position_error(found, diag)
+    if error is None or error <= share_of_tol:
+        return None
+    c = min(found, key=lambda c: abs(found[c][1]))
+    mismatch = abs(found[c][1]) / c
+    asked = max(STEADY_SCALE_FLOOR, 0.5 * mismatch * share_of_tol / error)
+    return asked if asked < rtol and asked < mismatch else None
+
+
+def _find_scale(gap_at, c0: float, max_evaluations: int, rtol: float, slope_at=None,
+                previous: tuple | None = None) -> float | None:
     """Root of ``gap_at(c) = t(c) - c`` near ``c0``: the steady state's own thrust scale.
 
     ``t(c) - c`` decreases in ``c`` (longer links stand higher, so the height fit asks for a smaller scale) and
@@ -602,11 +654,15 @@ def _find_scale(gap_at, c0: float, max_evaluations: int, rtol: float, slope_at=N
     the gap), else by the secant (extrapolation, at most 4x the last step) and, for the first step, by a tenth of
     the gap. ``gap_at`` returns None where the links are too short to span the supports (the root lies above).
     Stops when ``|gap| <= rtol c`` or after ``max_evaluations``; returns the last ``c`` tried that met the
-    tolerance, or None.
+    tolerance, or None. ``previous``: a ``(c, gap)`` evaluated before, for the secant from the first step (a
+    search continued at a tighter tolerance).
     """
     low = high = None            # (c, gap): gap > 0 below the root, gap < 0 above it
     kept = None                  # which end the last regula falsi step kept ("low"/"high"), for Illinois
-    previous = None
+    if previous is not None and previous[0] is not None and np.isfinite(previous[1]):
+        low, high = ((previous[0], previous[1]), None) if previous[1] > 0 else (None, (previous[0], previous[1]))
+    else:
+        previous = None
     c = c0
     for _ in range(max_evaluations):
         gap = gap_at(c)

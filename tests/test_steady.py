@@ -14,7 +14,8 @@ from formfind.errors import OptionError
 from formfind.metrics import residual_max_rel
 from formfind.steady import SteadyStateProgram, clarabel_available
 from formfind.structures import load_structure
-from formfind.thrust import ThrustNetwork, _find_scale, form_find
+from formfind.thrust import (ThrustNetwork, _find_scale, _scale_position_error, _scale_tolerance_for_positions,
+                              form_find)
 
 SOLVERS = ["interior", pytest.param("clarabel", marks=pytest.mark.skipif(not clarabel_available(),
                                                                          reason="clarabel not installed"))]
@@ -360,3 +361,53 @@ def test_jump_leaves_no_slack_link_stretched():
         assert np.all(ratio[vanished] <= c * (1.0 + 1e-9)), (accel, ratio[vanished] / c - 1.0)
     d = np.abs(runs["anderson"].vertices - runs["newton"].vertices).max() / net.mesh.bbox_diagonal
     assert d <= 1e-6, d
+
+
+def test_scale_position_error_is_the_gap_over_its_slope_times_the_positions_sensitivity():
+    """Linear model: gap(c) = -s (c - c*), positions x(c) = x* + k (c - c*) v with |v|_max = 1 on a diagonal D.
+    The estimate from the two nearest scales is exactly k |gap / s| / D, and the tolerance asked brings it to
+    half the share asked for; a position error within the share asks for nothing."""
+    c_star, s, k, D = 0.98, 2.5, 400.0, 2.0
+    v = np.array([[0.0, 0.0, 0.0], [0.3, -1.0, 0.5]])
+
+    def entry(c):
+        return (None, -s * (c - c_star), 0, k * (c - c_star) * v)
+
+    found = {c: entry(c) for c in (0.9, c_star + 1e-9, c_star + 4e-9)}
+    err = _scale_position_error(found, D)
+    assert err == pytest.approx(k * 1e-9 / D, rel=1e-6)
+    mismatch = s * 1e-9 / (c_star + 1e-9)
+    asked = _scale_tolerance_for_positions(found, D, 3e-9, rtol=3e-9)
+    assert asked == pytest.approx(0.5 * mismatch * 3e-9 / err, rel=1e-9)
+    assert _scale_tolerance_for_positions(found, D, 1e-6, rtol=3e-9) is None
+    assert _scale_position_error({0.9: entry(0.9)}, D) is None
+
+
+def test_find_scale_continued_from_a_previous_scale_takes_the_secant_at_once():
+    calls = []
+    line = lambda c: calls.append(c) or -2.2 * (c - 0.99877)      # noqa: E731
+    c = _find_scale(line, 0.99870, 10, 1e-14, previous=(0.99860, -2.2 * (0.99860 - 0.99877)))
+    assert c == pytest.approx(0.99877, rel=1e-14)
+    assert len(calls) == 2          # the start, then the secant through it and the previous scale: the root
+
+
+def test_scale_searched_until_the_positions_it_moves_are_within_tolerance(monkeypatch):
+    """The strip vault's positions move 830 diagonals per unit of the thrust scale, and the update contracts by
+    only 1 - 1e-5 along it: a claim at tol 1e-8 from a scale 2.3e-9 off (the search's old end, 0.3 tol) was
+    1.6e-7 of the diagonal from the fixed point. The search now goes on while its estimated position error is
+    over 0.3 tol: both accelerations claim within tol of a run whose scale is 1e-15 off, and the estimate
+    reported in steady_state is within 0.3 tol."""
+    import formfind.thrust as thrust
+    net = _strip_vault()
+    diag = net.mesh.bbox_diagonal
+    claims = {accel: form_find(net, tol=1e-8, max_iters=400, accel=accel, backend="splu")
+              for accel in ("newton", "anderson")}
+    monkeypatch.setattr(thrust, "STEADY_SCALE_TOL", 1e-14)
+    monkeypatch.setattr(thrust, "STEADY_SCALE_SHARE", 1e-9)
+    reference = form_find(net, tol=1e-8, max_iters=400, backend="splu")
+    assert reference.converged and reference.extra["steady_state"]["scale_mismatch"] <= 1e-13
+    for accel, r in claims.items():
+        assert r.converged, (accel, r.message)
+        assert r.extra["steady_state"]["scale_position_error"] <= 0.3e-8, r.extra["steady_state"]
+        d = float(np.abs(r.vertices - reference.vertices).max()) / diag
+        assert d <= 1e-8, (accel, d)
