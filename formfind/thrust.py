@@ -460,7 +460,7 @@ def form_find(network: ThrustNetwork, options: ThrustOptions | None = None, call
                 steady_info["interior_point_iterations"] += sol.iterations
                 result = gap_of(sol, c)
                 if result is not None:
-                    slopes[c] = tangent_slope(sol, c, result[1])
+                    slopes[c] = tangent_slope(sol, c, result[1], result[3])
                 # far from the steady scale the interior point's gap steers the search as well as an exact one
                 # would (its state is 1e-9 from the optimum, 1e-6 where it stopped short, "AlmostSolved"): refine
                 # only near the root (dome-tri at 1e4 vertices spent 1.7 s refining an AlmostSolved program whose
@@ -487,12 +487,14 @@ def form_find(network: ThrustNetwork, options: ThrustOptions | None = None, call
             return result[1]
 
         slopes = {}                   # c -> d(t - c)/dc predicted by that scale's program's tangent
+        tangents = {}                 # c -> (that slope, the positions' change per unit of scale)
 
-        def tangent_slope(sol, c, gap):
+        def tangent_slope(sol, c, gap, x):
             """``d(t(c) - c)/dc`` at a program's scale, from its force densities' sensitivity to ``c``
             (:meth:`SteadyStateProgram.scale_tangent`: one factorisation) and one evaluation of the weights it
             predicts a small step on, or None: the search then takes Newton steps (dome-tri at 1e4 vertices: one
-            program fewer, its first step lands 1.5e-5 from the root instead of 1.1e-3)."""
+            program fewer, its first step lands 1.5e-5 from the root instead of 1.1e-3). The same evaluation
+            gives the positions' sensitivity to the scale (``x``: the positions at ``c``), kept in ``tangents``."""
             dw = program.scale_tangent(c, loads_free)
             if dw is None or gap == 0:
                 return None
@@ -500,7 +502,9 @@ def form_find(network: ThrustNetwork, options: ThrustOptions | None = None, call
             predicted = gap_of(sol, c + step, np.maximum(sol.w + step * dw, 0.0))
             if predicted is None:
                 return None
-            return (predicted[1] - gap) / step
+            slope = (predicted[1] - gap) / step
+            tangents[c] = (slope, float(np.abs(predicted[3] - x).max()) / (diag if diag > 0 else 1.0) / abs(step))
+            return slope
 
         # start from the current iterate's scale; before the first step that is the arbitrary scale of w = 1,
         # and the input's own lengths (c = 1, always feasible: the input spans its supports) are nearer
@@ -512,13 +516,14 @@ def form_find(network: ThrustNetwork, options: ThrustOptions | None = None, call
             _find_scale(scale_gap, c0, STEADY_SOLVES, scale_tol, slope_at=slopes.get)
             for _ in range(STEADY_SCALE_ROUNDS):
                 # on from exact states only (continuations are Newton steps; a program each is not worth it)
-                asked = _scale_tolerance_for_positions(found, diag, STEADY_SCALE_SHARE * opts.tol, scale_tol)
+                asked = _scale_tolerance_for_positions(found, diag, STEADY_SCALE_SHARE * opts.tol, scale_tol,
+                                                       tangents)
                 if exact is None or asked is None or len(found) >= STEADY_SOLVES:
                     break
                 scale_tol = asked
                 c_best, c_near = _best_two_scales(found)
                 _find_scale(scale_gap, c_best, STEADY_SOLVES - len(found), scale_tol, slope_at=slopes.get,
-                            previous=(c_near, found[c_near][1]))
+                            previous=None if c_near is None else (c_near, found[c_near][1]))
         except TimeoutError:
             steady_info["status"] = "not used: the time limit was reached during the search"
         except _SearchAbandoned:
@@ -532,7 +537,7 @@ def form_find(network: ThrustNetwork, options: ThrustOptions | None = None, call
             return None
         c, (u, gap, n_slack, _) = min(found.items(), key=lambda item: abs(item[1][1]))
         steady_info.update(thrust_scale=c, scale_mismatch=abs(gap) / c, slack_edges=n_slack,
-                           scale_position_error=_scale_position_error(found, diag))
+                           scale_position_error=_scale_position_error(found, diag, tangents))
         if abs(gap) > STEADY_ACCEPT * c:
             # no program at the steady state's own scale: its force densities are not the fixed point's
             steady_info.setdefault("status", "not used: the thrust scale was not found")
@@ -613,26 +618,32 @@ def _best_two_scales(found: dict):
     return c_best, (min(others, key=lambda c: abs(c - c_best)) if others else None)
 
 
-def _scale_position_error(found: dict, diag: float) -> float | None:
+def _scale_position_error(found: dict, diag: float, tangents: dict | None = None) -> float | None:
     """How far (share of the diagonal ``diag``) the best scale's steady state is estimated to lie from the one at
     the root of ``t(c) - c``: its gap over the slope of the gap, times the positions' sensitivity to the scale,
-    both by finite differences with the nearest other scale searched. None with a single scale."""
+    both by finite differences with the nearest other scale searched, or with a single scale from its
+    program's tangent (``tangents``: c -> (slope, sensitivity)). None where neither is at hand."""
     c, c_near = _best_two_scales(found)
-    if c_near is None:
+    gap = found[c][1]
+    if c_near is not None:
+        (_, _, _, x), (_, gap_near, _, x_near) = found[c], found[c_near]
+        slope = (gap - gap_near) / (c - c_near)
+        sensitivity = float(np.abs(x - x_near).max()) / (diag if diag > 0 else 1.0) / abs(c - c_near)
+    elif tangents and c in tangents:
+        slope, sensitivity = tangents[c]
+    else:
         return None
-    (_, gap, _, x), (_, gap_near, _, x_near) = found[c], found[c_near]
-    slope = (gap - gap_near) / (c - c_near)
     if slope == 0 or not np.isfinite(slope):
         return None
-    sensitivity = float(np.abs(x - x_near).max()) / (diag if diag > 0 else 1.0) / abs(c - c_near)
     return sensitivity * abs(gap / slope)
 
 
-def _scale_tolerance_for_positions(found: dict, diag: float, share_of_tol: float, rtol: float) -> float | None:
+def _scale_tolerance_for_positions(found: dict, diag: float, share_of_tol: float, rtol: float,
+                                   tangents: dict | None = None) -> float | None:
     """A tighter relative tolerance for the scale search where the best scale's estimated position error
     (:func:`_scale_position_error`) is over ``share_of_tol``, or None where ``rtol`` is enough (or the floor is
     reached)."""
-    error = _scale_position_error(found, diag)
+    error = _scale_position_error(found, diag, tangents)
     if error is None or error <= share_of_tol:
         return None
     c = min(found, key=lambda c: abs(found[c][1]))

@@ -629,13 +629,8 @@ STRIP_FREE = {
 }
 
 
-def test_a_claim_where_the_fixed_points_are_not_isolated_is_a_fixed_point_of_its_own_update():
-    """At tol 1e-6 the run claimed convergence after 9 iterations 3.0e-5 of the diagonal from where a run at tol
-    1e-15 ends (5889 iterations), and plain steps from the claim moved it only 3.2e-7: not a premature claim, the
-    fixed points are not isolated (the two end states' force densities differ by up to a factor 2 on 38 edges
-    around 8 free vertices). Since a claim also needs the distance estimate to have stopped growing (it rose
-    6.8e-8, 7.4e-8, 8.0e-8 over those plain steps) the run goes on to the jump and claims at 34, 4.6e-6 from the
-    tol-1e-15 run. Either way what a claim promises must hold: its own update goes no further than tol."""
+def _strip_free_network():
+    """The narrow vault of ``STRIP_FREE``: a 4 x 6 grid supported all round, its eight free vertices perturbed."""
     from formfind.loads import LoadCase
     from formfind.mesh import PolygonMesh
     from formfind.thrust import ThrustNetwork
@@ -645,9 +640,39 @@ def test_a_claim_where_the_fixed_points_are_not_isolated_is_a_fixed_point_of_its
         V[k] = p
     faces = [[6 * i + j, 6 * (i + 1) + j, 6 * (i + 1) + j + 1, 6 * i + j + 1] for i in range(3) for j in range(5)]
     supports = [k for k in range(24) if k not in STRIP_FREE]
-    net = ThrustNetwork(PolygonMesh.from_faces(V, faces), supports,
-                        LoadCase(thickness=0.28020300754006733, unit_weight=23.149758871562078, live_load=2.0))
-    assert_claim_holds_on_its_own_update(net, tol=1e-6)
+    return ThrustNetwork(PolygonMesh.from_faces(V, faces), supports,
+                         LoadCase(thickness=0.28020300754006733, unit_weight=23.149758871562078, live_load=2.0))
+
+
+def test_a_claim_on_an_ill_conditioned_fixed_point_is_a_fixed_point_of_its_own_update():
+    """At tol 1e-6 the run once claimed convergence after 9 iterations 3.0e-5 of the diagonal from where a run at
+    tol 1e-15 ended (5889 iterations), and plain steps from the claim moved it only 3.2e-7. The fixed point is
+    isolated but ill-conditioned: the positions move ~140 diagonals per unit of the thrust scale and the update
+    contracts along that mode by about 1 - 1e-5 an iteration, so neither run was at it (since 2026-12-20 claims
+    at tol 1e-8, 1e-10 and 1e-13, each in 32-34 iterations after a jump, agree to 5e-11). A claim also needs
+    the distance estimate to have stopped growing (it rose 6.8e-8, 7.4e-8, 8.0e-8 over those plain steps): the
+    run goes on to the jump. Either way what a claim promises must hold: its own update goes no further than
+    tol."""
+    assert_claim_holds_on_its_own_update(_strip_free_network(), tol=1e-6)
+
+
+def test_a_claim_from_a_single_scale_has_its_position_error_estimated_from_the_tangent(monkeypatch):
+    """The same network at tol 1e-6: one program met the scale search's old end (2.7e-8 off, 0.3 tol asked), and
+    the claim was 3.7e-6 of the diagonal from the fixed point (positions move ~140 diagonals per unit of scale
+    here; the update barely moves along it). The program's tangent gives the slope and that sensitivity, the
+    search continues, and the claim is within 0.3 tol (6.2e-8), as its reported estimate says."""
+    import formfind.thrust as thrust
+    net = _strip_free_network()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", FormfindWarning)
+        loose = form_find(net, tol=1e-6, max_iters=3000, backend=BACKEND)
+        monkeypatch.setattr(thrust, "STEADY_SCALE_TOL", 1e-14)
+        monkeypatch.setattr(thrust, "STEADY_SCALE_SHARE", 1e-9)
+        reference = form_find(net, tol=1e-8, max_iters=3000, backend=BACKEND)
+    assert reference.converged and reference.extra["steady_state"]["scale_mismatch"] <= 1e-13
+    assert loose.converged and loose.extra["steady_state"]["scale_position_error"] <= 0.3e-6
+    d = float(np.abs(loose.vertices - reference.vertices).max()) / net.mesh.bbox_diagonal
+    assert d <= 0.3e-6, d
 
 
 # found by sampling how far the plain update goes on from every claim (2026-12-20): a 7 x 8 grid with holes and

@@ -381,6 +381,10 @@ def test_scale_position_error_is_the_gap_over_its_slope_times_the_positions_sens
     assert asked == pytest.approx(0.5 * mismatch * 3e-9 / err, rel=1e-9)
     assert _scale_tolerance_for_positions(found, D, 1e-6, rtol=3e-9) is None
     assert _scale_position_error({0.9: entry(0.9)}, D) is None
+    # a single scale: slope and sensitivity from its program's tangent
+    single = {c_star + 1e-9: entry(c_star + 1e-9)}
+    assert _scale_position_error(single, D, {c_star + 1e-9: (-s, k * 1.0 / D)}) == pytest.approx(err, rel=1e-6)
+    assert _scale_position_error(single, D, {0.5: (-s, k / D)}) is None
 
 
 def test_find_scale_continued_from_a_previous_scale_takes_the_secant_at_once():
@@ -411,3 +415,15 @@ def test_scale_searched_until_the_positions_it_moves_are_within_tolerance(monkey
         assert r.extra["steady_state"]["scale_position_error"] <= 0.3e-8, r.extra["steady_state"]
         d = float(np.abs(r.vertices - reference.vertices).max()) / diag
         assert d <= 1e-8, (accel, d)
+
+
+@pytest.mark.xfail(strict=True, reason="known limitation (README): a claim before the jump can sit on a mode the "
+                   "update contracts by 1 - 1e-5 along; the stopping rule's ratios see only the faster modes")
+def test_a_claim_before_the_jump_on_a_slow_scale_mode_is_within_tol():
+    """At tol 1e-6 the strip vault claims after 18 iterations, before any jump, 2.4e-5 of the diagonal from its
+    fixed point (its heavy links' length ratios still spread 1.4e-7; 10000 plain steps take that to 1.2e-7)."""
+    net = _strip_vault()
+    r = form_find(net, tol=1e-6, max_iters=400, backend="splu")
+    reference = form_find(net, tol=1e-10, max_iters=400, backend="splu")
+    assert r.converged and reference.converged
+    assert float(np.abs(r.vertices - reference.vertices).max()) / net.mesh.bbox_diagonal <= 1e-6
