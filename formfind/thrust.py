@@ -176,6 +176,18 @@ class ThrustOptions:
                                 rescue_after=rescue_after, rescue_vanishing_after=early)
 
 
+def _as_thrust_network(network) -> ThrustNetwork:
+    """``network`` itself, a catalogue Structure as its ThrustNetwork, or an OptionError naming what was given."""
+    if isinstance(network, ThrustNetwork):
+        return network
+    from .structures import Structure
+    if isinstance(network, Structure):
+        return ThrustNetwork.from_structure(network)
+    raise OptionError(f"form_find takes a ThrustNetwork (or a catalogue Structure), not {type(network).__name__}: "
+                      f"build one with ThrustNetwork(mesh, supports, LoadCase(...)) or "
+                      f"ThrustNetwork.from_structure(load_structure(name))")
+
+
 def _prepare(network: ThrustNetwork):
     mesh = network.mesh
     supp = network.support_mask
@@ -277,7 +289,8 @@ def form_find(network: ThrustNetwork, options: ThrustOptions | None = None, call
 
     Parameters
     ----------
-    network : ThrustNetwork (mesh, supports, loads).
+    network : ThrustNetwork (mesh, supports, loads), or a catalogue :class:`~formfind.structures.Structure`
+        (taken as ``ThrustNetwork.from_structure(network)``).
     options : ThrustOptions; keyword arguments override its fields.
     callback : ``callback(info) -> bool`` after each iteration (True stops; the last exact state is returned).
     w0 : (m,) initial force densities (a resumed run starts from saved weights); default 1.
@@ -295,6 +308,7 @@ def form_find(network: ThrustNetwork, options: ThrustOptions | None = None, call
     >>> form_find(net).converged                                   # doctest: +SKIP
     True
     """
+    network = _as_thrust_network(network)
     opts = make_options(ThrustOptions, options, **kwargs)
     if opts.method == "ipopt":
         return _form_find_ipopt(network, opts, w0)

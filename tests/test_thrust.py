@@ -296,3 +296,12 @@ def test_flat_input_split_into_parts_gives_each_part_the_rise():
         assert np.all(r.weights[r.active] > 0)
         np.testing.assert_allclose(r.vertices[perm[[1, 4]], 2], 1.0, rtol=1e-9)
         np.testing.assert_allclose(r.vertices[perm[[1, 4]], :2], V[[1, 4], :2], atol=1e-6)
+
+
+def test_form_find_takes_a_catalogue_structure_and_names_anything_else():
+    s = load_structure("pavilion-vault", size=81)
+    a = form_find(s, tol=1e-8, backend="splu")
+    b = form_find(ThrustNetwork.from_structure(s), tol=1e-8, backend="splu")
+    assert a.converged and np.array_equal(a.vertices, b.vertices) and np.array_equal(a.weights, b.weights)
+    with pytest.raises(OptionError, match=r"form_find takes a ThrustNetwork .* not PolygonMesh"):
+        form_find(s.mesh)
