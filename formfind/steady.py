@@ -268,7 +268,21 @@ class SteadyStateProgram:
         comes out negative leaves the active set, a slack link stretched beyond ``c |ê|`` joins it, and the
         solve is repeated (at most ``REFINE_ROUNDS`` times). Returns None where the system is singular (a
         mechanism of the active links) or Newton does not converge: the caller keeps the interior point.
+
+        "Stretched" means by more than ``REFINE_STRETCH``; where the active set does not settle at that (a
+        degenerate link, slack and 8e-7 too long, active and clearly pulling the wrong way), the refinement is
+        repeated with links stretched by up to ``REFINE_DEGENERATE`` let pass as degenerate, as before
+        2026-12-20 (a 24-vertex network: jump refined, converged in 34 iterations, against 550 from the
+        unrefined interior point).
         """
+        refined, settled = self._refine(state, c, loads_free, max_solves, REFINE_STRETCH)
+        if refined is None and not settled:
+            refined, _ = self._refine(state, c, loads_free, max_solves, REFINE_DEGENERATE)
+        return refined
+
+    def _refine(self, state, c, loads_free, max_solves, stretch_tol):
+        """:meth:`refine` with slack links stretched by more than ``stretch_tol`` joining the active set.
+        Returns ``(state or None, False where the active set did not settle, else True)``."""
         loads_free = np.asarray(loads_free, dtype=np.float64)
         E = self.edges
         nf = len(self.free_index)
@@ -301,7 +315,7 @@ class SteadyStateProgram:
                 previous = res
                 solves += 1
                 if solves > max_solves:   # a budget: the active set is not settling, leave it to the caller
-                    return None
+                    return None, True
                 rhs = np.concatenate([-r1.ravel(), r2])
                 L, G = self._newton_blocks(B, w, e)
                 delta = None
@@ -314,11 +328,11 @@ class SteadyStateProgram:
                     delta = fallback.solve(sp.bmat([[-L, -G.T], [-G, None]], format="csc"), rhs, 3 * nf,
                                            float(np.median(target[A])) / max(float(w.max()), 1e-300))
                 if delta is None:
-                    return None
+                    return None, True
                 x[self.free_index] += delta[:3 * nf].reshape(nf, 3)
                 w = w + delta[3 * nf:]
             if not converged:
-                return None
+                return None, True
             w_all = np.zeros(len(E))
             w_all[A] = w
             e_all = x[E[:, 1]] - x[E[:, 0]]
@@ -326,21 +340,21 @@ class SteadyStateProgram:
             # on the active side with a force density a little below 0 (returned as slack, at its length); a
             # slack link longer than its length joins the active set (a stretch the update would not undo)
             w_max = float(w_all.max()) if w_all.size else 0.0
-            stretched = ~active & (np.einsum("ij,ij->i", e_all, e_all) > target * (1.0 + 2.0 * REFINE_STRETCH))
+            stretched = ~active & (np.einsum("ij,ij->i", e_all, e_all) > target * (1.0 + 2.0 * stretch_tol))
             negative = active & (w_all < -REFINE_DEGENERATE * w_max)
             moved = int(stretched.sum() + negative.sum())
             if not moved:
                 slack = ~active | (w_all <= 0)
                 return SteadyState(x=x, w=np.maximum(w_all, 0.0), slack=slack, status=state.status.split("+")[0] + "+refined",
-                                   iterations=state.iterations, time_s=state.time_s)
+                                   iterations=state.iterations, time_s=state.time_s), True
             if moved > 0.5 * moved_before:
                 # the active set is not settling: each round stretches as many slack links as the last (the
                 # 1e4-vertex barrel vault: 132 a round, gaps of 1e-6, ten rounds for nothing); give up
-                return None
+                return None, False
             moved_before = moved
             active = (active & ~negative) | stretched
             w_all = np.maximum(w_all, 0.0)
-        return None
+        return None, False
 
     @staticmethod
     def _balance(B, w, e, loads_free):

@@ -530,9 +530,16 @@ def form_find(network: ThrustNetwork, options: ThrustOptions | None = None, call
             _find_scale(scale_gap, c0, STEADY_SOLVES, scale_tol, slope_at=slopes.get)
             for _ in range(STEADY_SCALE_ROUNDS):
                 # on from exact states only (continuations are Newton steps; a program each is not worth it)
-                asked = _scale_tolerance_for_positions(found, diag, STEADY_SCALE_SHARE * opts.tol, scale_tol,
-                                                       tangents)
-                if exact is None or asked is None or len(found) >= STEADY_SOLVES:
+                c_best = min(found, key=lambda c: abs(found[c][1])) if found else None
+                if c_best is not None and abs(found[c_best][1]) > STEADY_ACCEPT * c_best:
+                    # the bracket closed on a steep t(c) before the gap did (a 16-vertex network: slope ~10,
+                    # the bracket 3e-7 wide at tol 1e-6 with the gap still 2.9e-6, so no jump; at a hundredth
+                    # of that one more continuation found the root, 2.3e-10 off): narrow it further
+                    asked = max(STEADY_SCALE_FLOOR, 0.01 * scale_tol)
+                else:
+                    asked = _scale_tolerance_for_positions(found, diag, STEADY_SCALE_SHARE * opts.tol, scale_tol,
+                                                           tangents)
+                if exact is None or asked is None or asked >= scale_tol or len(found) >= STEADY_SOLVES:
                     break
                 scale_tol = asked
                 c_best, c_near = _best_two_scales(found)

@@ -427,3 +427,68 @@ def test_a_claim_before_the_jump_on_a_slow_scale_mode_is_within_tol():
     reference = form_find(net, tol=1e-10, max_iters=400, backend="splu")
     assert r.converged and reference.converged
     assert float(np.abs(r.vertices - reference.vertices).max()) / net.mesh.bbox_diagonal <= 1e-6
+
+
+# found by sampling claims against their own update (2026-12-20): a 4 x 4 grid supported all round, its four
+# free vertices lifted and moved in plan
+STEEP_FREE = {5: [0.6562451183419946, 2.569965978076154, 0.23414804954062238],
+              6: [0.6751143672980012, 5.134983703283197, 0.24073112008570427],
+              9: [1.326527350267681, 2.6361916132161243, 0.24023155561758672],
+              10: [1.3220824754348968, 5.1697055149587285, 0.23965745580106554]}
+
+
+def test_a_steep_scale_gap_is_bracketed_until_the_jump_can_be_made():
+    """``t(c) - c`` has a slope of about 10 here: at tol 1e-6 the bracket closed 3e-7 wide with the gap still
+    2.9e-6, over the 1e-6 a jump needs, so the run went on without it and stopped at 3000 iterations. The search
+    now narrows the bracket further; one more continuation finds the root (2.3e-10) and the run converges in 35
+    iterations, at the fixed point a run at tol 1e-10 reaches."""
+    from formfind.loads import LoadCase
+    xs, ys = np.linspace(0.0, 2.0, 4), np.linspace(0.0, 7.775954545569929, 4)
+    V = np.array([[x, y, 0.0] for x in xs for y in ys])
+    for k, p in STEEP_FREE.items():
+        V[k] = p
+    faces = [[4 * i + j, 4 * (i + 1) + j, 4 * (i + 1) + j + 1, 4 * i + j + 1] for i in range(3) for j in range(3)]
+    net = ThrustNetwork(PolygonMesh.from_faces(V, faces), [k for k in range(16) if k not in STEEP_FREE],
+                        LoadCase(thickness=0.05, unit_weight=10.0))
+    r = form_find(net, tol=1e-6, max_iters=400, backend="splu")
+    tight = form_find(net, tol=1e-10, max_iters=400, backend="splu")
+    assert r.converged and r.extra["steady_state"]["status"] == "solved", r.extra["steady_state"]
+    assert r.extra["steady_state"]["scale_mismatch"] <= 1e-6
+    assert float(np.abs(r.vertices - tight.vertices).max()) / net.mesh.bbox_diagonal <= 1e-6
+
+
+# found by the same sample: a 3 x 8 grid, the middle row's last four vertices free (one on the free edge y = 2)
+DEGENERATE_V = np.array([
+    [0.0, 0.0, 0.0], [0.0, 0.2857142857142857, 0.0], [0.0, 0.5714285714285714, 0.0], [0.0, 0.8571428571428571, 0.0],
+    [0.0, 1.1428571428571428, 0.0], [0.0, 1.4285714285714284, 0.0], [0.0, 1.7142857142857142, 0.0], [0.0, 2.0, 0.0],
+    [2.3045048776569503, 0.0, 0.0], [2.3045048776569503, 0.2857142857142857, -9.838810802016605e-18],
+    [2.3045048776569503, 0.5714285714285714, -9.838810802016605e-18],
+    [2.3045048776569503, 0.8571428571428571, -9.838810802016605e-18],
+    [2.3045048776569503, 1.1428571428571428, 0.6112335222347273],
+    [2.3045048776569503, 1.4285714285714284, 0.48472267642607375],
+    [2.3045048776569503, 1.7142857142857142, 0.2829251490161926], [2.3045048776569503, 2.0, 0.4609009755313901],
+    [4.609009755313901, 0.0, 0.0], [4.609009755313901, 0.2857142857142857, 7.421902176927907e-18],
+    [4.609009755313901, 0.5714285714285714, 9.254960635415367e-18],
+    [4.609009755313901, 0.8571428571428571, 4.118844968643105e-18],
+    [4.609009755313901, 1.1428571428571428, -4.118844968643104e-18],
+    [4.609009755313901, 1.4285714285714284, -9.254960635415364e-18],
+    [4.609009755313901, 1.7142857142857142, -7.421902176927907e-18],
+    [4.609009755313901, 2.0, -2.3251068672413566e-33],
+])
+
+
+def test_a_refinement_that_does_not_settle_strictly_lets_degenerate_stretches_pass():
+    """With slack links joining the active set from a stretch of 1e-10 one degenerate link flipped sides every
+    round (8.4e-7 too long when slack, pulling the wrong way when active), the refinement gave up and the jump
+    used the interior point's state: 550 iterations. Repeated letting stretches up to 1e-6 pass (the rule before
+    2026-12-20) it settles, and the run converges in 34."""
+    from formfind.loads import LoadCase
+    faces = [[8 * i + j, 8 * (i + 1) + j, 8 * (i + 1) + j + 1, 8 * i + j + 1] for i in range(2) for j in range(7)]
+    point_loads = np.zeros(24)
+    point_loads[6], point_loads[12] = 2.68443495536409, 0.2828227488481355
+    supports = [k for k in range(24) if k not in (12, 13, 14, 15)]
+    net = ThrustNetwork(PolygonMesh.from_faces(DEGENERATE_V, faces), supports,
+                        LoadCase(thickness=0.2, unit_weight=16.55315685829541, live_load=0.5, point_loads=point_loads))
+    r = form_find(net, tol=1e-6, max_iters=3000, backend="splu")
+    assert r.converged and r.extra["steady_state"]["refined"] >= 1, r.extra["steady_state"]
+    assert r.iterations <= 100, r.iterations
