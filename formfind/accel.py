@@ -77,6 +77,11 @@ class IterationOptions:
     rescue_wait : ... and in either case up to this many iterations later while the estimated distance to the
         fixed point is within ``RESCUE_NEAR`` tol or a convergence claim is being verified (a run about to
         converge on its own).
+    check_claims : a run that meets the stopping rule before the rescue was asked asks it then, as
+        ``rescue(ev, from_claim=True)``, and claims convergence only if the log-weights it returns solve to
+        positions within tol of the claim; otherwise it jumps there and goes on. The stopping rule sees the
+        modes that dominate the last steps; one the update contracts by ``1 - 1e-5`` an iteration can hide
+        under them (a 4 x 6 grid vault claimed at tol 1e-6 2.4e-5 of the diagonal from its fixed point).
     """
 
     tol: float = 1e-6
@@ -91,6 +96,7 @@ class IterationOptions:
     rescue_after: int | None = None
     rescue_vanishing_after: int | None = None
     rescue_wait: int = 10
+    check_claims: bool = False
 
     def __post_init__(self):
         if not (np.isfinite(self.tol) and self.tol > 0):
@@ -133,6 +139,17 @@ class IterationOutcome:
     diverged_edges: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
     stats: dict = field(default_factory=dict)
     rescued_at: int | None = None      # the iteration that jumped to the rescue's log-weights, if any
+
+
+def _jump_evaluation(run, target: np.ndarray, options) -> tuple | None:
+    """``(target, evaluation, G, R, |R|)`` of the rescue's log-weights ``target``, or None where they break down."""
+    try:
+        ev_new = run(target)
+    except NumericalBreakdown:
+        return None
+    g_new = _fixed_point_map(ev_new, options.weight_floor)
+    r_new = g_new - target
+    return target, ev_new, g_new, r_new, float(np.linalg.norm(r_new))
 
 
 def _fixed_point_map(ev: Evaluation, floor: float):
@@ -701,36 +718,34 @@ def _iterate_weights(evaluate: Callable[[np.ndarray], Evaluation], u0: np.ndarra
     newton_wait, newton_pause = 0, NEWTON_PAUSE
     rescue_asked, rescued_at = False, None
     polish, resume = 0, (accel_on, newton_on)
+    pending_jump = None    # a claim's check found the fixed point farther than tol: jump there next
+    claim_note = ""
     while k < options.max_iters:
         if options.time_limit is not None and time.perf_counter() - t_start > options.time_limit:
             status, message = "time_limit", f"stopped at the time limit of {options.time_limit} s"
             break
         newton = None
         jumped = False
-        if rescue is not None and not rescue_asked and _rescue_due(k, u, dist, verifying > 0, options):
+        if pending_jump is not None:
+            newton, pending_jump, jumped = pending_jump, None, True
+        elif rescue is not None and not rescue_asked and _rescue_due(k, u, dist, verifying > 0, options):
             rescue_asked = True
             target = rescue(ev)
             if target is None:
                 # the rescue solved other weights: solve this iterate again so its factor (and Jacobian) holds
                 ev = run(u)
             else:
-                try:
-                    ev_new = run(target)
-                    g_new = _fixed_point_map(ev_new, options.weight_floor)
-                    r_new = g_new - target
-                    newton = (target, ev_new, g_new, r_new, float(np.linalg.norm(r_new)))
-                    jumped = True
-                except NumericalBreakdown:
-                    newton = None
-            if jumped:
-                rescued_at = k + 1
-                memory.clear()
-                if accel_on:
-                    resume, polish = (accel_on, newton_on), POLISH_STEPS
-                    accel_on, newton_on = False, False
-                verifying, ratios, heavy_ratios, heavy_residual = 0, [], [], []
-                plain_ratios, plain_heavy_ratios, prev_change = [], [], None
-                drift[:] = 0
+                newton = _jump_evaluation(run, target, options)
+                jumped = newton is not None
+        if jumped:
+            rescued_at = k + 1
+            memory.clear()
+            if accel_on:
+                resume, polish = (accel_on, newton_on), POLISH_STEPS
+                accel_on, newton_on = False, False
+            verifying, ratios, heavy_ratios, heavy_residual = 0, [], [], []
+            plain_ratios, plain_heavy_ratios, prev_change = [], [], None
+            drift[:] = 0
         if not jumped and newton_on and verifying == 0 and newton_wait == 0 and ev.extra.get("jvp") is not None:
             newton = _newton_step(run, ev, u, r, rnorm, ~prev_floored, options, newton_stats)
             if newton is None:
@@ -899,9 +914,25 @@ def _iterate_weights(evaluate: Callable[[np.ndarray], Evaluation], u0: np.ndarra
                 # force densities still redistributing although the positions barely move: not there yet
                 converged, status = False, "max_iters"
                 verifying, plain_ratios, plain_heavy_ratios = 0, [], []
+        if converged and options.check_claims and rescue is not None and not rescue_asked:
+            rescue_asked = True
+            target = rescue(ev, from_claim=True)
+            check = _jump_evaluation(run, target, options) if target is not None else None
+            if check is None:
+                ev = run(u)          # no check to be had: the claim stands as the stopping rule made it
+                claim_note = " (not checked against the steady state: it was not found from here)"
+            else:
+                moved = _step_change(check[1], ev, diag)
+                newton_stats["claim_check_distance"] = moved
+                if moved > options.tol:
+                    converged, status, pending_jump = False, "max_iters", check
+                    verifying, plain_ratios, plain_heavy_ratios = 0, [], []
+                else:
+                    ev = run(u)      # the rescue's solves replaced this iterate's factor and state
+                    claim_note = f" (the steady state of the convex program is {moved:.2g} from it)"
         if converged:
             message = (f"converged in {k} iterations: estimated distance to the fixed point {dist:.3g} "
-                       f"<= tol {options.tol:g}")
+                       f"<= tol {options.tol:g}{claim_note}")
             break
         if (options.detect_divergence and _max_weight_growing(hist["max_weight"])
                 and (spread := float(u.max() - np.median(u))) > MAX_LOG_SPREAD):

@@ -351,6 +351,8 @@ def run_case(spec: dict, checkpoint=None) -> dict:
     # iteration / floor still compares one iteration with one solve
     steady = res.extra.get("steady_state") or {}
     steady_s = float(steady.get("time_s", 0.0) or 0.0)
+    # a claim checked against the steady state without a jump was checked after the last iterate's time
+    steady_in_loop = steady_s if steady.get("jumped_at") is not None else 0.0
     row["accelerated"] = {"iterations": int(res.iterations), "evaluations": int(res.evaluations),
                           "converged": bool(res.converged), "status": res.status, "message": res.message,
                           "total_s": total, "repeat_totals_s": totals, "repeats_identical": identical,
@@ -361,7 +363,7 @@ def run_case(spec: dict, checkpoint=None) -> dict:
                           "residual_max_rel": float(res.residual_max_rel),
                           "steady_s": steady_s, "steady_jumped_at": steady.get("jumped_at"),
                           "steady_programs": int(steady.get("programs", 0) or 0),
-                          **_split(res, max(loop - steady_s, 0.0))}
+                          **_split(res, max(loop - steady_in_loop, 0.0))}
     used = res.extra.get("backend")
     diag = float(mesh.bbox_diagonal) or 1.0
     # ---------------------------------------------------------------- floor

@@ -31,7 +31,7 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from . import metrics
-from .accel import Evaluation, IterationOptions, iterate_weights, resolve_accel
+from .accel import VANISHING_SHARE, Evaluation, IterationOptions, iterate_weights, resolve_accel
 from .errors import LoadError, NumericalBreakdown, OptionError, SupportError
 from .laplacian import LaplacianSystem
 from .loads import LoadCase, vertex_loads
@@ -173,7 +173,8 @@ class ThrustOptions:
         return IterationOptions(tol=self.tol, max_iters=self.max_iters, accel=self.accel, memory=self.memory,
                                 weight_floor=self.weight_floor, time_limit=self.time_limit,
                                 record_iterates=self.record_iterates, detect_divergence=True,
-                                rescue_after=rescue_after, rescue_vanishing_after=early)
+                                rescue_after=rescue_after, rescue_vanishing_after=early,
+                                check_claims=self.accel != "none" and self.steady == "auto")
 
 
 def _as_thrust_network(network) -> ThrustNetwork:
@@ -396,7 +397,7 @@ def form_find(network: ThrustNetwork, options: ThrustOptions | None = None, call
 
     steady_info: dict = {}
 
-    def steady_jump(ev):
+    def steady_jump(ev, from_claim=False):
         """Log-weights (m_active,) of the steady state, or None where the program cannot give it.
 
         The program of :mod:`formfind.steady` is solved at thrust scale ``c`` (at the fixed point every edge
@@ -409,6 +410,12 @@ def form_find(network: ThrustNetwork, options: ThrustOptions | None = None, call
         to the weight floor (they are the vanishing edges). Gives up (None) after ``STEADY_MAX_FAILURES``
         scales whose program was not solved, at the time limit, or when no scale within ``STEADY_ACCEPT`` of its
         fit was found; ``steady_info["status"]`` says which.
+
+        ``from_claim``: ``ev`` met the stopping rule (the check of :class:`formfind.accel.IterationOptions`
+        ``check_claims``). Its links that carry force (above ``VANISHING_SHARE`` of the largest) are then first
+        the active set of a refinement from ``ev`` itself, at the scale of its lengths (a few Newton solves, no
+        interior point); where that does not converge (the force densities far from the steady state's while
+        the positions are near, a near-mechanism) the search starts from the program as for any jump.
         """
         t_begin = time.perf_counter()
         program = SteadyStateProgram(x_hat, edges_act, free_idx, len_hat)
@@ -523,6 +530,14 @@ def form_find(network: ThrustNetwork, options: ThrustOptions | None = None, call
         # start from the current iterate's scale; before the first step that is the arbitrary scale of w = 1,
         # and the input's own lengths (c = 1, always feasible: the input spans its supports) are nearer
         c0 = float(state["t"]) if state["steps"] > 0 else 1.0
+        if from_claim:
+            carrying = ev.w > VANISHING_SHARE * float(ev.w.max())
+            c0 = float(np.median(np.exp(ev.f[carrying])))
+            claim = SteadyState(x=ev.x, w=ev.w, slack=~carrying, status="claim", iterations=0, time_s=0.0)
+            exact = program.refine(claim, c0, loads_free)
+            steady_info["claim_refined"] = exact is not None
+            if exact is not None:
+                steady_info["refined"] += 1
         try:
             # the update verifies the jump and finishes it: a scale STEADY_SCALE_SHARE of its tolerance off needs
             # no more continuations (the pavilion vault at 1e4 vertices: one fewer at a tenth, 0.2 s)

@@ -332,6 +332,8 @@ def test_the_same_input_gives_bit_identical_results(tmp_path, vault):
     for out in outs:
         assert main(solve_args(out, "--tol", "1e-9")) == 0
     ja, jb = (json.loads((o / "result.json").read_text()) for o in outs)
+    for j in (ja, jb):     # the steady-state search's (or claim check's) seconds are the one timing inside it
+        (j.get("steady_state") or {}).pop("time_s", None)
     assert {k: v for k, v in ja.items() if k not in TIME_KEYS} == {k: v for k, v in jb.items() if k not in TIME_KEYS}
     for name in ("forces.csv", "reactions.csv", "network.obj", "vanishing_edges.csv", "force_diagram.obj"):
         assert (outs[0] / name).read_bytes() == (outs[1] / name).read_bytes(), name

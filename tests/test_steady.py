@@ -417,16 +417,33 @@ def test_scale_searched_until_the_positions_it_moves_are_within_tolerance(monkey
         assert d <= 1e-8, (accel, d)
 
 
-@pytest.mark.xfail(strict=True, reason="known limitation (README): a claim before the jump can sit on a mode the "
-                   "update contracts by 1 - 1e-5 along; the stopping rule's ratios see only the faster modes")
-def test_a_claim_before_the_jump_on_a_slow_scale_mode_is_within_tol():
-    """At tol 1e-6 the strip vault claims after 18 iterations, before any jump, 2.4e-5 of the diagonal from its
-    fixed point (its heavy links' length ratios still spread 1.4e-7; 10000 plain steps take that to 1.2e-7)."""
+def test_a_claim_before_the_jump_is_checked_against_the_steady_state():
+    """At tol 1e-6 the strip vault met the stopping rule after 18 iterations, before any jump, 2.4e-5 of the
+    diagonal from its fixed point: its heavy links' length ratios still spread 1.4e-7, on a mode the update
+    contracts by 1 - 1e-5 an iteration (10000 plain steps bring the spread only to 1.2e-7), under a faster one
+    the stopping rule's ratios saw. The claim is now checked against the steady state of the convex program (a
+    refinement from the claim where that converges, else the program): here 2.4e-5 away, so the run jumps and
+    claims within tol. With ``steady="off"`` there is no check and the old claim stands (documented)."""
     net = _strip_vault()
     r = form_find(net, tol=1e-6, max_iters=400, backend="splu")
     reference = form_find(net, tol=1e-10, max_iters=400, backend="splu")
-    assert r.converged and reference.converged
-    assert float(np.abs(r.vertices - reference.vertices).max()) / net.mesh.bbox_diagonal <= 1e-6
+    unchecked = form_find(net, tol=1e-6, max_iters=400, backend="splu", steady="off")
+    assert r.converged and reference.converged and unchecked.converged
+    assert r.extra["claim_check_distance"] > 1e-5 and r.extra["steady_state"]["jumped_at"] is not None
+    diag = net.mesh.bbox_diagonal
+    assert float(np.abs(r.vertices - reference.vertices).max()) / diag <= 1e-6
+    assert float(np.abs(unchecked.vertices - reference.vertices).max()) / diag > 1e-5
+    assert "claim_check_distance" not in unchecked.extra
+
+
+def test_a_claim_near_the_steady_state_is_checked_by_a_refinement_alone():
+    """The pavilion vault claims without a jump; the check refines the claim itself (no interior point) and
+    finds the steady state within tol: same iterations and positions as without the check."""
+    net = _grid_vault(size=144)
+    r = form_find(net, tol=1e-6, backend="splu")
+    assert r.converged and r.extra["steady_state"].get("jumped_at") is None
+    assert r.extra["steady_state"]["programs"] == 0 and r.extra["steady_state"]["claim_refined"]
+    assert r.extra["claim_check_distance"] <= 1e-6 and "steady state of the convex program is" in r.message
 
 
 # found by sampling claims against their own update (2026-12-20): a 4 x 4 grid supported all round, its four
