@@ -920,7 +920,7 @@ def _iterate_weights(evaluate: Callable[[np.ndarray], Evaluation], u0: np.ndarra
             check = _jump_evaluation(run, target, options) if target is not None else None
             if check is None:
                 ev = run(u)          # no check to be had: the claim stands as the stopping rule made it
-                claim_note = " (not checked against the steady state: it was not found from here)"
+                claim_note = " (not checked against the steady state: no exact one was found from here)"
             else:
                 moved = _step_change(check[1], ev, diag)
                 newton_stats["claim_check_distance"] = moved

@@ -421,7 +421,8 @@ def form_find(network: ThrustNetwork, options: ThrustOptions | None = None, call
         program = SteadyStateProgram(x_hat, edges_act, free_idx, len_hat)
         loads_free = state["loads"][free_idx]
         log_floor = np.log(opts.weight_floor)
-        found = {}                    # c -> (u, gap, slack edges) of every program solved
+        found = {}                    # c -> (u, gap, slack edges, positions) of every program solved
+        refined_at = {}               # c -> whether that state was made exact by Newton's method
         # the iterate jumped from: an exact equilibrium near the steady state, the interior point's warm start
         last = SteadyState(x=ev.x, w=ev.w, slack=np.zeros(len(ev.w), dtype=bool), status="iterate",
                            iterations=0, time_s=0.0)
@@ -505,6 +506,7 @@ def form_find(network: ThrustNetwork, options: ThrustOptions | None = None, call
             if result is None:
                 return None
             found[c] = result
+            refined_at[c] = sol.status.endswith("refined")
             return result[1]
 
         slopes = {}                   # c -> d(t - c)/dc predicted by that scale's program's tangent
@@ -572,6 +574,13 @@ def form_find(network: ThrustNetwork, options: ThrustOptions | None = None, call
             steady_info.setdefault("status", "failed: the program was not solved")
             return None
         c, (u, gap, n_slack, _) = min(found.items(), key=lambda item: abs(item[1][1]))
+        if from_claim and not refined_at.get(c, False):
+            # an interior point's state is accurate to ~1e-6 in the force densities, which a near-mechanism
+            # amplifies in the positions (a 12-vertex network: 4.5e-6 from a claim that was within tol of
+            # the fixed point): it cannot refute a claim
+            steady_info.update(status="not used: the steady state found was not made exact, so the claim stands",
+                               time_s=time.perf_counter() - t_begin)
+            return None
         steady_info.update(thrust_scale=c, scale_mismatch=abs(gap) / c, slack_edges=n_slack,
                            scale_position_error=_scale_position_error(found, diag, tangents))
         if abs(gap) > STEADY_ACCEPT * c:

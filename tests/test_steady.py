@@ -509,3 +509,31 @@ def test_a_refinement_that_does_not_settle_strictly_lets_degenerate_stretches_pa
     r = form_find(net, tol=1e-6, max_iters=3000, backend="splu")
     assert r.converged and r.extra["steady_state"]["refined"] >= 1, r.extra["steady_state"]
     assert r.iterations <= 100, r.iterations
+
+
+# found by sampling claims against their own update (2026-12-20): a 3 x 4 grid with a hexagon, two free vertices
+LOOSE_V = np.array([
+    [0.0, 0.0, 0.0], [0.0, 3.693013456108313, 0.0], [0.0, 7.386026912216626, 1.4586535664947962],
+    [0.0, 11.07904036832494, 0.0], [4.1903198056194855, 0.0, 0.0],
+    [4.342066813016715, 3.8509291508878727, 4.144816138265837],
+    [4.160741046988375, 7.643149202559842, -4.5091493000689147e-17],
+    [4.1903198056194855, 11.07904036832494, -6.376389460489115e-33], [8.380639611238971, 0.0, 0.0],
+    [8.380639611238971, 3.693013456108313, -4.5091493000689147e-17],
+    [8.380639611238971, 7.386026912216626, 4.5091493000689134e-17],
+    [8.380639611238971, 11.07904036832494, 1.275277892097823e-32]])
+
+
+def test_a_claim_is_refuted_only_by_an_exact_steady_state():
+    """The claim at tol 1e-6 (17 iterations) is 5.0e-7 of the diagonal from the fixed point. Its check did not
+    refine the claim, and the program's interior point state, left unrefined (force densities ~1e-6 off, no
+    slack link found where the steady state has two), lay 4.5e-6 from it: taken as a refutation, the run
+    jumped there and claimed 5.0e-6 from the fixed point. Only an exact state refutes a claim now."""
+    from formfind.loads import LoadCase
+    faces = [[0, 4, 5, 1], [1, 5, 6, 2], [2, 6, 7, 3], [4, 8, 9, 5], [5, 9, 10, 11, 7, 6]]
+    net = ThrustNetwork(PolygonMesh.from_faces(LOOSE_V, faces), [0, 1, 3, 4, 6, 7, 8, 9, 10, 11],
+                        LoadCase(thickness=0.1270833166621865, unit_weight=16.618430078885865, live_load=2.0))
+    r = form_find(net, tol=1e-6, max_iters=400, backend="splu")
+    tight = form_find(net, tol=1e-12, max_iters=400, backend="splu")
+    assert r.converged and tight.converged
+    assert float(np.abs(r.vertices - tight.vertices).max()) / net.mesh.bbox_diagonal <= 1e-6
+    assert "not made exact" in r.extra["steady_state"]["status"], r.extra["steady_state"]
