@@ -101,7 +101,8 @@ STEADY_SOLVES = 20      # scales tried at most in the search for the steady stat
 STEADY_MAX_FAILURES = 3    # ... and gives up after this many scales whose program was not solved
 STEADY_ACCEPT = 1e-6       # ... and the jump is made only if it came this close
 STEADY_SCALE_TOL = 1e-9    # ... which ends when the thrust scale the fit asks for is this close (relative), or
-STEADY_SCALE_SHARE = 0.3   # ... this share of the run's tolerance where that is larger: the update finishes the rest
+STEADY_SCALE_SHARE = 0.3   # ... this share of the run's tolerance where that is larger: the update usually finishes
+                           # the rest
                            # (dome-tri at 1e4 vertices: a scale 1.7e-7 off at tol 1e-6 ended 1.3e-8 of the diagonal
                            # from a run at tol 1e-11, in the same 34 iterations and one continuation (0.15-0.2 s) fewer
                            # than at 0.1; the other catalogue structures at 1e3 and 1e4 came out the same)
