@@ -918,18 +918,16 @@ def _iterate_weights(evaluate: Callable[[np.ndarray], Evaluation], u0: np.ndarra
             rescue_asked = True
             target = rescue(ev, from_claim=True)
             check = _jump_evaluation(run, target, options) if target is not None else None
-            if check is None:
-                ev = run(u)          # no check to be had: the claim stands as the stopping rule made it
-                claim_note = " (not checked against the steady state: no exact one was found from here)"
-            else:
-                moved = _step_change(check[1], ev, diag)
+            moved = None if check is None else _step_change(check[1], ev, diag)
+            if moved is not None:
                 newton_stats["claim_check_distance"] = moved
-                if moved > options.tol:
-                    converged, status, pending_jump = False, "max_iters", check
-                    verifying, plain_ratios, plain_heavy_ratios = 0, [], []
-                else:
-                    ev = run(u)      # the rescue's solves replaced this iterate's factor and state
-                    claim_note = f" (the steady state of the convex program is {moved:.2g} from it)"
+            if moved is not None and moved > options.tol:
+                converged, status, pending_jump = False, "max_iters", check
+                verifying, plain_ratios, plain_heavy_ratios = 0, [], []
+            else:
+                ev = run(u)          # the claim stands; the rescue's solves replaced its factor and state
+                claim_note = (" (not checked against the steady state: no exact one was found from here)"
+                              if moved is None else f" (the steady state of the convex program is {moved:.2g} from it)")
         if converged:
             message = (f"converged in {k} iterations: estimated distance to the fixed point {dist:.3g} "
                        f"<= tol {options.tol:g}{claim_note}")

@@ -548,8 +548,10 @@ def form_find(network: ThrustNetwork, options: ThrustOptions | None = None, call
             _find_scale(scale_gap, c0, STEADY_SOLVES, scale_tol, slope_at=slopes.get)
             for _ in range(STEADY_SCALE_ROUNDS):
                 # on from exact states only (continuations are Newton steps; a program each is not worth it)
-                c_best = min(found, key=lambda c: abs(found[c][1])) if found else None
-                if c_best is not None and abs(found[c_best][1]) > STEADY_ACCEPT * c_best:
+                if exact is None or not found or len(found) >= STEADY_SOLVES:
+                    break
+                c_best, c_near = _best_two_scales(found)
+                if abs(found[c_best][1]) > STEADY_ACCEPT * c_best:
                     # the bracket closed on a steep t(c) before the gap did (a 16-vertex network: slope ~10,
                     # the bracket 3e-7 wide at tol 1e-6 with the gap still 2.9e-6, so no jump; at a hundredth
                     # of that one more continuation found the root, 2.3e-10 off): narrow it further
@@ -557,10 +559,9 @@ def form_find(network: ThrustNetwork, options: ThrustOptions | None = None, call
                 else:
                     asked = _scale_tolerance_for_positions(found, diag, STEADY_SCALE_SHARE * opts.tol, scale_tol,
                                                            tangents)
-                if exact is None or asked is None or asked >= scale_tol or len(found) >= STEADY_SOLVES:
+                if asked is None or asked >= scale_tol:
                     break
                 scale_tol = asked
-                c_best, c_near = _best_two_scales(found)
                 _find_scale(scale_gap, c_best, STEADY_SOLVES - len(found), scale_tol, slope_at=slopes.get,
                             previous=None if c_near is None else (c_near, found[c_near][1]))
         except TimeoutError:
@@ -574,7 +575,8 @@ def form_find(network: ThrustNetwork, options: ThrustOptions | None = None, call
         if not found:
             steady_info.setdefault("status", "failed: the program was not solved")
             return None
-        c, (u, gap, n_slack, _) = min(found.items(), key=lambda item: abs(item[1][1]))
+        c = _best_scale(found)
+        u, gap, n_slack, _ = found[c]
         if from_claim and not refined_at.get(c, False):
             # an interior point's state is accurate to ~1e-6 in the force densities, which a near-mechanism
             # amplifies in the positions (a 12-vertex network: 4.5e-6 from a claim that was within tol of
@@ -657,9 +659,14 @@ def _usable_slope(slope_at, c) -> bool:
     return slope is not None and bool(np.isfinite(slope)) and slope < 0
 
 
+def _best_scale(found: dict) -> float:
+    """The scale of ``found`` (c -> (u, gap, n_slack, x)) with the smallest gap."""
+    return min(found, key=lambda c: abs(found[c][1]))
+
+
 def _best_two_scales(found: dict):
-    """The scale of ``found`` (c -> (u, gap, n_slack, x)) with the smallest gap, and the one nearest to it."""
-    c_best = min(found, key=lambda c: abs(found[c][1]))
+    """:func:`_best_scale` of ``found``, and the other scale nearest to it (None with one scale)."""
+    c_best = _best_scale(found)
     others = [c for c in found if c != c_best]
     return c_best, (min(others, key=lambda c: abs(c - c_best)) if others else None)
 
@@ -692,7 +699,7 @@ def _scale_tolerance_for_positions(found: dict, diag: float, share_of_tol: float
     error = _scale_position_error(found, diag, tangents)
     if error is None or error <= share_of_tol:
         return None
-    c = min(found, key=lambda c: abs(found[c][1]))
+    c = _best_scale(found)
     mismatch = abs(found[c][1]) / c
     asked = max(STEADY_SCALE_FLOOR, 0.5 * mismatch * share_of_tol / error)
     return asked if asked < rtol and asked < mismatch else None
@@ -716,7 +723,7 @@ def _find_scale(gap_at, c0: float, max_evaluations: int, rtol: float, slope_at=N
     """
     low = high = None            # (c, gap): gap > 0 below the root, gap < 0 above it
     kept = None                  # which end the last regula falsi step kept ("low"/"high"), for Illinois
-    if previous is not None and previous[0] is not None and np.isfinite(previous[1]):
+    if previous is not None and np.isfinite(previous[1]):
         low, high = ((previous[0], previous[1]), None) if previous[1] > 0 else (None, (previous[0], previous[1]))
     else:
         previous = None

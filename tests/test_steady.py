@@ -26,6 +26,12 @@ def _grid_vault(size=81):
     return ThrustNetwork.from_structure(load_structure("pavilion-vault", size=size))
 
 
+def _grid_quads(nx: int, ny: int) -> list:
+    """Counter-clockwise quads of an nx x ny vertex grid numbered ``ny * i + j`` (i along x, j along y)."""
+    return [[ny * i + j, ny * (i + 1) + j, ny * (i + 1) + j + 1, ny * i + j + 1]
+            for i in range(nx - 1) for j in range(ny - 1)]
+
+
 def _program(net):
     mesh = net.mesh
     supp = net.support_mask
@@ -334,7 +340,7 @@ STRIP_FREE_VERTICES = (7, 8, 9, 10, 13, 14, 15, 16)
 
 def _strip_vault():
     from formfind.loads import LoadCase
-    faces = [[6 * i + j, 6 * (i + 1) + j, 6 * (i + 1) + j + 1, 6 * i + j + 1] for i in range(3) for j in range(5)]
+    faces = _grid_quads(4, 6)
     supports = [k for k in range(24) if k not in STRIP_FREE_VERTICES]
     return ThrustNetwork(PolygonMesh.from_faces(STRIP_V, faces), supports,
                          LoadCase(thickness=0.05078125, unit_weight=10.0))
@@ -464,7 +470,7 @@ def test_a_steep_scale_gap_is_bracketed_until_the_jump_can_be_made():
     V = np.array([[x, y, 0.0] for x in xs for y in ys])
     for k, p in STEEP_FREE.items():
         V[k] = p
-    faces = [[4 * i + j, 4 * (i + 1) + j, 4 * (i + 1) + j + 1, 4 * i + j + 1] for i in range(3) for j in range(3)]
+    faces = _grid_quads(4, 4)
     net = ThrustNetwork(PolygonMesh.from_faces(V, faces), [k for k in range(16) if k not in STEEP_FREE],
                         LoadCase(thickness=0.05, unit_weight=10.0))
     r = form_find(net, tol=1e-6, max_iters=400, backend="splu")
@@ -500,7 +506,7 @@ def test_a_refinement_that_does_not_settle_strictly_lets_degenerate_stretches_pa
     used the interior point's state: 550 iterations. Repeated letting stretches up to 1e-6 pass (the rule before
     2026-12-20) it settles, and the run converges in 34."""
     from formfind.loads import LoadCase
-    faces = [[8 * i + j, 8 * (i + 1) + j, 8 * (i + 1) + j + 1, 8 * i + j + 1] for i in range(2) for j in range(7)]
+    faces = _grid_quads(3, 8)
     point_loads = np.zeros(24)
     point_loads[6], point_loads[12] = 2.68443495536409, 0.2828227488481355
     supports = [k for k in range(24) if k not in (12, 13, 14, 15)]
