@@ -124,7 +124,10 @@ class ThrustOptions:
     """Options of :func:`form_find` (one default each; unknown names raise :class:`OptionError`).
 
     method : "update" (the multiplicative update) or "ipopt" (the CasADi/IPOPT baseline of
-        :mod:`formfind.baseline`: all coordinates free, or heights only with ``fixed_plan``).
+        :mod:`formfind.baseline`: all coordinates free, or heights only with ``fixed_plan``; ``tol``,
+        ``max_iters`` (IPOPT's iteration cap) and ``time_limit`` apply, the update's own options are not used,
+        and ``rise``, ``update_loads`` or a flat input raise :class:`OptionError`: the baseline's program, the
+        closest network under the input's loads, has no rise and no load update).
     accel : "auto" (default: "newton" up to 5000 active edges, "anderson" above), "newton" (damped
         Newton-Krylov steps through the factor, Anderson steps where they fail), "anderson" (safeguarded
         Anderson acceleration on log-weights) or "none" (plain eq. 8); see :func:`formfind.accel.resolve_accel`.
@@ -1188,14 +1191,25 @@ def _form_find_ipopt(network, opts, w0=None):
     """The CasADi/IPOPT baseline wrapped into the same :class:`ThrustResult` and metrics as the main method."""
     from .baseline import ipopt_form_find
     t0 = time.perf_counter()
+    # the baseline's program is the network closest to the input under the input's loads: options that change
+    # what is found (not how) have no meaning there, and ignoring them would hand back an answer to another question
+    if opts.rise is not None:
+        raise OptionError(f"rise={opts.rise:g} is not an option of method ipopt: the IPOPT baseline finds the "
+                          f"network closest to the input heights; drop --rise, or use --method update")
+    if opts.update_loads:
+        raise OptionError("update_loads is not an option of method ipopt: the IPOPT baseline carries the loads of "
+                          "the input geometry; drop --update-loads, or use --method update")
     mesh = network.mesh
     supp = _prepare(network)
     loads = network.vertex_loads()
     if not loads.sum() > 0:
         raise LoadError("the total load is zero: a thrust network needs a load")
     held = supp | ~mesh.referenced
+    if float(np.ptp(mesh.vertices[mesh.referenced, 2])) <= 1e-12 * max(mesh.bbox_diagonal, 1e-300):
+        raise OptionError("the input is flat (a form diagram in plan): the network closest to it that the IPOPT "
+                          "baseline looks for has unbounded forces; use --method update with --rise H (m)")
     out = ipopt_form_find(mesh, mesh.vertices, held, loads, mode="heights" if opts.fixed_plan else "all",
-                          tol=min(opts.tol, 1e-9), time_limit=opts.time_limit,
+                          tol=min(opts.tol, 1e-9), max_iter=opts.max_iters, time_limit=opts.time_limit,
                           w0=w0, x0=None if w0 is None else mesh.vertices)
     status = "converged" if out.converged else (out.status or "failed")
     hist = {"distance": np.array([np.nan]), "residual": np.array([out.residual_max_rel])}

@@ -412,6 +412,26 @@ def test_flat_input_without_rise(tmp_path, capsys):
     assert main(["solve", str(p), "--rise", "0.3", "-o", str(tmp_path / "ok"), "--no-pictures", "--quiet"]) == 0
 
 
+def test_ipopt_refuses_what_its_program_does_not_model(tmp_path, capsys):
+    """The IPOPT baseline finds the network closest to the input under the input's loads: a flat input (whose
+    closest network needs unbounded forces: IPOPT used to run 361 iterations to a flat state, status
+    Search_Direction_Becomes_Too_Small), a rise or a load update would be silently ignored, so each is refused."""
+    flat = V.copy()
+    flat[:, 2] = 0.0
+    with pytest.raises(OptionError, match=r"the input is flat \(a form diagram in plan\): .* IPOPT baseline .* "
+                                          r"use --method update with --rise H"):
+        form_find(network(flat), method="ipopt")
+    with pytest.raises(OptionError, match=r"rise=0.3 is not an option of method ipopt: .* drop --rise, or use "
+                                          r"--method update"):
+        form_find(network(), method="ipopt", rise=0.3)
+    with pytest.raises(OptionError, match=r"update_loads is not an option of method ipopt: .* drop "
+                                          r"--update-loads"):
+        form_find(network(), method="ipopt", update_loads=True)
+    p = write(tmp_path, "flat.obj", obj_text(flat, F))
+    cli_refuses(tmp_path, capsys, ["solve", str(p), "--method", "ipopt", "--rise", "0.3"], "not an option of method ipopt")
+    cli_refuses(tmp_path, capsys, ["solve", str(p), "--method", "ipopt"], "the input is flat", "--method update")
+
+
 # ---------------------------------------------------------------------------------------------------- warnings
 def unreferenced_vault():
     return np.vstack([V, [[3.0, 3.0, 3.0]]]), F

@@ -251,3 +251,49 @@ def test_bad_input_raises_typed_errors():
         ipopt_form_find(mesh, V, np.ones(mesh.n_vertices, dtype=bool), loads)
     with pytest.raises(SupportError, match="bool"):
         ipopt_form_find(mesh, V, fixed.astype(int), loads)
+
+
+# ------------------------------------------------- form_find(method="ipopt"), `formfind solve --method ipopt`
+def small_vault_network():
+    from formfind.structures import load_structure
+    from formfind.thrust import ThrustNetwork
+    return ThrustNetwork.from_structure(load_structure("pavilion-vault", size=64))
+
+
+def test_form_find_ipopt_is_the_baseline_program():
+    """The main API's ``method="ipopt"`` is :func:`ipopt_form_find` on the network's mesh, supports and loads (the
+    same state, deterministic), wrapped into a ThrustResult with the contract's metrics; ``fixed_plan`` keeps the
+    plan (heights only)."""
+    from formfind.thrust import form_find
+    net = small_vault_network()
+    r = form_find(net, method="ipopt")
+    direct = ipopt_form_find(net.mesh, net.mesh.vertices, r.fixed, net.vertex_loads(), mode="all", tol=1e-9)
+    assert r.converged and r.status == "converged" and r.method == "ipopt" and r.kind == "thrust"
+    assert r.residual_max_rel <= 1e-9 and r.extra["ipopt_status"] == "Solve_Succeeded"
+    np.testing.assert_array_equal(r.vertices, direct.vertices)
+    np.testing.assert_array_equal(r.weights, direct.weights)
+    assert r.iterations == direct.iterations and r.deviation["deviation_max"] > 0
+    heights = form_find(net, method="ipopt", fixed_plan=True)
+    assert heights.converged and heights.residual_max_rel <= 1e-9
+    np.testing.assert_array_equal(heights.vertices[:, :2], net.mesh.vertices[:, :2])
+    assert np.abs(heights.vertices[:, 2] - net.mesh.vertices[:, 2]).max() > 0
+
+
+def test_form_find_ipopt_honours_max_iters(tmp_path):
+    """``max_iters`` caps IPOPT's iterations (it used to be ignored: IPOPT ran to its own 3000); the capped run is
+    not converged, says why, and still returns an exact state; the CLI saves it and exits 1."""
+    from formfind.cli import main
+    from formfind.thrust import form_find
+    net = small_vault_network()
+    r = form_find(net, method="ipopt", max_iters=2)
+    assert not r.converged and r.status == "Maximum_Iterations_Exceeded" and r.iterations <= 2
+    assert "max_iter" in r.message and r.residual_max_rel <= 1e-9
+    out = tmp_path / "capped"
+    assert main(["solve", "pavilion-vault", "--size", "64", "--method", "ipopt", "--max-iters", "2", "-o", str(out),
+                 "--no-pictures", "--quiet"]) == 1
+    saved = json.loads((out / "result.json").read_text())
+    assert saved["method"] == "ipopt" and not saved["converged"] and saved["iterations"] <= 2
+    ok = tmp_path / "ok"
+    assert main(["solve", "pavilion-vault", "--size", "64", "--method", "ipopt", "-o", str(ok), "--no-pictures",
+                 "--quiet"]) == 0
+    assert json.loads((ok / "result.json").read_text())["residual_max_rel"] <= 1e-9
