@@ -513,6 +513,13 @@ def ipopt_form_find(mesh, target, fixed, loads, *, mode="all", coordinate_weight
     ea = edges[active]
     ma = len(ea)
     nf = int(free.sum())
+    if mode == "heights" and nf + ma < 3 * nf:
+        # IPOPT refuses a square-or-over-determined equality system outright (Not_Enough_Degrees_Of_Freedom,
+        # with no iterate to return): say so before building it
+        raise OptionError(f"mode 'heights' (the plan fixed) has {nf + ma} unknowns ({nf} heights and {ma} force "
+                          f"densities) for the {3 * nf} equilibrium equations of its {nf} free vertices: fewer "
+                          f"than 2 active edges per free vertex (as in a plan of hexagons), so IPOPT cannot solve "
+                          f"it; free the plan (mode 'all', no --fixed-plan)")
 
     # ---------------------------------------------------------------- scaling
     length, load = _scales(target, mesh.referenced, loads, free)
@@ -726,7 +733,7 @@ def ipopt_form_find(mesh, target, fixed, loads, *, mode="all", coordinate_weight
                   "ipopt_options": {k: (float(v_) if isinstance(v_, float) else v_) for k, v_ in ipopt_opts.items()}})
     return BaselineOutcome(
         vertices=x, weights=w, converged=converged, status=status, message="; ".join(message_parts),
-        iterations=int(st.get("iter_count", 0)), time_s=time.perf_counter() - t_start,
+        iterations=max(int(st.get("iter_count", 0)), 0), time_s=time.perf_counter() - t_start,
         solver_time_s=float(st.get("t_wall_total", 0.0)), ipopt_stats=stats, residual_max_rel=float(res),
         objective=objective, polished=polished, mode=mode)
 

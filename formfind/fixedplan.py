@@ -306,11 +306,16 @@ def fixed_plan_weights(mesh, supported, loads, target_z=None, ridge: float = 1e-
     if stranded.any():
         bad = np.flatnonzero(stranded)
         info["unheld_vertices"] = bad.tolist()
+        if m_a < 2 * nf:
+            why = (f"the plan has {m_a} active edges for the {2 * nf} horizontal equations of its {nf} free "
+                   f"vertices, fewer than 2 edges per free vertex as in a plan of hexagons: a generic plan like it "
+                   f"has no self-stress at all")
+        else:
+            why = ("no compression-only self-stress of the plan reaches them: e.g. a vertex outside the convex hull "
+                   "of its neighbours, such as a reflex or corner vertex of a free edge")
         return result("infeasible",
                       f"the fixed plan admits no compression-only equilibrium: {_vertex_list(bad)} "
-                      f"cannot be held by compression-only force densities in this plan (it lies outside the "
-                      f"convex hull of its neighbours, e.g. a reflex or corner vertex of a free edge); "
-                      + _SUGGEST)
+                      f"cannot be held by compression-only force densities in this plan ({why}); " + _SUGGEST)
     # exact maximal-support equilibrium (used as the floor)
     w_lp, _, ok_lp = _polish(sp.eye(m_a, format="csc"), -lp.x[:m_a], A_h, np.zeros(A_h.shape[0]),
                              np.where(can, lp.x[:m_a], 0.0))

@@ -297,3 +297,21 @@ def test_form_find_ipopt_honours_max_iters(tmp_path):
     assert main(["solve", "pavilion-vault", "--size", "64", "--method", "ipopt", "-o", str(ok), "--no-pictures",
                  "--quiet"]) == 0
     assert json.loads((ok / "result.json").read_text())["residual_max_rel"] <= 1e-9
+
+
+def test_heights_mode_with_too_few_edges_is_refused_up_front():
+    """A plan of hexagons has fewer unknowns than equations with the plan fixed: IPOPT used to stop with
+    Not_Enough_Degrees_Of_Freedom, an uninitialised iteration count (-288429024) and the start state (residual
+    0.07) saved as the result; now the call is refused with the counts and the fix, and mode "all" solves it."""
+    from formfind.structures import load_structure
+    from formfind.thrust import ThrustNetwork, form_find
+    net = ThrustNetwork.from_structure(load_structure("hex-shell", size=200))
+    held = net.support_mask
+    with pytest.raises(OptionError, match=r"mode 'heights' \(the plan fixed\) has 390 unknowns \(150 heights and "
+                                          r"240 force densities\) for the 450 equilibrium equations .* free the "
+                                          r"plan \(mode 'all', no --fixed-plan\)"):
+        ipopt_form_find(net.mesh, net.mesh.vertices, held, net.vertex_loads(), mode="heights")
+    with pytest.raises(OptionError, match=r"has 390 unknowns"):
+        form_find(net, method="ipopt", fixed_plan=True)
+    r = form_find(net, method="ipopt")
+    assert r.converged and r.residual_max_rel <= 1e-9 and r.iterations > 0

@@ -132,6 +132,19 @@ def test_reflex_free_vertex_is_infeasible():
     assert "no compression-only equilibrium" in res.message
 
 
+def test_plan_of_hexagons_is_infeasible_for_its_edge_count():
+    """A hexagonal plan (every vertex of degree 3) has 1.5 edges per vertex for 2 horizontal equations per free
+    vertex: no self-stress, and the message says that rather than blaming convex hulls."""
+    from formfind.structures import load_structure
+    net = ThrustNetwork.from_structure(load_structure("hex-shell", size=200))
+    r = form_find(net, fixed_plan=True)
+    assert r.status == "infeasible" and not r.converged
+    assert "240 active edges for the 300 horizontal equations of its 150 free vertices" in r.message
+    assert "convex hull" not in r.message and "moving plan" in r.message
+    moving = form_find(net)
+    assert moving.converged and moving.residual_max_rel <= 1e-9
+
+
 def test_reflex_without_the_pull_is_feasible():
     """Control for the test above: the same free edge, straight, is held (its inward edges carry nothing)."""
     mesh, supp, k = _reflex()
