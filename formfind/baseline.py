@@ -472,7 +472,11 @@ def ipopt_form_find(mesh, target, fixed, loads, *, mode="all", coordinate_weight
     -----
     Variables: the free coordinates and the active-edge force densities, both scaled (module docstring).
     The constraint ``C_f^T diag(w) (C_f X_f + C_b X_b) = [0, 0, F_f]`` is written with sparse incidence
-    matrices (no per-edge Python loop); CasADi builds the exact sparse Jacobian and Lagrangian Hessian.
+    matrices (no per-edge Python loop); CasADi builds the exact sparse Jacobian and Lagrangian Hessian. In mode
+    ``"heights"`` a horizontal row whose edges all have a zero component along it on the fixed plan (the y rows
+    of an arch in the x-z plane) is ``0 = 0`` and left out; if the rows left still outnumber the unknowns
+    (fewer than 2 active edges per free vertex, a plan of hexagons) an :class:`OptionError` says so (IPOPT
+    would refuse it with ``Not_Enough_Degrees_Of_Freedom``).
     """
     t_start = time.perf_counter()
 
@@ -513,13 +517,28 @@ def ipopt_form_find(mesh, target, fixed, loads, *, mode="all", coordinate_weight
     ea = edges[active]
     ma = len(ea)
     nf = int(free.sum())
-    if mode == "heights" and nf + ma < 3 * nf:
-        # IPOPT refuses a square-or-over-determined equality system outright (Not_Enough_Degrees_Of_Freedom,
-        # with no iterate to return): say so before building it
-        raise OptionError(f"mode 'heights' (the plan fixed) has {nf + ma} unknowns ({nf} heights and {ma} force "
-                          f"densities) for the {3 * nf} equilibrium equations of its {nf} free vertices: fewer "
-                          f"than 2 active edges per free vertex (as in a plan of hexagons), so IPOPT cannot solve "
-                          f"it; free the plan (mode 'all', no --fixed-plan)")
+    # the equilibrium rows handed to IPOPT, (nf, 3) in its column-major order (all x rows, all y, all z): with the
+    # plan fixed, a horizontal row whose edges all have a zero component along it is 0 = 0 for every w (an arch in
+    # the x-z plane: every y row), and IPOPT counts it against the unknowns, so it is left out
+    rows_kept = np.ones((nf, 3), dtype=bool)
+    if mode == "heights":
+        along = target[ea[:, 1], :2] != target[ea[:, 0], :2]   # (ma, 2): the edge has a plan component in x / y
+        local = np.full(n, -1, dtype=np.int64)
+        local[free] = np.arange(nf)
+        ends = local[ea]                                         # (ma, 2): free index of each end, -1 if held
+        rows_kept[:, :2] = False
+        for end in (0, 1):
+            at = ends[:, end] >= 0
+            for k in (0, 1):
+                rows_kept[:, k] |= np.bincount(ends[at, end], along[at, k], minlength=nf) > 0
+        n_rows = int(rows_kept.sum())
+        if nf + ma < n_rows:
+            # IPOPT refuses an over-determined equality system outright (Not_Enough_Degrees_Of_Freedom, with no
+            # iterate to return): say so before building it
+            raise OptionError(f"mode 'heights' (the plan fixed) has {nf + ma} unknowns ({nf} heights and {ma} force "
+                              f"densities) for the {n_rows} equilibrium equations of its {nf} free vertices: fewer "
+                              f"than 2 active edges per free vertex (as in a plan of hexagons), so IPOPT cannot "
+                              f"solve it; free the plan (mode 'all', no --fixed-plan)")
 
     # ---------------------------------------------------------------- scaling
     length, load = _scales(target, mesh.referenced, loads, free)
@@ -599,6 +618,8 @@ def ipopt_form_find(mesh, target, fixed, loads, *, mode="all", coordinate_weight
     rhs[:, 2] = phi[free]
     G = ca.mtimes(CfT_dm, forces) - ca.DM(rhs)  # (nf, 3): C_f^T W C x - (0, 0, F)
     g = ca.vec(G)
+    if not rows_kept.all():
+        g = g[np.flatnonzero(rows_kept.T.ravel()).tolist()]
     nlp = {"x": ca.vertcat(pos_vars, wv), "f": f, "g": g}
     lbx = np.concatenate([lbx_pos, np.zeros(ma)])
     ubx = np.concatenate([ubx_pos, np.full(ma, w_ub)])
@@ -649,7 +670,7 @@ def ipopt_form_find(mesh, target, fixed, loads, *, mode="all", coordinate_weight
     if time_limit is not None and time.perf_counter() - t_start >= float(time_limit):
         setup_note = f" (the set-up alone used up the {float(time_limit):g} s time limit)"
 
-    stats_extra = _sparsity_stats(solver, nf * (3 if mode == "all" else 1) + ma, 3 * nf)
+    stats_extra = _sparsity_stats(solver, nf * (3 if mode == "all" else 1) + ma, int(rows_kept.sum()))
     status = "error"
     message_parts = []
     try:

@@ -315,3 +315,31 @@ def test_heights_mode_with_too_few_edges_is_refused_up_front():
         form_find(net, method="ipopt", fixed_plan=True)
     r = form_find(net, method="ipopt")
     assert r.converged and r.residual_max_rel <= 1e-9 and r.iterations > 0
+
+
+def test_heights_mode_solves_an_arch_in_its_vertical_plane():
+    """A chain in the x-z plane under equal loads at vertices evenly spaced in plan: its y rows are 0 = 0 for any
+    force densities. IPOPT counted them against the unknowns and refused the heights mode (444 equations for 297
+    unknowns at 150 vertices); they are left out, and the result is the closed form: on the parabola through the
+    ends and the crown every link carries the horizontal thrust H = q span^2 / (8 rise), q = P / dx."""
+    from formfind.loads import LoadCase
+    from formfind.structures import arch
+    from formfind.thrust import ThrustNetwork, form_find
+    span, rise, n, P = 10.0, 3.0, 21, 2.0
+    V, _, lines = arch(n, span=span, rise=rise)
+    mesh = PolygonMesh.from_faces(V, [], lines)
+    fixed = np.zeros(n, dtype=bool)
+    fixed[[0, n - 1]] = True
+    loads = np.where(fixed, 0.0, P)
+    out = ipopt_form_find(mesh, V, fixed, loads, mode="heights")
+    assert out.converged, out.message
+    assert out.ipopt_stats["n_constraints"] == 2 * (n - 2)          # x and z rows only
+    check_state(mesh, out, V, fixed, loads)
+    np.testing.assert_allclose(out.vertices, V, atol=1e-9 * span)   # the input is the funicular
+    H = P / (span / (n - 1)) * span ** 2 / (8 * rise)
+    dx = np.abs(np.diff(V[:, 0]))
+    np.testing.assert_allclose(out.weights * dx, H, rtol=1e-8)      # w_e |dx_e| = H on every link
+    net = ThrustNetwork(mesh, np.flatnonzero(fixed), LoadCase(self_weight=False, point_loads=loads))
+    r = form_find(net, method="ipopt", fixed_plan=True)
+    assert r.converged and r.residual_max_rel <= 1e-9
+    np.testing.assert_allclose(r.weights * dx, H, rtol=1e-8)
