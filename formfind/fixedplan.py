@@ -306,10 +306,10 @@ def fixed_plan_weights(mesh, supported, loads, target_z=None, ridge: float = 1e-
     if stranded.any():
         bad = np.flatnonzero(stranded)
         info["unheld_vertices"] = bad.tolist()
-        if m_a < 2 * nf:
+        if m_a < 2 * nf and not can.any():
             why = (f"the plan has {m_a} active edges for the {2 * nf} horizontal equations of its {nf} free "
-                   f"vertices, fewer than 2 edges per free vertex as in a plan of hexagons: a generic plan like it "
-                   f"has no self-stress at all")
+                   f"vertices, fewer than 2 edges per free vertex as in a plan of hexagons, and no compression-only "
+                   f"self-stress at all")
         else:
             why = ("no compression-only self-stress of the plan reaches them: e.g. a vertex outside the convex hull "
                    "of its neighbours, such as a reflex or corner vertex of a free edge")

@@ -143,6 +143,11 @@ def test_plan_of_hexagons_is_infeasible_for_its_edge_count():
     assert "convex hull" not in r.message and "moving plan" in r.message
     moving = form_find(net)
     assert moving.converged and moving.residual_max_rel <= 1e-9
+    # the cross vault has fewer than 2 edges per free vertex too (264 for 140), but some of its vertices are held:
+    # the count is not the reason there
+    cross = form_find(ThrustNetwork.from_structure(load_structure("cross-vault", size=150)), fixed_plan=True)
+    assert cross.status == "infeasible" and "(100 in all)" in cross.message
+    assert "edges per free vertex" not in cross.message and "self-stress of the plan reaches them" in cross.message
 
 
 def test_reflex_without_the_pull_is_feasible():
