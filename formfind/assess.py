@@ -773,8 +773,14 @@ def _lp_min_thickness(vault, plan, wa, beta_tol, beta_hi=None):
         if grow > 12:
             return np.inf, lp_hi
         ok, lp_hi = feasible(hi)
-    lo = 0.0
+    hi0, lo = hi, 0.0
     while hi - lo > beta_tol * hi:
+        if lo == 0.0 and hi <= beta_tol * hi0:
+            # feasible down to a tolerance's share of the thickness: zero itself (the pattern's network on the
+            # middle surface, a funicular input) or a value within tolerance of it; the relative test alone
+            # would halve hi into underflow (1075 LPs, 12 s for the 101-vertex parabolic arch)
+            ok, lp0 = feasible(0.0)
+            return (0.0, lp0) if ok else (hi, lp_hi)
         mid = 0.5 * (lo + hi)
         ok, lp = feasible(mid)
         if ok:
@@ -810,8 +816,12 @@ def _nlp(vault, plan, problem, wa0, z0, beta0, opts):
     Cf_T = ca.DM(sp.csc_matrix(plan.C[:, plan.free_idx].T))
     Cs_T = ca.DM(sp.csc_matrix(plan.C[:, plan.supp].T))
     g_v = ca.mtimes(Cf_T, wv * dz) - ca.DM(F[plan.free_idx] / Fs)
-    Ah = ca.DM(sp.csc_matrix(plan.A_h / L))
-    g_h = ca.mtimes(Ah, wv)
+    # rows of A_h without an entry are 0 = 0 for every w (the y rows of an arch in the x-z plane): CasADi wants the
+    # constraint vector dense, so they are left out
+    Ah_rows = sp.csr_matrix(plan.A_h / L)
+    Ah_rows.eliminate_zeros()
+    Ah_rows = Ah_rows[np.flatnonzero(np.diff(Ah_rows.indptr) > 0)]
+    g_h = ca.mtimes(ca.DM(sp.csc_matrix(Ah_rows)), wv)
     dpx = ca.DM(plan.dp[:, 0] / L)
     dpy = ca.DM(plan.dp[:, 1] / L)
     Rx = -ca.mtimes(Cs_T, wv * dpx)
@@ -874,13 +884,13 @@ def _nlp(vault, plan, problem, wa0, z0, beta0, opts):
              "honor_original_bounds": "yes", "mu_init": 1e-4, "warm_start_init_point": "no"}
     if opts.time_limit is not None:
         ipopt["max_wall_time"] = float(opts.time_limit)
-    solver = ca.nlpsol("assess", "ipopt", {"x": ca.vertcat(wv, zv, extra), "f": f, "g": g},
-                       {"ipopt": ipopt, "print_time": False})
     try:
+        solver = ca.nlpsol("assess", "ipopt", {"x": ca.vertcat(wv, zv, extra), "f": f, "g": g},
+                           {"ipopt": ipopt, "print_time": False})
         sol = solver(x0=x0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
         v = np.asarray(sol["x"]).ravel()
         st = solver.stats()
-    except RuntimeError as exc:  # pragma: no cover - IPOPT hard failure: keep the start
+    except RuntimeError as exc:  # IPOPT refused the problem or failed hard: keep the start (the exact LP's state)
         return wa0, {"ipopt_status": f"error: {exc}".splitlines()[0], "ipopt_iterations": 0}
     if not np.isfinite(v).all():
         return wa0, {"ipopt_status": "non-finite", "ipopt_iterations": int(st.get("iter_count", 0))}

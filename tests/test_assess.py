@@ -147,3 +147,24 @@ def test_cli_main_writes_states_and_table(tmp_path):
     assert r["residual_max_rel"] <= 1e-9
     with pytest.raises(OptionError, match="thickness"):
         A.main(p.parse_args(["semicircular-arch", "--thickness", "-1"]))
+
+
+def test_parabolic_catalogue_arch_is_funicular_at_zero_thickness(monkeypatch):
+    """The catalogue arch (a parabola under a uniform load per plan length) is its own funicular: its minimum
+    thickness is exactly 0, found in a few dozen LPs (the relative bisection used to halve its upper end into
+    underflow: 1075 LPs, 12 s), with the closed-form thrust 2 q L^2 / (8 f) (both supports); and the pattern
+    optimisation's NLP runs on it (its y rows are 0 = 0: CasADi refused the constraint vector, a raw traceback)."""
+    vault = A.vault_from_structure("arch", thickness=0.3)
+    calls = []
+    lp = A.pattern_lp
+    monkeypatch.setattr(A, "pattern_lp", lambda *a, **k: calls.append(k.get("beta")) or lp(*a, **k))
+    st = A.min_thickness(vault, A.AssessOptions(pattern="fixed"))
+    assert st.status == "ok" and st.beta == 0.0 and calls[-1] == 0.0 and len(calls) <= 40
+    q, span, rise = 10.0, 10.0, 3.0
+    assert st.thrust == pytest.approx(2 * q * span ** 2 / (8 * rise), rel=1e-9)
+    _exact(vault, st)
+    lo, hi = A.thrust_extremes(vault)
+    for s in (lo, hi):
+        assert s.status == "ok" and not str(s.info.get("ipopt_status", "")).startswith("error")
+        _exact(vault, s)
+    assert lo.thrust < st.thrust < hi.thrust
