@@ -9,10 +9,11 @@ import argparse
 import json
 import shlex
 import sys
+import warnings
 from pathlib import Path
 
 from . import __version__
-from .errors import FormfindInputError, NumericalBreakdown
+from .errors import FormfindInputError, FormfindWarning, NumericalBreakdown
 
 EXAMPLES = {
     "demo": "formfind demo -o out/demo",
@@ -89,7 +90,8 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
 
     p = sub.add_parser("perfect", help="perfect Laplacian of a mesh (Algorithm 1)",
                        description=f"Perfect Laplacian (planar or in space). Example: {EXAMPLES['perfect']}")
-    p.add_argument("input", help="mesh file (.obj, .off, .ply)")
+    p.add_argument("input", help="mesh file (.obj, .off, .ply, .sss, ...) or a catalogue name (its mesh)")
+    p.add_argument("--size", type=int, default=None, help="target vertex count of a catalogue structure")
     p.add_argument("--fixed", default=None, help="fixed-vertex rule (default boundary-all); see README")
     p.add_argument("--steady", choices=["auto", "start", "off"], default="auto",
                    help="planar meshes: try positive weights with linear precision (the input is then its own "
@@ -140,6 +142,30 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
 def _say(args, msg):
     if not getattr(args, "quiet", False):
         print(msg, file=sys.stderr)
+
+
+class _WarningLines:
+    """Shows the FormfindWarnings a command raises as one ``warning: ...`` line each on stderr (not Python's
+    two-line form with a source line), once each, and remembers them so that a result's own copy of the same
+    warning (``result.warnings``, without the file name) is not shown again. Other warnings go to ``fallback``."""
+
+    def __init__(self, quiet: bool, fallback):
+        self.quiet, self.fallback, self.shown = quiet, fallback, []
+
+    def __call__(self, message, category, filename, lineno, file=None, line=None):
+        if not issubclass(category, FormfindWarning):
+            return self.fallback(message, category, filename, lineno, file, line)
+        text = " ".join(str(message).split())
+        if text not in self.shown:
+            self.shown.append(text)
+            if not self.quiet:
+                sys.stderr.write(f"warning: {text}\n")
+
+    def covers(self, text: str) -> bool:
+        return any(text in shown for shown in self.shown)
+
+
+_WARNING_LINES: _WarningLines | None = None   # the running command's (main sets it)
 
 
 def _progress(args, total):
@@ -242,7 +268,8 @@ def _finish(args, result, outdir, input_path):
                    f"iterations, {summary['time_s']:.2f} s; residual_max_rel {summary['residual_max_rel']:.2e}, "
                    f"deviation_max {summary['deviation_max']:.3g}" + (f" -> {outdir}" if outdir else ""))
         for w in summary.get("warnings", []):
-            _say(args, f"warning: {w}")
+            if _WARNING_LINES is None or not _WARNING_LINES.covers(" ".join(str(w).split())):
+                _say(args, f"warning: {w}")
         if not result.converged:
             _say(args, f"not converged: {summary['message']}")
     return 0 if result.converged else 1
@@ -288,7 +315,12 @@ def cmd_structures(args):
 def cmd_perfect(args):
     from .perfect import perfect_laplacian
     from .supports import resolve_supports
-    mesh = _read_any_mesh(args.input, args)
+    source = Path(args.input)
+    if source.suffix.lower() != ".toml" and (source.suffix or source.exists()):
+        mesh = _read_any_mesh(args.input, args)
+    else:              # a catalogue name or spec: its mesh (positions and faces; not its supports or loads)
+        from .structures import load_structure
+        mesh = load_structure(args.input, size=args.size).mesh
     fixed = resolve_supports(mesh, args.fixed or "boundary-all") if args.fixed or mesh.boundary_loops else None
     w0 = _resume_weights(args, mesh)
     cb, bar = _progress(args, args.max_iters)
@@ -360,8 +392,14 @@ def main(argv=None) -> int:
         handler = importlib.import_module(PLUGINS[args.command][0]).main
     else:
         handler = handlers[args.command]
+    global _WARNING_LINES
     try:
-        return int(handler(args))
+        with warnings.catch_warnings():
+            _WARNING_LINES = warnings.showwarning = _WarningLines(getattr(args, "quiet", False), warnings.showwarning)
+            try:
+                return int(handler(args))
+            finally:
+                _WARNING_LINES = None
     except FormfindInputError as exc:
         msg = " ".join(str(exc).split())
         sys.stderr.write(f"formfind: error: {msg}\n")

@@ -118,3 +118,35 @@ def test_record_iterates_feeds_the_viewer(tmp_path):
     state = np.load(out / "state.npz")
     np.testing.assert_array_equal(its[-1], state["vertices"])
     assert "iterates.npz" in res["files"]
+
+
+def test_mesh_warnings_are_one_line_each_on_stderr(tmp_path):
+    """A warning raised while reading (an unreferenced vertex) shows once, as ``warning: FILE: ...``, for every
+    command: ``perfect`` printed it twice, once in Python's two-line form with a source line of formfind's own."""
+    obj = tmp_path / "extra.obj"
+    obj.write_text("v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 0.5 0.5 0\nv 9 9 9\n"
+                   "f 1 2 5\nf 2 3 5\nf 3 4 5\nf 4 1 5\n")
+    for args in (["perfect", str(obj)], ["solve", str(obj), "--rise", "0.2"]):
+        p = run(*args, "-o", str(tmp_path / args[0]), "--no-pictures")
+        assert p.returncode == 0, p.stderr
+        lines = [s for s in p.stderr.splitlines() if "unreferenced" in s]
+        assert lines == [f"warning: {obj}: 1 unreferenced vertices (first: 5) are kept as inert vertices"], p.stderr
+        assert "FormfindWarning" not in p.stderr and "formfind/" not in p.stderr
+    quiet = run("perfect", str(obj), "-o", str(tmp_path / "q"), "--no-pictures", "--quiet")
+    assert quiet.returncode == 0 and quiet.stderr == ""
+
+
+def test_perfect_takes_a_catalogue_name(tmp_path):
+    """``formfind perfect dome-tri --size N`` uses the structure's mesh (it said "no such file"); the same as the
+    mesh written out and read back as a file."""
+    from formfind.io import write_obj
+    from formfind.structures import load_structure
+    assert main(["perfect", "dome-tri", "--size", "120", "-o", str(tmp_path / "named"), "--no-pictures",
+                 "--quiet"]) == 0
+    mesh = load_structure("dome-tri", size=120).mesh
+    write_obj(tmp_path / "dome.obj", mesh)
+    assert main(["perfect", str(tmp_path / "dome.obj"), "-o", str(tmp_path / "file"), "--no-pictures",
+                 "--quiet"]) == 0
+    a, b = (np.load(tmp_path / d / "state.npz") for d in ("named", "file"))
+    np.testing.assert_allclose(a["vertices"], b["vertices"], atol=1e-12)
+    np.testing.assert_allclose(a["weights"], b["weights"], rtol=1e-9)
