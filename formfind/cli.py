@@ -340,6 +340,12 @@ def cmd_dual(args):
     from .io import atomic_write_text
     from .output import read_result_folder
     saved = read_result_folder(args.outdir)
+    if saved["result"].get("kind") == "perfect" and not saved["result"].get("planar", False):
+        from .errors import OptionError
+        raise OptionError(f"{args.outdir} holds a perfect Laplacian of a mesh in space: its L x is the input's "
+                          f"integrated mean-curvature normal (eq. 9-10), not zero, so its plan is not in equilibrium "
+                          f"and has no force diagram; "
+                          f"give a thrust result or a planar perfect Laplacian")
     state = np.load(Path(args.outdir) / "state.npz")
     closure = write_diagrams(args.outdir, saved["mesh"], state["vertices"], state["weights"], state["fixed"],
                              compas=True)

@@ -150,3 +150,24 @@ def test_perfect_takes_a_catalogue_name(tmp_path):
     a, b = (np.load(tmp_path / d / "state.npz") for d in ("named", "file"))
     np.testing.assert_allclose(a["vertices"], b["vertices"], atol=1e-12)
     np.testing.assert_allclose(a["weights"], b["weights"], rtol=1e-9)
+
+
+def test_dual_refuses_a_spatial_perfect_laplacian(tmp_path, capsys):
+    """A perfect Laplacian in space solves L x = (the input's mean-curvature normal), so its plan is not in
+    equilibrium: the result folder has no force diagram, and ``formfind dual`` used to draw one anyway (closure
+    0.08) and write that into result.json. It is refused (exit 2, result.json untouched); a planar one closes."""
+    spatial, planar = tmp_path / "spatial", tmp_path / "planar"
+    assert main(["perfect", "dome-tri", "--size", "120", "-o", str(spatial), "--no-pictures", "--quiet"]) == 0
+    before = (spatial / "result.json").read_text()
+    capsys.readouterr()
+    assert main(["dual", str(spatial)]) == 2
+    err = capsys.readouterr().err
+    assert "perfect Laplacian of a mesh in space" in err and err.count("\n") == 1
+    assert (spatial / "result.json").read_text() == before and not (spatial / "force_diagram.obj").exists()
+    g = np.linspace(0.0, 1.0, 5)
+    lines = [f"v {x} {y} 0" for y in g for x in g]
+    lines += [f"f {5 * j + i + 1} {5 * j + i + 2} {5 * j + i + 7} {5 * j + i + 6}" for j in range(4) for i in range(4)]
+    (tmp_path / "grid.obj").write_text("\n".join(lines) + "\n")
+    assert main(["perfect", str(tmp_path / "grid.obj"), "-o", str(planar), "--no-pictures", "--quiet"]) == 0
+    assert main(["dual", str(planar), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["dual_closure_max"] <= 1e-12
