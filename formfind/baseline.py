@@ -56,6 +56,7 @@ from .metrics import active_edge_mask, residual_max_rel
 
 __all__ = [
     "BaselineOutcome",
+    "contract_status",
     "ipopt_form_find",
     "least_squares_force_densities",
     "equilibrium_positions",
@@ -90,6 +91,37 @@ _STATUS_MESSAGES = {
     "Diverging_Iterates": "IPOPT's iterates diverged",
     "Invalid_Number_Detected": "IPOPT met a NaN or inf in a function evaluation",
 }
+
+
+# IPOPT's return statuses as the statuses of formfind's results (CONTRACT.md; the result schema's list); the raw
+# status stays in BaselineOutcome.status and a result's extra["ipopt_status"]
+_CONTRACT_STATUS = {
+    "Maximum_Iterations_Exceeded": "max_iters",
+    "Maximum_CpuTime_Exceeded": "time_limit",
+    "Maximum_WallTime_Exceeded": "time_limit",
+    "Infeasible_Problem_Detected": "infeasible",
+    "Diverging_Iterates": "diverged",
+    "User_Requested_Stop": "stopped",
+    "Invalid_Number_Detected": "breakdown",
+    "Error_In_Step_Computation": "breakdown",
+    "Not_Enough_Degrees_Of_Freedom": "breakdown",
+    "Insufficient_Memory": "breakdown",
+    "Internal_Error": "breakdown",
+    "error": "breakdown",
+}
+
+
+def contract_status(outcome: "BaselineOutcome") -> str:
+    """The CONTRACT.md status of an IPOPT outcome: ``converged``; ``max_iters`` / ``time_limit`` at its limits;
+    ``infeasible``, ``diverged``, ``stopped`` as IPOPT says; ``breakdown`` where IPOPT failed numerically or
+    claimed success with a state that does not check (residual, bounds, tension); ``stalled`` where it stopped
+    short of its tolerance without progress (``Search_Direction_Becomes_Too_Small``, ``Restoration_Failed``,
+    ``Solved_To_Acceptable_Level`` and the rest)."""
+    if outcome.converged:
+        return "converged"
+    if outcome.status == "Solve_Succeeded":
+        return "breakdown"
+    return _CONTRACT_STATUS.get(outcome.status, "stalled")
 
 
 @dataclass(frozen=True, eq=False)

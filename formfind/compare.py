@@ -166,7 +166,8 @@ def _ipopt_result(network, out, start, t0):
     hist = (out.ipopt_stats or {}).get("history", {})
     history = {"inf_pr": np.asarray(hist.get("inf_pr", []), dtype=np.float64),
                "residual": np.array([out.residual_max_rel])}
-    status = "converged" if out.converged else (out.status or "failed")
+    from .baseline import contract_status
+    status = contract_status(out)
     return ThrustResult(kind="thrust", method="ipopt", mesh=mesh, vertices=out.vertices, weights=out.weights,
                         fixed=held, target=target, converged=bool(out.converged), status=status,
                         message=out.message, iterations=int(out.iterations), time_s=time.perf_counter() - t0,

@@ -1188,8 +1188,9 @@ def _fixed_plan(network, opts, t0, loads, flat):
 
 
 def _form_find_ipopt(network, opts, w0=None):
-    """The CasADi/IPOPT baseline wrapped into the same :class:`ThrustResult` and metrics as the main method."""
-    from .baseline import ipopt_form_find
+    """The CasADi/IPOPT baseline wrapped into the same :class:`ThrustResult` and metrics as the main method (its
+    status one of CONTRACT.md's, :func:`formfind.baseline.contract_status`; IPOPT's own in ``extra``)."""
+    from .baseline import contract_status, ipopt_form_find
     t0 = time.perf_counter()
     # the baseline's program is the network closest to the input under the input's loads: options that change
     # what is found (not how) have no meaning there, and ignoring them would hand back an answer to another question
@@ -1211,7 +1212,7 @@ def _form_find_ipopt(network, opts, w0=None):
     out = ipopt_form_find(mesh, mesh.vertices, held, loads, mode="heights" if opts.fixed_plan else "all",
                           tol=min(opts.tol, 1e-9), max_iter=opts.max_iters, time_limit=opts.time_limit,
                           w0=w0, x0=None if w0 is None else mesh.vertices)
-    status = "converged" if out.converged else (out.status or "failed")
+    status = contract_status(out)
     hist = {"distance": np.array([np.nan]), "residual": np.array([out.residual_max_rel])}
     extra = {"ipopt_status": out.status, "ipopt_iterations": int(out.iterations),
              "solver_time_s": float(out.solver_time_s), "objective": float(out.objective),

@@ -286,13 +286,17 @@ def test_form_find_ipopt_honours_max_iters(tmp_path):
     from formfind.thrust import form_find
     net = small_vault_network()
     r = form_find(net, method="ipopt", max_iters=2)
-    assert not r.converged and r.status == "Maximum_Iterations_Exceeded" and r.iterations <= 2
+    assert not r.converged and r.status == "max_iters" and r.iterations <= 2
+    assert r.extra["ipopt_status"] == "Maximum_Iterations_Exceeded"
     assert "max_iter" in r.message and r.residual_max_rel <= 1e-9
     out = tmp_path / "capped"
     assert main(["solve", "pavilion-vault", "--size", "64", "--method", "ipopt", "--max-iters", "2", "-o", str(out),
                  "--no-pictures", "--quiet"]) == 1
     saved = json.loads((out / "result.json").read_text())
     assert saved["method"] == "ipopt" and not saved["converged"] and saved["iterations"] <= 2
+    # its status is one of the contract's, so the folder passes formfind's own result schema (it failed with
+    # IPOPT's "Maximum_Iterations_Exceeded")
+    assert saved["status"] == "max_iters" and main(["schema", str(out)]) == 0
     ok = tmp_path / "ok"
     assert main(["solve", "pavilion-vault", "--size", "64", "--method", "ipopt", "-o", str(ok), "--no-pictures",
                  "--quiet"]) == 0
@@ -343,3 +347,24 @@ def test_heights_mode_solves_an_arch_in_its_vertical_plane():
     r = form_find(net, method="ipopt", fixed_plan=True)
     assert r.converged and r.residual_max_rel <= 1e-9
     np.testing.assert_allclose(r.weights * dx, H, rtol=1e-8)
+
+
+def test_ipopt_statuses_map_to_the_contract():
+    """Every IPOPT return status becomes one of the result schema's statuses (the raw one is kept)."""
+    import dataclasses
+
+    from formfind.baseline import contract_status
+    from formfind.schema import _STATUS
+    mesh, V, fixed, loads = quad_grid(5, 5)
+    out = ipopt_form_find(mesh, V, fixed, loads)
+    assert out.converged and contract_status(out) == "converged"
+    expected = {"Maximum_Iterations_Exceeded": "max_iters", "Maximum_WallTime_Exceeded": "time_limit",
+                "Maximum_CpuTime_Exceeded": "time_limit", "Infeasible_Problem_Detected": "infeasible",
+                "Diverging_Iterates": "diverged", "User_Requested_Stop": "stopped",
+                "Invalid_Number_Detected": "breakdown", "Error_In_Step_Computation": "breakdown",
+                "Solve_Succeeded": "breakdown",        # success claimed, but the state did not check
+                "Search_Direction_Becomes_Too_Small": "stalled", "Restoration_Failed": "stalled",
+                "Solved_To_Acceptable_Level": "stalled", "Some_Future_Status": "stalled"}
+    for ipopt_status, status in expected.items():
+        failed = dataclasses.replace(out, converged=False, status=ipopt_status)
+        assert contract_status(failed) == status and status in _STATUS, ipopt_status

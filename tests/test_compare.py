@@ -68,7 +68,8 @@ def test_time_limit_gives_an_honest_row(tmp_path):
                       outdir=out, warm_up=False)
     (row,) = res["rows"]
     assert row["method"] == "ipopt" and row["converged"] is False and row["timed_out"] is True
-    assert row["status"] in ("Maximum_WallTime_Exceeded", "killed")
+    assert row["status"] in ("time_limit", "killed")       # the contract's status; IPOPT's own beside it
+    assert row["status"] == "killed" or row["ipopt_status"] == "Maximum_WallTime_Exceeded"
     assert (out / "comparison.csv").read_text().count("\n") == 2
     assert "not converged" in (out / "comparison.md").read_text().lower()
 
