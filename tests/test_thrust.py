@@ -305,3 +305,22 @@ def test_form_find_takes_a_catalogue_structure_and_names_anything_else():
     assert a.converged and np.array_equal(a.vertices, b.vertices) and np.array_equal(a.weights, b.weights)
     with pytest.raises(OptionError, match=r"form_find takes a ThrustNetwork .* not PolygonMesh"):
         form_find(s.mesh)
+
+
+@pytest.mark.parametrize("name", ["pavilion-vault", "dome-tri", "hex-shell"])
+def test_a_result_is_its_own_fixed_point(tmp_path, name):
+    """Fixed-point identity through the result folder: a converged network, written out (17 digits), read back
+    and solved again as the input under the same loads, is returned where it is: every edge is then at the ratio 1
+    of eq. 8, so the update starting from w = 1 comes back to it (to 1e-11 of the diagonal measured; 1e-9 asked)."""
+    from formfind.output import read_result_folder, write_result_folder
+    net = ThrustNetwork.from_structure(load_structure(name, size=200))
+    first = form_find(net, tol=1e-10)
+    assert first.converged
+    write_result_folder(first, tmp_path / "first", pictures=False)
+    saved = read_result_folder(tmp_path / "first")
+    state = np.load(tmp_path / "first" / "state.npz")
+    mesh = saved["mesh"].with_vertices(state["vertices"])
+    again = form_find(ThrustNetwork(mesh, net.supports, LoadCase(given=net.vertex_loads())), tol=1e-10)
+    assert again.converged and again.residual_max_rel <= 1e-9
+    assert np.abs(again.vertices - first.vertices).max() <= 1e-9 * mesh.bbox_diagonal
+    assert again.deviation["deviation_max"] <= 1e-9
