@@ -1124,8 +1124,8 @@ def load_case_loads(vault: Vault, spec: str, base_loads=None) -> tuple[np.ndarra
             fl = plan_area_load(mesh, None, 1.0) if mask_x is None else None
             if mask_x is not None:
                 areas = np.abs(mesh.face_plan_areas())
-                cen = np.array([mesh.vertices[mesh.face_indices[a:b], 0].mean()
-                                for a, b in zip(mesh.face_offsets[:-1], mesh.face_offsets[1:])])
+                cen = np.add.reduceat(mesh.vertices[mesh.face_indices, 0], mesh.face_offsets[:-1]) \
+                    / mesh.face_degrees          # each face's mean x
                 per_face = np.where(cen < mask_x, areas, 0.0)
                 share = np.repeat(per_face / mesh.face_degrees, mesh.face_degrees)
                 fl = np.bincount(mesh.face_indices, weights=share, minlength=mesh.n_vertices)
