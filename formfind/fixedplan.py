@@ -46,6 +46,9 @@ free vertex on a straight free edge). Inactive edges (both ends supported) get `
 """
 from __future__ import annotations
 
+import contextlib
+import os
+import sys
 import time
 
 import numpy as np
@@ -58,6 +61,8 @@ from .metrics import active_edge_mask
 __all__ = ["fixed_plan_weights"]
 
 ZERO_RELATIVE = 1e-12
+HIGHS_QP_ITERATIONS = 20000   # HiGHS's QP solver: at most this many iterations ...
+HIGHS_QP_SECONDS = 60.0       # ... and seconds (it can cycle forever on ill-conditioned problems)
 _SUGGEST = ("use the default method (moving plan: fixed_plan=False / no --fixed-plan), which moves the plan to a "
             "compression-only equilibrium")
 
@@ -171,6 +176,25 @@ def _polish(H, g, A, b, w0, max_rounds=50):
     return np.maximum(w, 0.0), max_rounds, False
 
 
+@contextlib.contextmanager
+def _c_stdout_silenced():
+    """File descriptor 1 pointed at the null device for the duration (what compiled solvers print with printf,
+    which ``sys.stdout`` redirection does not catch); Python's own buffer is flushed first."""
+    try:
+        sys.stdout.flush()
+        saved = os.dup(1)
+    except (OSError, ValueError, AttributeError):     # no real stdout (embedded interpreters): nothing to guard
+        yield
+        return
+    try:
+        with open(os.devnull, "wb") as null:
+            os.dup2(null.fileno(), 1)
+            yield
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
+
+
 def _qp_casadi(name, H, g, A, b, w_start):
     """The QP ``min 1/2 w'Hw + g'w, A w = b, w >= 0`` by a casadi conic plugin. Returns ``(w, iterations, ok)``."""
     import casadi
@@ -181,16 +205,21 @@ def _qp_casadi(name, H, g, A, b, w_start):
         M.sort_indices()
         return casadi.DM(M)
 
+    # HiGHS's QP solver can cycle forever on ill-conditioned problems (a flat grid perturbed by 1e-8 with a degree-3
+    # vertex on a nearly straight chain: no end, "dimension mismatch" printed millions of times; HiGHS issues
+    # #1000, #1583, #2489), so it gets an iteration and a time limit
     opts = {"osqp": {"osqp": {"verbose": False, "eps_abs": 1e-9, "eps_rel": 1e-9, "max_iter": 100000,
                               "polish": True}, "warm_start_primal": True},
             "highs": {"highs": {"output_flag": False, "primal_feasibility_tolerance": 1e-10,
-                                "dual_feasibility_tolerance": 1e-10}}}[name]
+                                "dual_feasibility_tolerance": 1e-10, "qp_iteration_limit": HIGHS_QP_ITERATIONS,
+                                "time_limit": HIGHS_QP_SECONDS}}}[name]
     if not casadi.has_conic(name):
         return w_start.copy(), 0, False
     Hc, Ac = dm(H), dm(A)
     solver = casadi.conic("fixedplan", name, {"h": Hc.sparsity(), "a": Ac.sparsity()},
                           dict(opts, error_on_fail=False))
-    r = solver(h=Hc, g=g, a=Ac, lba=b, uba=b, lbx=0.0, ubx=np.inf, x0=w_start)
+    with _c_stdout_silenced():     # the solvers' own prints would land in the CLI's stdout (--json)
+        r = solver(h=Hc, g=g, a=Ac, lba=b, uba=b, lbx=0.0, ubx=np.inf, x0=w_start)
     st = solver.stats()
     w = np.asarray(r["x"]).ravel()
     it = st.get("iter", -1) if name == "osqp" else st.get("qp_iteration_count", st.get("iter_count", -1))

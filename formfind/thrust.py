@@ -1165,17 +1165,25 @@ def _flat_moving_plan(network, opts, t0, loads, callback, w0=None):
     return res
 
 
+_QP_SOLVER_FAILED = "the fixed-plan QP did not reach"   # fixedplan's message when its solvers, not the plan, failed
+
+
 def _fixed_plan(network, opts, t0, loads, flat):
-    """Fixed plan: force densities from the convex QP of :mod:`formfind.fixedplan`, heights from the vertical solve."""
+    """Fixed plan: force densities from the convex QP of :mod:`formfind.fixedplan`, heights from the vertical solve.
+
+    Raises :class:`SupportError` where the plan admits no compression-only equilibrium (the message names the
+    vertices and the way out: the moving plan), :class:`NumericalBreakdown` where the QP's solvers failed."""
     from .fixedplan import fixed_plan_weights
     mesh = network.mesh
     supp = network.support_mask
     held = supp | ~mesh.referenced
     qp = fixed_plan_weights(mesh, supp, loads, None if flat else mesh.vertices[:, 2], ridge=opts.ridge)
     if qp["status"] != "ok":
-        return _result_from_state(network, opts, t0, mesh.vertices.copy(), np.zeros(mesh.n_edges), loads, held,
-                                  "infeasible", qp["message"], 0, {"distance": np.array([np.nan])},
-                                  {"qp": qp.get("info", {})}, [qp["message"]], "fixed-plan-qp")
+        # no state to return: without force densities there is no equilibrium (the input with w = 0 would be a
+        # "result" of zero forces and residual 1), so the request is refused, as formfind assess refuses it
+        if qp["message"].startswith(_QP_SOLVER_FAILED):
+            raise NumericalBreakdown(qp["message"])
+        raise SupportError(f"no compression-only equilibrium on this fixed plan: {qp['message']}")
     w = qp["weights"]
     x, w_used, t, system = _vertical_solve(network, w, mesh.vertices, loads, opts.rise, opts.backend)
     extra = {"backend": system.backend_name, "thrust_scale": float(1.0 / t), "qp": qp.get("info", {}),

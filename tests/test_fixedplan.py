@@ -5,6 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from formfind.errors import SupportError
+
 from formfind import metrics
 from formfind.fixedplan import fixed_plan_weights
 from formfind.loads import LoadCase
@@ -127,9 +129,11 @@ def test_reflex_free_vertex_is_infeasible():
     assert k in r["info"]["unheld_vertices"] and f"{k}" in r["message"]
     assert "moving plan" in r["message"]
     assert np.all(r["weights"] == 0)
-    res = form_find(_network(mesh, supp, loads), fixed_plan=True)
-    assert res.status == "infeasible" and not res.converged
-    assert "no compression-only equilibrium" in res.message
+    # form_find has no state to return (w = 0 is no equilibrium: it used to come back as an "infeasible" result
+    # with zero forces and residual 1): the request is refused, with the vertices and the way out
+    with pytest.raises(SupportError, match=r"no compression-only equilibrium on this fixed plan: .*"
+                                           rf"vert.*\b{k}\b.*moving plan"):
+        form_find(_network(mesh, supp, loads), fixed_plan=True)
 
 
 def test_plan_of_hexagons_is_infeasible_for_its_edge_count():
@@ -137,17 +141,32 @@ def test_plan_of_hexagons_is_infeasible_for_its_edge_count():
     vertex: no self-stress, and the message says that rather than blaming convex hulls."""
     from formfind.structures import load_structure
     net = ThrustNetwork.from_structure(load_structure("hex-shell", size=200))
-    r = form_find(net, fixed_plan=True)
-    assert r.status == "infeasible" and not r.converged
-    assert "240 active edges for the 300 horizontal equations of its 150 free vertices" in r.message
-    assert "convex hull" not in r.message and "moving plan" in r.message
+    with pytest.raises(SupportError) as refused:
+        form_find(net, fixed_plan=True)
+    message = str(refused.value)
+    assert "240 active edges for the 300 horizontal equations of its 150 free vertices" in message
+    assert "convex hull" not in message and "moving plan" in message
     moving = form_find(net)
     assert moving.converged and moving.residual_max_rel <= 1e-9
     # the cross vault has fewer than 2 edges per free vertex too (264 for 140), but some of its vertices are held:
     # the count is not the reason there
-    cross = form_find(ThrustNetwork.from_structure(load_structure("cross-vault", size=150)), fixed_plan=True)
-    assert cross.status == "infeasible" and "(100 in all)" in cross.message
-    assert "edges per free vertex" not in cross.message and "self-stress of the plan reaches them" in cross.message
+    with pytest.raises(SupportError) as refused:
+        form_find(ThrustNetwork.from_structure(load_structure("cross-vault", size=150)), fixed_plan=True)
+    message = str(refused.value)
+    assert "(100 in all)" in message
+    assert "edges per free vertex" not in message and "self-stress of the plan reaches them" in message
+
+
+def test_cli_refuses_an_infeasible_fixed_plan(tmp_path, capsys):
+    """Exit 2, one line naming the vertices and the way out, no output folder (it used to write a folder of
+    zero forces, residual 1, exit 1)."""
+    from formfind.cli import main
+    out = tmp_path / "cross"
+    capsys.readouterr()
+    assert main(["solve", "cross-vault", "--size", "150", "--fixed-plan", "-o", str(out), "--no-pictures"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "no compression-only equilibrium on this fixed plan" in err
+    assert "moving plan" in err and not out.exists()
 
 
 def test_reflex_without_the_pull_is_feasible():
@@ -205,3 +224,41 @@ def test_casadi_fallback_agrees(monkeypatch):
     r = fixed_plan_weights(mesh, supp, loads, mesh.vertices[:, 2])
     assert r["status"] == "ok" and r["info"]["solver"].startswith("osqp")
     assert np.abs(r["weights"] - ref).max() <= 1e-9 * ref.max()
+
+
+HIGHS_CYCLE_SCRIPT = r"""
+import sys
+import numpy as np
+import formfind.fixedplan as fp
+from formfind.mesh import PolygonMesh
+# a 6 x 6 flat grid perturbed by 1e-8, two faces merged into a hexagon: vertices of degree 3 on nearly straight
+# chains, an ill-conditioned QP on which HiGHS's QP solver cycled forever printing "dimension mismatch"
+k, h = 6, 0.4
+rng = np.random.default_rng(11)
+g = np.arange(k) * h
+X, Y = np.meshgrid(g, g, indexing="ij")
+V = np.column_stack([X.ravel(), Y.ravel(), np.zeros(k * k)])
+V[:, :2] += 1e-8 * rng.standard_normal((k * k, 2))
+at = lambda i, j: i * k + j
+faces = [[at(i, j), at(i + 1, j), at(i + 1, j + 1), at(i, j + 1)] for i in range(k - 1) for j in range(k - 1)]
+faces = [f for f in faces if f not in ([at(1, 2), at(2, 2), at(2, 3), at(1, 3)], [at(2, 2), at(3, 2), at(3, 3), at(2, 3)])]
+faces.append([at(1, 2), at(2, 2), at(3, 2), at(3, 3), at(2, 3), at(1, 3)])
+mesh = PolygonMesh.from_faces(V, faces)
+captured = []
+solve_qp = fp._solve_qp
+fp._solve_qp = lambda *a: captured.append(a) or solve_qp(*a)
+fp.fixed_plan_weights(mesh, mesh.boundary_vertex_mask, np.where(mesh.boundary_vertex_mask, 0.0, 1.0), None)
+w, iterations, ok = fp._qp_casadi("highs", *captured[0])
+sys.stderr.write(f"RETURNED iterations={iterations} ok={ok}\n")
+"""
+
+
+def test_highs_qp_fallback_is_bounded_and_silent():
+    """The QP fallbacks run under an iteration and a time limit with the solvers' own prints kept off stdout: in a
+    subprocess, so that a regression fails here instead of hanging the suite."""
+    import subprocess
+    import sys
+    pytest.importorskip("casadi")
+    p = subprocess.run([sys.executable, "-c", HIGHS_CYCLE_SCRIPT], capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr[-2000:]
+    assert "RETURNED" in p.stderr and p.stdout == "", p.stdout[:200]

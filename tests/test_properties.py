@@ -39,7 +39,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from formfind.errors import FormfindWarning
+from formfind.errors import FormfindWarning, NumericalBreakdown, SupportError
 from formfind.solvers import available_backends
 from formfind.strategies import permute_network, rigid_motion_network, thrust_cases
 from formfind.thrust import form_find
@@ -215,20 +215,39 @@ def test_translation_and_vertical_rotation_commute_with_the_solve(case, angle, s
 def test_flat_input_with_a_fixed_plan_commutes_with_permutations_and_rigid_motions(case, rnd, angle, shift):
     """Flat inputs with ``fixed_plan=True``: the force densities are the unique minimiser of a strictly convex QP
     of the plan, so a vertex order or a rigid motion cannot change them (measured: 2.7e-15 of the diagonal over 72
-    pairs). A plan that cannot stand in compression is refused as ``infeasible`` by every copy alike."""
+    pairs). A plan that cannot stand in compression is refused (SupportError) for every copy alike; near-degenerate
+    plans may end in an honest breakdown instead."""
     net = case.network
-    ra = form_find(net, fixed_plan=True, **case.solve_kwargs())
-    COUNTS[f"fixed plan: {ra.status}"] += 1
     perm = np.arange(net.mesh.n_vertices)
     rnd.shuffle(perm)
     perm = np.asarray(perm, dtype=np.int64)
     shift = np.asarray(shift)
-    rb = form_find(permute_network(net, perm), fixed_plan=True, **case.solve_kwargs())
-    rc = form_find(rigid_motion_network(net, angle, shift), fixed_plan=True, **case.solve_kwargs())
-    assert rb.status == ra.status and rc.status == ra.status, (ra.status, rb.status, rc.status)
-    if not ra.converged:
-        assert ra.status == "infeasible" and ra.message
+
+    def fixed_plan(network):
+        """The result, or the reason there is none: "refused" (no compression-only equilibrium on the plan) or
+        "solver failed" (the QP's solvers could not certify an optimum)."""
+        try:
+            return form_find(network, fixed_plan=True, **case.solve_kwargs())
+        except SupportError as exc:
+            assert "no compression-only equilibrium on this fixed plan" in str(exc)
+            return "refused"
+        except NumericalBreakdown as exc:
+            assert "did not reach a KKT-certified optimum" in str(exc)
+            return "solver failed"
+    runs = [fixed_plan(n) for n in (net, permute_network(net, perm), rigid_motion_network(net, angle, shift))]
+    outcomes = [r if isinstance(r, str) else r.status for r in runs]
+    COUNTS[f"fixed plan: {outcomes[0]}"] += 1
+    if outcomes != ["converged"] * 3:
+        # honest either way: a refusal or a failure names itself, and a state short of the residual is not called
+        # converged (plans within 1e-8 of a straight chain, where exact horizontal equilibrium is ill-conditioned:
+        # "breakdown" at residuals of 1e-8); the copies must agree where the plan is not that close to degenerate,
+        # which the LP's verdict shows: a refusal is the same for every copy
+        for r in runs:
+            assert isinstance(r, str) or (not r.converged and r.status == "breakdown" and r.residual_max_rel > 1e-9)
+        if "refused" in outcomes:
+            assert outcomes == ["refused"] * 3, outcomes
         return
+    ra, rb, rc = runs
     assert ra.residual_max_rel <= 1e-9 and rb.residual_max_rel <= 1e-9 and rc.residual_max_rel <= 1e-9
     c, s = np.cos(angle), np.sin(angle)
     R = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
