@@ -634,7 +634,7 @@ def form_find(network: ThrustNetwork, options: ThrustOptions | None = None, call
     if steady_info:
         steady_info["jumped_at"] = outcome.rescued_at
     flips = flipped_faces(mesh, ev.x) if mesh.n_faces else {"flipped": [], "degenerate": []}
-    warnings_ += _force_spread_warnings(w, active)
+    warnings_ += _force_spread_warnings(w, active, ev.x, mesh.edges, float(F[free].sum()))
     if flips["flipped"]:
         warnings_.append(f"{len(flips['flipped'])} faces flipped in plan (first: face {flips['flipped'][0]})")
     extra = {"backend": system.backend_name, "rejected_steps": outcome.rejected_steps, **outcome.stats,
@@ -804,21 +804,40 @@ def _edge_list_note(edges: np.ndarray, mask: np.ndarray, first: int = 6) -> str:
 FORCE_SPREAD_WARNING = 1e6   # the catalogue's spreads are 1-35 (150 and 1000 vertices)
 
 
-def _force_spread_warnings(w: np.ndarray, active: np.ndarray) -> list[str]:
+FORCE_LOAD_WARNING = 100.0   # ... or the largest axial force beyond this many times the total load (the catalogue:
+                             # 0.006-2.4 from 150 to 4000 vertices; a pavilion vault on its four corners, whose
+                             # straight free edges carry it: 890-1010 at 64-200 vertices, converged)
+
+
+def _force_spread_warnings(w: np.ndarray, active: np.ndarray, x: np.ndarray | None = None,
+                           edges: np.ndarray | None = None, total_load: float | None = None) -> list[str]:
     """A warning when the largest force density is beyond ``FORCE_SPREAD_WARNING`` times the median (a free
     vertex on a nearly straight line between supports, a flat arch: near-infinite forces, and force densities
-    the geometry no longer determines)."""
+    the geometry no longer determines), or else, given positions ``x`` (n, 3) m, ``edges`` (m, 2) and the
+    ``total_load`` (kN) on the free vertices, when the largest axial force ``w |e|`` is beyond
+    ``FORCE_LOAD_WARNING`` times that load (a nearly straight free edge spanning supports: forces that grow like
+    1 / sag, while the force densities elsewhere stay moderate)."""
     wa = w[active]
     wa = wa[wa > 0]
     if wa.size == 0:
         return []
     spread = float(wa.max() / np.median(wa))
-    if spread <= FORCE_SPREAD_WARNING:
+    if spread > FORCE_SPREAD_WARNING:
+        k = int(np.flatnonzero(active)[np.argmax(w[active])])
+        return [f"the largest force density ({float(wa.max()):.3g} kN/m, edge {k}) is {spread:.3g} times the "
+                f"median: the network is near a state with no finite-force equilibrium (e.g. a free vertex on a "
+                f"straight line between supports); check the supports"]
+    if x is None or edges is None or not (total_load is not None and total_load > 0):
         return []
-    k = int(np.flatnonzero(active)[np.argmax(w[active])])
-    return [f"the largest force density ({float(wa.max()):.3g} kN/m, edge {k}) is {spread:.3g} times the median: "
-            f"the network is near a state with no finite-force equilibrium (e.g. a free vertex on a straight line "
-            f"between supports); check the supports"]
+    ids = np.flatnonzero(active)
+    axial = w[ids] * np.linalg.norm(x[edges[ids, 1]] - x[edges[ids, 0]], axis=1)
+    k = int(np.argmax(axial))
+    ratio = float(axial[k]) / float(total_load)
+    if ratio <= FORCE_LOAD_WARNING:
+        return []
+    return [f"the largest axial force ({float(axial[k]):.3g} kN, edge {int(ids[k])}) is {ratio:.3g} times the total "
+            f"load: the network is nearly flat somewhere (e.g. a nearly straight free edge between supports, whose "
+            f"force grows like 1 / sag); check the supports"]
 
 
 STRANDED_SHARE = 1e-12   # CONTRACT.md's vanishing threshold
@@ -874,7 +893,8 @@ def _result_from_state(network, opts, t0, x, w, loads, held, status, message, it
     flips = flipped_faces(network.mesh, x) if network.mesh.n_faces else {"flipped": []}
     extra = dict(extra, flipped_faces=flips["flipped"])
     res = metrics.residual_max_rel(x, w, network.mesh.edges, ~held, target)
-    warnings_ = list(warnings_) + _force_spread_warnings(w, metrics.active_edge_mask(network.mesh.edges, held))
+    warnings_ = list(warnings_) + _force_spread_warnings(w, metrics.active_edge_mask(network.mesh.edges, held), x,
+                                                         network.mesh.edges, float(loads[~held].sum()))
     stranded = _stranded_vertices(network.mesh.edges, w, held, loads)
     if stranded.size:
         note = (f"{stranded.size} loaded free vertices (first: {int(stranded[0])}) are held only by vanishing "

@@ -324,3 +324,25 @@ def test_a_result_is_its_own_fixed_point(tmp_path, name):
     assert again.converged and again.residual_max_rel <= 1e-9
     assert np.abs(again.vertices - first.vertices).max() <= 1e-9 * mesh.bbox_diagonal
     assert again.deviation["deviation_max"] <= 1e-9
+
+
+def test_forces_far_beyond_the_total_load_are_warned():
+    """A pavilion vault held at its four corners only: its straight free edges must carry their load with a sag
+    of almost nothing, so the run converges to forces of ~900 times the total load (2.2e5 kN on a 237 kN vault)
+    while the force densities stay within 3.2e4 of their median - under the spread warning's 1e6, so it said
+    nothing. The axial-force check names the edge; the catalogue's own structures stay far below (at most 2.4)."""
+    from formfind.supports import resolve_supports
+    st = load_structure("pavilion-vault", size=100)
+    base = ThrustNetwork.from_structure(st)
+    corners = form_find(ThrustNetwork(st.mesh, resolve_supports(st.mesh, "corners"), base.loads))
+    assert corners.converged and corners.residual_max_rel <= 1e-9
+    total = float(corners.loads[~corners.fixed].sum())
+    ratio = float(np.abs(corners.forces["force"]).max()) / total
+    assert ratio > 100
+    (warning,) = [w for w in corners.warnings if "times the total load" in w]
+    assert f"{ratio:.3g} times the total load" in warning and "check the supports" in warning
+    walls = form_find(base)
+    assert walls.converged and not any("times the total load" in w for w in walls.warnings)
+    for info in list_structures():
+        r = form_find(ThrustNetwork.from_structure(load_structure(info.name, size=150)))
+        assert not any("times the total load" in w or "times the median" in w for w in r.warnings), info.name
