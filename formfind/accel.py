@@ -38,6 +38,7 @@ from typing import Callable
 import numpy as np
 
 from .errors import NumericalBreakdown, OptionError
+from .options import positive_number, whole_number
 
 __all__ = ["IterationOptions", "Evaluation", "IterationOutcome", "iterate_weights", "AndersonMemory", "ACCEL_METHODS"]
 
@@ -49,6 +50,19 @@ ROUNDING_CHANGE = 64 * np.finfo(float).eps   # a relative step this small is rou
 POLISH_STEPS = 50        # plain steps after a rescue (jump to the steady state) before accelerating again
 VERIFY_STEPS = 8         # plain steps at most to verify an accelerated convergence claim
 STALL_PROBE = 50         # plain steps after a stagnation before the steps still needed are predicted
+
+
+def check_iteration_numbers(opts) -> None:
+    """OptionError for a numeric option of ``opts`` (IterationOptions, or the method options that build one) of
+    the wrong kind: ``tol`` and ``time_limit`` (or None) positive numbers, ``max_iters`` and ``memory`` whole
+    numbers >= 1, ``weight_floor`` in (0, 1e-6)."""
+    positive_number("tol", opts.tol)
+    whole_number("max_iters", opts.max_iters)
+    whole_number("memory", opts.memory)
+    positive_number("time_limit", opts.time_limit, allow_none=True)
+    positive_number("weight_floor", opts.weight_floor)
+    if not opts.weight_floor < 1e-6:
+        raise OptionError(f"weight_floor must be in (0, 1e-6), got {opts.weight_floor}")
 
 
 @dataclass(frozen=True)
@@ -99,16 +113,9 @@ class IterationOptions:
     check_claims: bool = False
 
     def __post_init__(self):
-        if not (np.isfinite(self.tol) and self.tol > 0):
-            raise OptionError(f"tol must be a positive number, got {self.tol}")
-        if int(self.max_iters) < 1:
-            raise OptionError(f"max_iters must be >= 1, got {self.max_iters}")
+        check_iteration_numbers(self)
         if self.accel not in ACCEL_METHODS:
             raise OptionError(f"unknown accel {self.accel!r}; choose one of {', '.join(ACCEL_METHODS)}")
-        if int(self.memory) < 1:
-            raise OptionError(f"memory must be >= 1, got {self.memory}")
-        if not (0 < self.weight_floor < 1e-6):
-            raise OptionError(f"weight_floor must be in (0, 1e-6), got {self.weight_floor}")
 
 
 @dataclass

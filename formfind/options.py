@@ -2,11 +2,28 @@
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import asdict
 
 from .errors import OptionError
 
-__all__ = ["make_options", "parse_sizes"]
+__all__ = ["make_options", "parse_sizes", "positive_number", "whole_number"]
+
+
+def positive_number(name: str, value, allow_none: bool = False) -> None:
+    """OptionError unless ``value`` is a finite real number > 0 (or None where ``allow_none``): a string, a bool,
+    NaN, an infinity, zero or a negative number each get one message naming the option."""
+    if value is None and allow_none:
+        return
+    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not (math.isfinite(value) and value > 0):
+        raise OptionError(f"{name} must be a positive number, got {value!r}")
+
+
+def whole_number(name: str, value, minimum: int = 1) -> None:
+    """OptionError unless ``value`` is a whole number >= ``minimum`` (an int, or a float without a fraction)."""
+    if (isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value)
+            or value != int(value) or value < minimum):
+        raise OptionError(f"{name} must be a whole number >= {minimum}, got {value!r}")
 
 
 def make_options(cls, options=None, **kwargs):

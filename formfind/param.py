@@ -44,6 +44,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from .errors import FormfindInputError, MeshError, NumericalBreakdown, OptionError
+from .options import positive_number, whole_number
 from .mesh import PolygonMesh
 
 __all__ = ["ParamOptions", "ParamMap", "ParamResult", "parameterize", "boundary_positions", "harmonic_map",
@@ -77,10 +78,9 @@ class ParamOptions:
         if not (0.0 <= float(self.weight_floor) < 1.0):
             raise OptionError(f"weight_floor must be in [0, 1) (relative to the largest weight), "
                               f"got {self.weight_floor}")
-        if not (self.tol > 0 and np.isfinite(self.tol)):
-            raise OptionError(f"tol must be a positive number, got {self.tol}")
-        if int(self.max_iters) < 1:
-            raise OptionError(f"max_iters must be >= 1, got {self.max_iters}")
+        positive_number("tol", self.tol)
+        whole_number("max_iters", self.max_iters)
+        positive_number("time_limit", self.time_limit, allow_none=True)
 
 
 @dataclass

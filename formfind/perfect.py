@@ -15,7 +15,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from . import metrics
-from .accel import Evaluation, IterationOptions, iterate_weights, resolve_accel
+from .accel import Evaluation, IterationOptions, check_iteration_numbers, iterate_weights, resolve_accel
 from .errors import NumericalBreakdown, OptionError, SupportError
 from .laplacian import LaplacianSystem
 from .mesh import PolygonMesh
@@ -59,6 +59,7 @@ class PerfectOptions:
     steady: str = "auto"
 
     def __post_init__(self):
+        check_iteration_numbers(self)
         if self.steady not in STEADY_MODES:
             raise OptionError(f"unknown steady {self.steady!r}; choose one of {', '.join(STEADY_MODES)}")
 

@@ -31,7 +31,8 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from . import metrics
-from .accel import VANISHING_SHARE, Evaluation, IterationOptions, iterate_weights, resolve_accel
+from .accel import (VANISHING_SHARE, Evaluation, IterationOptions, check_iteration_numbers, iterate_weights,
+                    resolve_accel)
 from .errors import LoadError, NumericalBreakdown, OptionError, SupportError
 from .laplacian import LaplacianSystem
 from .loads import LoadCase, vertex_loads
@@ -164,6 +165,7 @@ class ThrustOptions:
     def __post_init__(self):
         if self.method not in ("update", "ipopt"):
             raise OptionError(f"unknown method {self.method!r}; choose update or ipopt")
+        check_iteration_numbers(self)     # here too: the ipopt method never builds IterationOptions
         if self.steady not in STEADY_MODES:
             raise OptionError(f"unknown steady {self.steady!r}; choose one of {', '.join(STEADY_MODES)}")
         if self.rise is not None and not (np.isfinite(self.rise) and self.rise > 0):

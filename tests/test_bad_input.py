@@ -290,6 +290,32 @@ def test_zero_total_load(tmp_path, capsys):
 
 
 # ---------------------------------------------------------------------------------------------------- options
+@pytest.mark.parametrize("kwargs, message", [
+    (dict(tol="1e-6"), "tol must be a positive number, got '1e-6'"),        # a raw numpy TypeError before
+    (dict(tol=float("nan")), "tol must be a positive number, got nan"),
+    (dict(max_iters=2.5), "max_iters must be a whole number >= 1, got 2.5"),  # ran 3 iterations before
+    (dict(max_iters=True), "max_iters must be a whole number >= 1, got True"),
+    (dict(max_iters=0), "max_iters must be a whole number >= 1, got 0"),
+    (dict(time_limit=-1), "time_limit must be a positive number, got -1"),   # ran, status time_limit, before
+    (dict(time_limit="10"), "time_limit must be a positive number, got '10'"),
+    (dict(memory=0), "memory must be a whole number >= 1, got 0"),
+    (dict(weight_floor=0.0), "weight_floor must be a positive number, got 0.0"),
+    (dict(weight_floor=2.0), r"weight_floor must be in \(0, 1e-6\), got 2.0"),
+    (dict(method="ipopt", tol="x"), "tol must be a positive number, got 'x'"),   # the ipopt path too
+])
+def test_numeric_options_of_the_wrong_kind(kwargs, message):
+    """Every numeric option of form_find and perfect_laplacian is checked before a run: a string, a bool, a
+    fraction where a count is meant, NaN, zero or a negative number is an OptionError naming the option; whole
+    floats (3000.0, from a JSON spec) are counts."""
+    net = network()
+    with pytest.raises(OptionError, match=message):
+        form_find(net, **kwargs)
+    if "method" not in kwargs:
+        with pytest.raises(OptionError, match=message):
+            perfect_laplacian(net.mesh, **kwargs)
+    assert form_find(net, max_iters=3.0).iterations <= 3
+
+
 def test_unknown_option_names(tmp_path, capsys):
     net = network()
     with pytest.raises(OptionError, match=r"unknown option\(s\) bogus for ThrustOptions; valid: accel, backend"):
