@@ -60,6 +60,7 @@ import scipy.sparse.linalg as spla
 from scipy.optimize import linprog
 
 from .errors import LoadError, NumericalBreakdown, OptionError, SupportError
+from .options import positive_number, whole_number
 from .mesh import PolygonMesh
 from .metrics import active_edge_mask, residual_max_rel
 
@@ -288,8 +289,10 @@ class AssessOptions:
     def __post_init__(self):
         if self.pattern not in ("optimise", "fixed"):
             raise OptionError(f"pattern must be 'optimise' or 'fixed', got {self.pattern!r}")
-        if not (self.beta_tol > 0 and self.tol > 0):
-            raise OptionError("tol and beta_tol must be positive")
+        positive_number("tol", self.tol)
+        positive_number("beta_tol", self.beta_tol)
+        whole_number("max_iter", self.max_iter, minimum=0)
+        positive_number("time_limit", self.time_limit, allow_none=True)
 
 
 @dataclass(eq=False)

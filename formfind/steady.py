@@ -39,6 +39,7 @@ import scipy.sparse as sp
 
 from . import metrics
 from .errors import OptionError
+from .options import positive_number
 
 __all__ = ["SteadyState", "SteadyStateProgram", "clarabel_available"]
 
@@ -163,6 +164,7 @@ class SteadyStateProgram:
         """
         if solver not in ("interior", "clarabel"):
             raise OptionError(f"unknown steady-state solver {solver!r}; choose interior or clarabel")
+        positive_number("c (the thrust scale)", c)    # c <= 0 used to solve the program of |c| (same l^2)
         loads_free = np.asarray(loads_free, dtype=np.float64)
         f_max = float(loads_free.max()) if loads_free.size else 0.0
         if not f_max > 0:
@@ -199,6 +201,7 @@ class SteadyStateProgram:
         :meth:`solve` (formfind's interior point, at this ``c`` and these loads) to the thrust scale, on its
         active set (:meth:`_InteriorPoint.scale_tangent`), or None where there is none (another solver, no
         solution, a singular matrix)."""
+        positive_number("c (the thrust scale)", c)
         if self._interior is None:
             return None
         f_max = float(np.max(loads_free)) if len(loads_free) else 0.0
@@ -275,6 +278,7 @@ class SteadyStateProgram:
         2026-12-20 (a 24-vertex network: jump refined, converged in 34 iterations, against 550 from the
         unrefined interior point).
         """
+        positive_number("c (the thrust scale)", c)
         refined, settled = self._refine(state, c, loads_free, max_solves, REFINE_STRETCH)
         if refined is None and not settled:
             refined, _ = self._refine(state, c, loads_free, max_solves, REFINE_DEGENERATE)

@@ -469,6 +469,8 @@ def form_find(network: ThrustNetwork, options: ThrustOptions | None = None, call
             """t(c) - c: the thrust scale the height fit (or the rise) asks of the steady state at scale c."""
             nonlocal last, exact, unsettled
             time_left()
+            if not c > 0:
+                return None          # links of no length cannot span the supports: the root lies above
             # continuation: Newton on the last exact steady state's active set, at the new scale; the program
             # only where that fails (the active set moved too far)
             sol = program.refine(exact, c, loads_free, max_solves=CONTINUE_MAX_SOLVES) if exact else None

@@ -168,3 +168,14 @@ def test_parabolic_catalogue_arch_is_funicular_at_zero_thickness(monkeypatch):
         assert s.status == "ok" and not str(s.info.get("ipopt_status", "")).startswith("error")
         _exact(vault, s)
     assert lo.thrust < st.thrust < hi.thrust
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    (dict(tol="x"), "tol must be a positive number, got 'x'"),     # a raw TypeError before
+    (dict(beta_tol=-1), "beta_tol must be a positive number, got -1"),
+    (dict(max_iter=2.5), "max_iter must be a whole number >= 0, got 2.5"),   # accepted before
+    (dict(time_limit=-5), "time_limit must be a positive number, got -5"),   # accepted before
+])
+def test_assess_options_of_the_wrong_kind(kwargs, message):
+    with pytest.raises(OptionError, match=message):
+        A.AssessOptions(**kwargs)

@@ -543,3 +543,21 @@ def test_a_claim_is_refuted_only_by_an_exact_steady_state():
     assert r.converged and tight.converged
     assert float(np.abs(r.vertices - tight.vertices).max()) / net.mesh.bbox_diagonal <= 1e-6
     assert "not made exact" in r.extra["steady_state"]["status"], r.extra["steady_state"]
+
+
+def test_a_thrust_scale_that_is_not_positive_is_refused():
+    """``c`` is a length ratio: ``solve(-1.0)`` solved the program of ``|c| = 1`` (the same squared lengths) and
+    called it solved, ``solve(0.0)`` divided by zero; each is now an OptionError naming ``c``, in solve, refine
+    and scale_tangent alike."""
+    net = _grid_vault()
+    prog, _, free = _program(net)
+    loads = net.vertex_loads()[free]
+    good = prog.solve(0.99, loads)
+    assert good is not None and good.status == "Solved"
+    for c in (-1.0, 0.0, float("nan"), float("inf")):
+        with pytest.raises(OptionError, match=r"c \(the thrust scale\) must be a positive number"):
+            prog.solve(c, loads)
+        with pytest.raises(OptionError, match=r"c \(the thrust scale\) must be a positive number"):
+            prog.refine(good, c, loads)
+        with pytest.raises(OptionError, match=r"c \(the thrust scale\) must be a positive number"):
+            prog.scale_tangent(c, loads)
