@@ -554,15 +554,8 @@ def ipopt_form_find(mesh, target, fixed, loads, *, mode="all", coordinate_weight
     # the x-z plane: every y row), and IPOPT counts it against the unknowns, so it is left out
     rows_kept = np.ones((nf, 3), dtype=bool)
     if mode == "heights":
-        along = target[ea[:, 1], :2] != target[ea[:, 0], :2]   # (ma, 2): the edge has a plan component in x / y
-        local = np.full(n, -1, dtype=np.int64)
-        local[free] = np.arange(nf)
-        ends = local[ea]                                         # (ma, 2): free index of each end, -1 if held
-        rows_kept[:, :2] = False
-        for end in (0, 1):
-            at = ends[:, end] >= 0
-            for k in (0, 1):
-                rows_kept[:, k] |= np.bincount(ends[at, end], along[at, k], minlength=nf) > 0
+        along = (target[ea[:, 1], :2] != target[ea[:, 0], :2]).astype(np.float64)  # (ma, 2): a plan component
+        rows_kept[:, :2] = abs(_incidence(ea, n)[:, free]).T @ along > 0          # some edge at the vertex has one
         n_rows = int(rows_kept.sum())
         if nf + ma < n_rows:
             # IPOPT refuses an over-determined equality system outright (Not_Enough_Degrees_Of_Freedom, with no

@@ -269,7 +269,8 @@ def fixed_plan_weights(mesh, supported, loads, target_z=None, ridge: float = 1e-
     Returns
     -------
     dict
-        ``status`` ("ok" or "infeasible"), ``message``, ``weights`` (m,) force densities (kN/m for a target,
+        ``status`` ("ok"; "infeasible": the plan admits no compression-only equilibrium; "failed": the QP's
+        solvers could not certify an optimum), ``message``, ``weights`` (m,) force densities (kN/m for a target,
         dimensionless with ``sum = m_active`` without one; ``>= 0``; 0 on inactive edges), ``zero_edges``
         (active edges with ``w < 1e-12 max w``), ``info`` (solver, iterations, time_s, horizontal_defect_max
         (relative, CONTRACT residual form), horizontal_defect_abs, vertical_defect (``||A_z w + F|| / ||F||``
@@ -378,8 +379,8 @@ def fixed_plan_weights(mesh, supported, loads, target_z=None, ridge: float = 1e-
     info.update(solver=solver, iterations=iters, polish_rounds=rounds, kkt_certified=ok_pol, mode=mode,
                 ridge=float(ridge), scale_length=L, scale_load=Fs)
     if not ok_pol:
-        return result("infeasible", "the fixed-plan QP did not reach a KKT-certified optimum (active-set, OSQP and "
-                                    "HiGHS failed); " + _SUGGEST)
+        return result("failed", "the fixed-plan QP did not reach a KKT-certified optimum (active-set, OSQP and "
+                                "HiGHS failed); " + _SUGGEST)
     wmax = float(w_s.max()) if m_a else 0.0
     if not wmax > 0:
         return result("infeasible",

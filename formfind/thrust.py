@@ -195,6 +195,11 @@ def _as_thrust_network(network) -> ThrustNetwork:
                       f"ThrustNetwork.from_structure(load_structure(name))")
 
 
+def _is_flat(mesh: PolygonMesh) -> bool:
+    """True for a form diagram in plan: the referenced vertices' heights span at most 1e-12 of the diagonal."""
+    return float(np.ptp(mesh.vertices[mesh.referenced, 2])) <= 1e-12 * max(mesh.bbox_diagonal, 1e-300)
+
+
 def _prepare(network: ThrustNetwork):
     mesh = network.mesh
     supp = network.support_mask
@@ -334,8 +339,7 @@ def form_find(network: ThrustNetwork, options: ThrustOptions | None = None, call
         raise LoadError("the total load is zero: a thrust network needs a load (thickness and unit weight > 0, "
                         "or area / point loads)")
     z_hat = x_hat[:, 2]
-    z_span = float(np.ptp(z_hat[mesh.referenced]))
-    flat = z_span <= 1e-12 * max(diag, 1e-300)
+    flat = _is_flat(mesh)
     if flat and opts.rise is None:
         raise OptionError("the input is flat (a form diagram in plan): give the target rise with --rise H (m)")
     warnings_ = list(mesh.validation_warnings)
@@ -813,13 +817,12 @@ FORCE_LOAD_WARNING = 100.0   # ... or the largest axial force beyond this many t
                              # straight free edges carry it: 890-1010 at 64-200 vertices, converged)
 
 
-def _force_spread_warnings(w: np.ndarray, active: np.ndarray, x: np.ndarray | None = None,
-                           edges: np.ndarray | None = None, total_load: float | None = None) -> list[str]:
+def _force_spread_warnings(w: np.ndarray, active: np.ndarray, x: np.ndarray, edges: np.ndarray,
+                           total_load: float) -> list[str]:
     """A warning when the largest force density is beyond ``FORCE_SPREAD_WARNING`` times the median (a free
     vertex on a nearly straight line between supports, a flat arch: near-infinite forces, and force densities
-    the geometry no longer determines), or else, given positions ``x`` (n, 3) m, ``edges`` (m, 2) and the
-    ``total_load`` (kN) on the free vertices, when the largest axial force ``w |e|`` is beyond
-    ``FORCE_LOAD_WARNING`` times that load (a nearly straight free edge spanning supports: forces that grow like
+    the geometry no longer determines), or else when the largest axial force ``w |e|`` (positions ``x`` (n, 3)
+    m, ``edges`` (m, 2)) is beyond ``FORCE_LOAD_WARNING`` times the ``total_load`` (kN) on the free vertices (a nearly straight free edge spanning supports: forces that grow like
     1 / sag, while the force densities elsewhere stay moderate)."""
     wa = w[active]
     wa = wa[wa > 0]
@@ -831,7 +834,7 @@ def _force_spread_warnings(w: np.ndarray, active: np.ndarray, x: np.ndarray | No
         return [f"the largest force density ({float(wa.max()):.3g} kN/m, edge {k}) is {spread:.3g} times the "
                 f"median: the network is near a state with no finite-force equilibrium (e.g. a free vertex on a "
                 f"straight line between supports); check the supports"]
-    if x is None or edges is None or not (total_load is not None and total_load > 0):
+    if not total_load > 0:
         return []
     ids = np.flatnonzero(active)
     axial = w[ids] * np.linalg.norm(x[edges[ids, 1]] - x[edges[ids, 0]], axis=1)
@@ -1189,9 +1192,6 @@ def _flat_moving_plan(network, opts, t0, loads, callback, w0=None):
     return res
 
 
-_QP_SOLVER_FAILED = "the fixed-plan QP did not reach"   # fixedplan's message when its solvers, not the plan, failed
-
-
 def _fixed_plan(network, opts, t0, loads, flat):
     """Fixed plan: force densities from the convex QP of :mod:`formfind.fixedplan`, heights from the vertical solve.
 
@@ -1205,7 +1205,7 @@ def _fixed_plan(network, opts, t0, loads, flat):
     if qp["status"] != "ok":
         # no state to return: without force densities there is no equilibrium (the input with w = 0 would be a
         # "result" of zero forces and residual 1), so the request is refused, as formfind assess refuses it
-        if qp["message"].startswith(_QP_SOLVER_FAILED):
+        if qp["status"] == "failed":
             raise NumericalBreakdown(qp["message"])
         raise SupportError(f"no compression-only equilibrium on this fixed plan: {qp['message']}")
     w = qp["weights"]
@@ -1238,7 +1238,7 @@ def _form_find_ipopt(network, opts, w0=None):
     if not loads.sum() > 0:
         raise LoadError("the total load is zero: a thrust network needs a load")
     held = supp | ~mesh.referenced
-    if float(np.ptp(mesh.vertices[mesh.referenced, 2])) <= 1e-12 * max(mesh.bbox_diagonal, 1e-300):
+    if _is_flat(mesh):
         raise OptionError("the input is flat (a form diagram in plan): the network closest to it that the IPOPT "
                           "baseline looks for has unbounded forces; use --method update with --rise H (m)")
     out = ipopt_form_find(mesh, mesh.vertices, held, loads, mode="heights" if opts.fixed_plan else "all",
