@@ -5,9 +5,11 @@ import math
 import numbers
 from dataclasses import asdict
 
+import numpy as np
+
 from .errors import OptionError
 
-__all__ = ["make_options", "parse_sizes", "positive_number", "whole_number"]
+__all__ = ["flag", "make_options", "parse_sizes", "positive_number", "whole_number"]
 
 
 def positive_number(name: str, value, allow_none: bool = False) -> None:
@@ -24,6 +26,15 @@ def whole_number(name: str, value, minimum: int = 1) -> None:
     if (isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value)
             or value != int(value) or value < minimum):
         raise OptionError(f"{name} must be a whole number >= {minimum}, got {value!r}")
+
+
+def flag(name: str, value, allow_none: bool = False) -> None:
+    """OptionError unless ``value`` is True or False (or None where ``allow_none``): a string such as ``"no"``
+    is truthy in Python and would switch the option on, a number is no answer to a yes/no option."""
+    if value is None and allow_none:
+        return
+    if not isinstance(value, (bool, np.bool_)):
+        raise OptionError(f"{name} must be True or False, got {value!r}")
 
 
 def make_options(cls, options=None, **kwargs):

@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import numbers
 import sys
 import time
 from dataclasses import asdict, dataclass, field
@@ -75,9 +76,10 @@ class ParamOptions:
     time_limit: float | None = None
 
     def __post_init__(self):
-        if not (0.0 <= float(self.weight_floor) < 1.0):
+        if (isinstance(self.weight_floor, bool) or not isinstance(self.weight_floor, numbers.Real)
+                or not (0.0 <= self.weight_floor < 1.0)):
             raise OptionError(f"weight_floor must be in [0, 1) (relative to the largest weight), "
-                              f"got {self.weight_floor}")
+                              f"got {self.weight_floor!r}")
         positive_number("tol", self.tol)
         whole_number("max_iters", self.max_iters)
         positive_number("time_limit", self.time_limit, allow_none=True)

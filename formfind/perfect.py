@@ -19,7 +19,7 @@ from .accel import Evaluation, IterationOptions, check_iteration_numbers, iterat
 from .errors import NumericalBreakdown, OptionError, SupportError
 from .laplacian import LaplacianSystem
 from .mesh import PolygonMesh
-from .options import make_options  # noqa: F401  (re-exported: formfind.perfect.make_options)
+from .options import flag, make_options  # noqa: F401  (make_options re-exported: formfind.perfect.make_options)
 from .results import PerfectResult
 
 __all__ = ["PerfectOptions", "perfect_laplacian", "mean_curvature_normal", "existence_lp", "flipped_faces",
@@ -60,6 +60,9 @@ class PerfectOptions:
 
     def __post_init__(self):
         check_iteration_numbers(self)
+        flag("record_iterates", self.record_iterates)
+        flag("normalise", self.normalise, allow_none=True)
+        flag("check_existence", self.check_existence, allow_none=True)
         if self.steady not in STEADY_MODES:
             raise OptionError(f"unknown steady {self.steady!r}; choose one of {', '.join(STEADY_MODES)}")
 

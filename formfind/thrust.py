@@ -37,7 +37,7 @@ from .errors import LoadError, NumericalBreakdown, OptionError, SupportError
 from .laplacian import LaplacianSystem
 from .loads import LoadCase, vertex_loads
 from .mesh import PolygonMesh
-from .options import make_options
+from .options import flag, make_options, positive_number
 from .perfect import STEADY_MODES, PerfectOptions, flipped_faces, perfect_laplacian
 from .results import ThrustResult
 from .steady import CONTINUE_MAX_SOLVES, SteadyState, SteadyStateProgram
@@ -168,8 +168,14 @@ class ThrustOptions:
         check_iteration_numbers(self)     # here too: the ipopt method never builds IterationOptions
         if self.steady not in STEADY_MODES:
             raise OptionError(f"unknown steady {self.steady!r}; choose one of {', '.join(STEADY_MODES)}")
-        if self.rise is not None and not (np.isfinite(self.rise) and self.rise > 0):
-            raise OptionError(f"rise must be a positive number of metres, got {self.rise}")
+        if self.rise is not None:
+            try:
+                positive_number("rise", self.rise)
+            except OptionError:
+                raise OptionError(f"rise must be a positive number of metres, got {self.rise!r}") from None
+        positive_number("ridge", self.ridge)
+        for name in ("record_iterates", "update_loads", "fixed_plan"):
+            flag(name, getattr(self, name))
 
     def iteration(self) -> IterationOptions:
         rescue_after = early = None

@@ -46,12 +46,15 @@ Examples
 from __future__ import annotations
 
 import importlib.util
+import math
+import numbers
 import time
 
 import numpy as np
 
 from . import metrics
 from .errors import LoadError, MeshError, OptionError, SupportError
+from .options import positive_number, whole_number
 from .results import ThrustResult
 
 __all__ = ["tna_form_find", "tna_available", "TESTED_VERSION", "HORIZONTAL"]
@@ -133,12 +136,18 @@ def tna_form_find(network, rise: float | None = None, alpha: float = 100.0, kmax
         raise OptionError(_INSTALL_HINT)
     if horizontal not in HORIZONTAL:
         raise OptionError(f"unknown horizontal solver {horizontal!r}; choose one of {', '.join(HORIZONTAL)}")
-    if not (np.isfinite(alpha) and 0.0 <= float(alpha) <= 100.0):
+    if (isinstance(alpha, bool) or not isinstance(alpha, numbers.Real)
+            or not (math.isfinite(alpha) and 0.0 <= alpha <= 100.0)):
         raise OptionError(f"alpha must be in [0, 100] (100 keeps the plan), got {alpha!r}")
-    if int(kmax) < 1 or int(vertical_kmax) < 1:
-        raise OptionError(f"kmax and vertical_kmax must be >= 1, got {kmax!r} and {vertical_kmax!r}")
-    if rise is not None and not (np.isfinite(rise) and rise > 0):
-        raise OptionError(f"rise must be a positive number of metres, got {rise!r}")
+    whole_number("kmax", kmax)
+    whole_number("vertical_kmax", vertical_kmax)
+    positive_number("xtol", xtol, allow_none=True)
+    positive_number("rtol", rtol, allow_none=True)
+    if rise is not None:
+        try:
+            positive_number("rise", rise)
+        except OptionError:
+            raise OptionError(f"rise must be a positive number of metres, got {rise!r}") from None
     t0 = time.perf_counter()
     mesh = network.mesh
     if mesh.n_faces == 0:

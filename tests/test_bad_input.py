@@ -316,6 +316,42 @@ def test_numeric_options_of_the_wrong_kind(kwargs, message):
     assert form_find(net, max_iters=3.0).iterations <= 3
 
 
+@pytest.mark.parametrize("kwargs, message", [
+    (dict(rise="2"), "rise must be a positive number of metres, got '2'"),     # a raw numpy TypeError before
+    (dict(rise=True), "rise must be a positive number of metres, got True"),   # ran with a rise of 1 m before
+    (dict(ridge=-1.0), "ridge must be a positive number, got -1.0"),          # a non-convex QP before
+    (dict(ridge="x"), "ridge must be a positive number, got 'x'"),
+    (dict(fixed_plan="no"), "fixed_plan must be True or False, got 'no'"),     # "no" switched it on before
+    (dict(update_loads="yes"), "update_loads must be True or False, got 'yes'"),
+    (dict(record_iterates=2), "record_iterates must be True or False, got 2"),
+    (dict(method="ipopt", fixed_plan="no"), "fixed_plan must be True or False"),
+])
+def test_thrust_options_of_the_wrong_kind(kwargs, message):
+    """The rise, the fixed-plan QP's ridge and the yes/no options of form_find are checked before a run: a
+    truthy string must not switch an option on."""
+    with pytest.raises(OptionError, match=message):
+        form_find(network(), **kwargs)
+    assert form_find(network(), fixed_plan=np.bool_(False), max_iters=2).iterations <= 2   # numpy's bool is one
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    (dict(normalise="yes"), "normalise must be True or False, got 'yes'"),
+    (dict(check_existence=1), "check_existence must be True or False, got 1"),
+    (dict(record_iterates="no"), "record_iterates must be True or False, got 'no'"),
+])
+def test_perfect_options_of_the_wrong_kind(kwargs, message):
+    with pytest.raises(OptionError, match=message):
+        perfect_laplacian(network().mesh, **kwargs)
+
+
+def test_param_weight_floor_of_the_wrong_kind():
+    from formfind.param import ParamOptions
+    with pytest.raises(OptionError, match=r"weight_floor must be in \[0, 1\).*got 'x'"):   # a raw ValueError before
+        ParamOptions(weight_floor="x")
+    with pytest.raises(OptionError, match=r"weight_floor must be in \[0, 1\).*got True"):
+        ParamOptions(weight_floor=True)
+
+
 def test_unknown_option_names(tmp_path, capsys):
     net = network()
     with pytest.raises(OptionError, match=r"unknown option\(s\) bogus for ThrustOptions; valid: accel, backend"):

@@ -70,7 +70,12 @@ def test_edge_only_network_is_rejected():
 
 @needs_tna
 @pytest.mark.parametrize("kw, match", [({"alpha": 150}, "alpha"), ({"kmax": 0}, "kmax"), ({"rise": -1}, "rise"),
-                                       ({"horizontal": "numpy"}, "horizontal")])
+                                       ({"horizontal": "numpy"}, "horizontal"),
+                                       # raw numpy TypeErrors / a silently truncated count before:
+                                       ({"alpha": "50"}, "alpha must be in"), ({"rise": "2"}, "rise must be"),
+                                       ({"kmax": 2.5}, "kmax must be a whole number"),
+                                       ({"vertical_kmax": "9"}, "vertical_kmax must be"),
+                                       ({"xtol": -1.0}, "xtol must be a positive number")])
 def test_bad_options(kw, match):
     with pytest.raises(OptionError, match=match):
         tna_form_find(_net(size=25), **kw)
