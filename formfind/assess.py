@@ -60,7 +60,7 @@ import scipy.sparse.linalg as spla
 from scipy.optimize import linprog
 
 from .errors import LoadError, NumericalBreakdown, OptionError, SupportError
-from .options import positive_number, whole_number
+from .options import positive_number, vertex_count, whole_number
 from .mesh import PolygonMesh
 from .metrics import active_edge_mask, residual_max_rel
 
@@ -1313,7 +1313,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Arguments of ``formfind assess STRUCTURE --thickness T [--load-case ...] -o OUTDIR``."""
     parser.add_argument("structure", help="catalogue structure name or .toml spec (its mesh is the middle "
                                           "surface), or 'semicircular-arch'")
-    parser.add_argument("--size", type=int, default=None, help="target vertex count (arch: voussoirs)")
+    parser.add_argument("--size", type=vertex_count, default=None, help="target vertex count (arch: voussoirs)")
     parser.add_argument("--thickness", type=float, required=True, help="thickness (m) of the vault")
     parser.add_argument("--offset", choices=["vertical", "normal"], default="vertical",
                         help="intrados/extrados at z -+ t/2 (vertical) or along the normal, projected")

@@ -14,6 +14,7 @@ from pathlib import Path
 
 from . import __version__
 from .errors import FormfindInputError, FormfindWarning, NumericalBreakdown
+from .options import vertex_count
 
 EXAMPLES = {
     "demo": "formfind demo -o out/demo",
@@ -82,7 +83,7 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
     p = sub.add_parser("demo", help="solve a built-in vault and write results and pictures",
                        description=f"Solve the built-in pavilion vault. Example: {EXAMPLES['demo']}")
     _common(p)
-    p.add_argument("--size", type=int, default=900, help="target vertex count")
+    p.add_argument("--size", type=vertex_count, default=900, help="target vertex count")
 
     p = sub.add_parser("structures", help="list the catalogue of benchmark structures",
                        description=f"List the catalogue. Example: {EXAMPLES['structures']}")
@@ -91,7 +92,7 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
     p = sub.add_parser("perfect", help="perfect Laplacian of a mesh (Algorithm 1)",
                        description=f"Perfect Laplacian (planar or in space). Example: {EXAMPLES['perfect']}")
     p.add_argument("input", help="mesh file (.obj, .off, .ply, .sss, ...) or a catalogue name (its mesh)")
-    p.add_argument("--size", type=int, default=None, help="target vertex count of a catalogue structure")
+    p.add_argument("--size", type=vertex_count, default=None, help="target vertex count of a catalogue structure")
     p.add_argument("--fixed", default=None, help="fixed-vertex rule (default boundary-all); see README")
     p.add_argument("--steady", choices=["auto", "start", "off"], default="auto",
                    help="planar meshes: try positive weights with linear precision (the input is then its own "
@@ -102,7 +103,7 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
                        description=f"Thrust network under dead load (eq. 12). Example: {EXAMPLES['solve']}")
     p.add_argument("structure", help="catalogue name, spec .toml, .sss file, or a mesh (.obj .off .ply .stl .vtk "
                    ".vtu .vtp, COMPAS .json, Rhino .3dm, .dxf)")
-    p.add_argument("--size", type=int, default=None, help="target vertex count (catalogue structures)")
+    p.add_argument("--size", type=vertex_count, default=None, help="target vertex count (catalogue structures)")
     p.add_argument("--method", choices=["update", "ipopt"], default="update",
                    help="multiplicative update (main) or the CasADi/IPOPT baseline")
     p.add_argument("--supports", default=None, help="support rule (default: outer boundary loop)")

@@ -9,7 +9,7 @@ import numpy as np
 
 from .errors import OptionError
 
-__all__ = ["flag", "make_options", "parse_sizes", "positive_number", "whole_number"]
+__all__ = ["flag", "make_options", "parse_sizes", "positive_number", "vertex_count", "whole_number"]
 
 
 def positive_number(name: str, value, allow_none: bool = False) -> None:
@@ -47,6 +47,21 @@ def make_options(cls, options=None, **kwargs):
     base = asdict(options) if options is not None else {}
     base.update(kwargs)
     return cls(**base)
+
+
+def vertex_count(text: str) -> int:
+    """argparse type of ``--size``: ``"2000"`` or ``"1e4"`` -> a whole vertex count (as ``--sizes`` of the
+    benchmark reads it); anything else is argparse's one-line usage error. The range (>= 10) is checked by the
+    structure that is built."""
+    import argparse
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a vertex count; give a whole number such as 2000 "
+                                         f"or 1e4") from None
+    if not math.isfinite(v) or v != round(v):
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole vertex count; give e.g. 2000 or 1e4")
+    return int(round(v))
 
 
 def parse_sizes(text: str, example: str = "1e3,1e4", error=OptionError) -> list[int]:

@@ -85,6 +85,25 @@ def test_bad_input_is_exit_2_one_line_no_folder(tmp_path, capsys, args, needle):
     assert not any(p.name.startswith(".never") for p in tmp_path.iterdir())
 
 
+def test_size_takes_the_benchmark_notation(tmp_path):
+    """``--size 1e3`` (as ``bench --sizes 1e3`` reads it) was an argparse error; it is the count 1000."""
+    import argparse
+    from formfind.options import vertex_count
+    assert vertex_count("1e3") == vertex_count("1000") == 1000 and vertex_count("2.5e2") == 250
+    with pytest.raises(argparse.ArgumentTypeError, match="not a whole vertex count"):
+        vertex_count("inf")
+    for size, needle in (("1.5", "'1.5' is not a whole vertex count"), ("1e3x", "'1e3x' is not a vertex count")):
+        p = run("solve", "pavilion-vault", "--size", size, "-o", str(tmp_path / "never"))
+        assert p.returncode == 2 and needle in p.stderr and "Traceback" not in p.stderr
+        assert not (tmp_path / "never").exists()
+    a, b = tmp_path / "a", tmp_path / "b"
+    for out, size in ((a, "1e3"), (b, "1000")):
+        assert main(["solve", "pavilion-vault", "--size", size, "--max-iters", "2", "-o", str(out), "--no-pictures",
+                     "--quiet"]) == 1
+    ra, rb = (json.loads((o / "result.json").read_text()) for o in (a, b))
+    assert ra["n_vertices"] == rb["n_vertices"] and ra["deviation_max"] == rb["deviation_max"]
+
+
 def test_usage_error_is_exit_2():
     p = run("solve")
     assert p.returncode == 2 and "error" in p.stderr
