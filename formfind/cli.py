@@ -197,9 +197,6 @@ def _resume_weights(args, mesh):
     return w
 
 
-MESH_SUFFIXES = (".obj", ".off", ".ply", ".stl", ".vtk", ".vtu", ".vtp", ".json", ".3dm", ".dxf", ".msh")
-
-
 def _read_any_mesh(path, args):
     """Our own OBJ/OFF/PLY reader, or formfind.formats for STL, VTK, COMPAS JSON, Rhino .3dm, DXF, meshio."""
     if Path(path).suffix.lower() in (".obj", ".off", ".ply"):
@@ -207,6 +204,13 @@ def _read_any_mesh(path, args):
         return read_mesh(path, units=args.units)
     from .formats import read_mesh_file
     return read_mesh_file(path, units=args.units).mesh
+
+
+def _names_a_mesh_file(source: Path) -> bool:
+    """True when STRUCTURE / INPUT is to be read as a mesh file: it has a suffix other than ``.toml`` (an unknown
+    one is formfind.formats's error naming the suffixes it reads, or meshio's format), or it is an existing file
+    without one; otherwise it is a catalogue name or a spec."""
+    return source.suffix.lower() != ".toml" and bool(source.suffix or source.is_file())
 
 
 def _network_from_args(args):
@@ -229,7 +233,7 @@ def _network_from_args(args):
                         unit_weight=20.0 if args.unit_weight is None else args.unit_weight,
                         live_load=args.live_load or 0.0, given=net_in.loads)
         return ThrustNetwork(net_in.mesh, supports, case, name=path.stem), path, net_in.flat
-    if suffix in MESH_SUFFIXES:
+    if _names_a_mesh_file(path):
         from .supports import resolve_supports
         mesh = _read_any_mesh(path, args)
         supports = resolve_supports(mesh, args.supports or "outer")
@@ -317,7 +321,7 @@ def cmd_perfect(args):
     from .perfect import perfect_laplacian
     from .supports import resolve_supports
     source = Path(args.input)
-    if source.suffix.lower() != ".toml" and (source.suffix or source.exists()):
+    if _names_a_mesh_file(source):
         mesh = _read_any_mesh(args.input, args)
     else:              # a catalogue name or spec: its mesh (positions and faces; not its supports or loads)
         from .structures import load_structure

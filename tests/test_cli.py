@@ -190,3 +190,25 @@ def test_dual_refuses_a_spatial_perfect_laplacian(tmp_path, capsys):
     assert main(["perfect", str(tmp_path / "grid.obj"), "-o", str(planar), "--no-pictures", "--quiet"]) == 0
     assert main(["dual", str(planar), "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["dual_closure_max"] <= 1e-12
+
+
+def test_solve_reads_what_perfect_reads(tmp_path, capsys):
+    """``solve`` took any suffix outside its own list (meshio's Abaqus ``.inp``, a file without a suffix) for a
+    catalogue name ("unknown structure 'vault.inp'") while ``perfect`` read the same file: both now read it (or
+    name the suffix they cannot read)."""
+    meshio = pytest.importorskip("meshio")
+    from formfind.structures import load_structure
+    st = load_structure("pavilion-vault", size=100)
+    quads = np.vstack([f for f in st.mesh.faces if len(f) == 4])
+    assert len(quads) == st.mesh.n_faces
+    p = tmp_path / "vault.inp"
+    meshio.write(str(p), meshio.Mesh(st.mesh.vertices, [("quad", quads)]), file_format="abaqus")
+    out = tmp_path / "inp"
+    assert main(["solve", str(p), "-o", str(out), "--no-pictures", "--quiet"]) == 0
+    assert json.loads((out / "result.json").read_text())["converged"] is True
+    bare = tmp_path / "vault"
+    bare.write_text("v 0 0 0\n")
+    capsys.readouterr()
+    assert main(["solve", str(bare), "-o", str(tmp_path / "never"), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "unknown mesh file suffix '(none)'" in err and str(bare) in err and "unknown structure" not in err
