@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .errors import LoadError
-from .mesh import PolygonMesh
+from .mesh import PolygonMesh, describe_values
 
 __all__ = ["LoadCase", "self_weight", "plan_area_load", "line_load", "vertex_loads", "check_loads"]
 
@@ -94,9 +94,23 @@ class LoadCase:
                 "self_weight": bool(self.self_weight)}
 
 
+def _numbers(name: str, value) -> np.ndarray:
+    """``value`` as a float64 array, or a LoadError naming ``name`` for text, booleans or a ragged list (a string
+    ``"0.1"`` is not a thickness, and ``True`` would be 1 m)."""
+    try:
+        a = np.asarray(value)
+    except (TypeError, ValueError) as exc:
+        raise LoadError(f"{name} must be a number or one number per vertex ({exc})") from None
+    if a.dtype.kind not in "iuf":
+        raise LoadError(f"{name} must be a number, got {describe_values(a)}"
+                        if a.size else f"{name} must be a number, got an empty {type(value).__name__}")
+    return a.astype(np.float64, copy=False)
+
+
 def check_loads(case: LoadCase, n: int) -> None:
-    """Raise :class:`LoadError` for negative or non-finite thickness, unit weight or loads."""
-    t = np.asarray(case.thickness, dtype=np.float64)
+    """Raise :class:`LoadError` for negative or non-finite thickness, unit weight or loads, for values that are
+    not numbers (text, booleans), and for a ``self_weight`` that is not True or False."""
+    t = _numbers("thickness", case.thickness)
     if t.ndim and t.shape != (n,):
         raise LoadError(f"thickness has shape {t.shape}; give a number or one value per vertex ({n})")
     bad = ~np.isfinite(t) | (t < 0)
@@ -105,18 +119,24 @@ def check_loads(case: LoadCase, n: int) -> None:
         raise LoadError(f"thickness must be a finite number >= 0 (m){where}, got {t.ravel()[np.flatnonzero(bad.ravel())[0]]}")
     for name, val in (("unit_weight", case.unit_weight), ("live_load", case.live_load),
                       ("line_load", case.line_load)):
+        val = _numbers(name, val)
+        if val.ndim:
+            raise LoadError(f"{name} must be one number, got shape {val.shape}")
+        val = float(val)
         if not np.isfinite(val) or val < 0:
             raise LoadError(f"{name} must be a finite number >= 0, got {val}; loads act downward as positive numbers")
     for name, arr in (("point_loads", case.point_loads), ("given loads", case.given)):
         if arr is None:
             continue
-        a = np.asarray(arr, dtype=np.float64)
+        a = _numbers(name, arr)
         if a.shape != (n,):
             raise LoadError(f"{name} has shape {a.shape}; give one value per vertex ({n})")
         bad = (a < 0) | np.isinf(a) | (np.isnan(a) if name == "point_loads" else np.zeros(n, dtype=bool))
         if bad.any():
             i = int(np.flatnonzero(bad)[0])
             raise LoadError(f"{name} at vertex {i} is {a[i]}; loads must be finite and >= 0 (downward positive)")
+    if not isinstance(case.self_weight, (bool, np.bool_)):
+        raise LoadError(f"self_weight must be True or False, got {case.self_weight!r}")
     if case.line_load_per not in ("length", "plan"):
         raise LoadError(f"line_load_per must be 'length' or 'plan', got {case.line_load_per!r}")
 

@@ -25,9 +25,41 @@ from scipy.sparse.csgraph import connected_components
 
 from .errors import FormfindWarning, MeshError
 
-__all__ = ["PolygonMesh", "faces_to_offsets"]
+__all__ = ["PolygonMesh", "as_index_array", "describe_values", "faces_to_offsets"]
 
 MAX_COORDINATE = 1e100  # beyond this, squared lengths and areas overflow float64
+
+
+_KIND_NAMES = {"U": "text", "S": "text", "b": "booleans", "c": "complex numbers", "O": "objects",
+               "M": "dates", "m": "time spans", "V": "records"}
+
+
+def describe_values(a: np.ndarray) -> str:
+    """``"text such as '0.1'"``: what an array that should hold numbers holds instead (for error messages)."""
+    first = a.ravel()[0].item() if a.size else None
+    return f"{_KIND_NAMES.get(a.dtype.kind, str(a.dtype))} such as {first!r}"
+
+
+def as_index_array(value, what: str, error=MeshError) -> np.ndarray:
+    """``value`` as an int64 array of its shape: integers, or floats without a fraction (0.0, 3.0 from a JSON or
+    CSV file); a fraction, a bool, a string or a ragged list is ``error`` naming ``what`` (a cast would truncate
+    2.7 to the vertex 2 without a word, and read True as the vertex 1)."""
+    try:
+        a = np.asarray(value)
+    except (TypeError, ValueError) as exc:
+        raise error(f"{what} must be integer vertex indices ({exc})") from None
+    if a.dtype.kind in "iu":
+        return a.astype(np.int64, copy=False)
+    if a.dtype.kind == "f":
+        flat = a.ravel()
+        bad = ~np.isfinite(flat) | (flat != np.round(flat))
+        if bad.any():
+            raise error(f"{what} must be integer vertex indices, got {flat[np.flatnonzero(bad)[0]].item()!r}; "
+                        f"indices are 0-based whole numbers")
+        return a.astype(np.int64)
+    if a.size == 0:
+        return np.zeros(a.shape, dtype=np.int64)
+    raise error(f"{what} must be integer vertex indices, got {describe_values(a)}")
 
 
 def faces_to_offsets(faces) -> tuple[np.ndarray, np.ndarray]:
@@ -38,20 +70,26 @@ def faces_to_offsets(faces) -> tuple[np.ndarray, np.ndarray]:
     offsets : (f + 1,) int64
     indices : (k,) int64
     """
+    if faces is None:
+        faces = ()
     if isinstance(faces, np.ndarray) and faces.ndim == 2:
         f, d = faces.shape
-        return np.arange(0, f * d + 1, d, dtype=np.int64), faces.astype(np.int64).ravel()
-    faces = list(faces)
-    degrees = np.fromiter((len(face) for face in faces), dtype=np.int64, count=len(faces))
+        return np.arange(0, f * d + 1, d, dtype=np.int64), as_index_array(faces, "faces").ravel()
+    try:
+        faces = list(faces)
+        degrees = np.fromiter((len(face) for face in faces), dtype=np.int64, count=len(faces))
+    except TypeError as exc:
+        raise MeshError(f"faces must be a list of faces, each a sequence of vertex indices ({exc}); fix the face "
+                        f"list") from None
     offsets = np.zeros(len(faces) + 1, dtype=np.int64)
     np.cumsum(degrees, out=offsets[1:])
     if len(faces) == 0:
         return offsets, np.zeros(0, dtype=np.int64)
     try:
-        indices = np.concatenate([np.asarray(face, dtype=np.int64).ravel() for face in faces])
+        indices = np.concatenate([np.asarray(face).ravel() for face in faces])
     except (TypeError, ValueError) as exc:
         raise MeshError(f"faces must be sequences of integer vertex indices ({exc}); fix the face list") from None
-    return offsets, indices
+    return offsets, as_index_array(indices, "faces")
 
 
 @dataclass(frozen=True, eq=False)
@@ -78,15 +116,24 @@ class PolygonMesh:
     validation_warnings: tuple = ()
 
     def __post_init__(self):
-        v = np.asarray(self.vertices, dtype=np.float64)
+        try:
+            v = np.asarray(self.vertices)
+        except (TypeError, ValueError) as exc:
+            raise MeshError(f"vertices must be an (n, 3) array of numbers ({exc}); pass x, y, z per vertex") from None
+        if v.size and v.dtype.kind not in "iuf":
+            raise MeshError(f"vertices must be numbers (m), got {describe_values(v)}; pass x, y, z per vertex")
         if v.ndim != 2 or v.shape[1] not in (2, 3):
             raise MeshError(f"vertices must be an (n, 3) array, got shape {v.shape}; pass x, y, z per vertex")
         if v.shape[1] == 2:
             v = np.column_stack([v, np.zeros(len(v))])
         v = np.array(v, dtype=np.float64, copy=True)
-        off = np.array(self.face_offsets, dtype=np.int64, copy=True).ravel()
-        idx = np.array(self.face_indices, dtype=np.int64, copy=True).ravel()
-        lines = np.array(self.lines, dtype=np.int64, copy=True).reshape(-1, 2)
+        off = np.array(as_index_array(self.face_offsets, "face_offsets"), copy=True).ravel()
+        idx = np.array(as_index_array(self.face_indices, "face_indices"), copy=True).ravel()
+        lines = np.array(as_index_array(self.lines, "lines"), copy=True)
+        if lines.size % 2:
+            raise MeshError(f"lines must be (l, 2) pairs of vertex indices, got shape {lines.shape}; give two "
+                            f"vertices per line")
+        lines = lines.reshape(-1, 2)
         for a in (v, off, idx, lines):
             a.setflags(write=False)
         object.__setattr__(self, "vertices", v)
@@ -118,8 +165,7 @@ class PolygonMesh:
         [[0, 1], [0, 3], [1, 2], [2, 3]]
         """
         off, idx = faces_to_offsets(faces)
-        mesh = cls(np.asarray(vertices, dtype=np.float64) if not isinstance(vertices, np.ndarray) else vertices,
-                   off, idx, np.zeros((0, 2), dtype=np.int64) if lines is None else lines)
+        mesh = cls(vertices, off, idx, np.zeros((0, 2), dtype=np.int64) if lines is None else lines)
         if validate:
             mesh = mesh.validate(fix_orientation=fix_orientation)
         return mesh

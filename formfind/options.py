@@ -9,7 +9,7 @@ import numpy as np
 
 from .errors import OptionError
 
-__all__ = ["flag", "make_options", "parse_sizes", "positive_number", "vertex_count", "whole_number"]
+__all__ = ["callable_or_none", "flag", "make_options", "parse_sizes", "positive_number", "vertex_count", "whole_number"]
 
 
 def positive_number(name: str, value, allow_none: bool = False) -> None:
@@ -35,6 +35,13 @@ def flag(name: str, value, allow_none: bool = False) -> None:
         return
     if not isinstance(value, (bool, np.bool_)):
         raise OptionError(f"{name} must be True or False, got {value!r}")
+
+
+def callable_or_none(name: str, value) -> None:
+    """OptionError unless ``value`` is None or callable (a callback, found wrong only at the first iteration,
+    would end the run in a raw TypeError)."""
+    if value is not None and not callable(value):
+        raise OptionError(f"{name} must be a function (or None), got {type(value).__name__} {value!r}")
 
 
 def make_options(cls, options=None, **kwargs):

@@ -18,8 +18,8 @@ from . import metrics
 from .accel import Evaluation, IterationOptions, check_iteration_numbers, iterate_weights, resolve_accel
 from .errors import NumericalBreakdown, OptionError, SupportError
 from .laplacian import LaplacianSystem
-from .mesh import PolygonMesh
-from .options import flag, make_options  # noqa: F401  (make_options re-exported: formfind.perfect.make_options)
+from .mesh import PolygonMesh, as_index_array
+from .options import callable_or_none, flag, make_options  # noqa: F401  (make_options re-exported: formfind.perfect.make_options)
 from .results import PerfectResult
 
 __all__ = ["PerfectOptions", "perfect_laplacian", "mean_curvature_normal", "existence_lp", "flipped_faces",
@@ -337,19 +337,24 @@ def perfect_laplacian(mesh: PolygonMesh, fixed=None, rhs="auto", w0=None, option
     (True, True)
     """
     opts = make_options(PerfectOptions, options, **kwargs)
+    callable_or_none("callback", callback)
+    callable_or_none("observe", observe)
     t0 = time.perf_counter()
     n = mesh.n_vertices
     if fixed is None:
         fixed_mask = _default_fixed(mesh)
     else:
         fixed_mask = np.zeros(n, dtype=bool)
-        f = np.asarray(fixed)
+        try:
+            f = np.asarray(fixed)
+        except (TypeError, ValueError) as exc:
+            raise SupportError(f"fixed must be vertex indices or a boolean mask ({exc})") from None
         if f.dtype == bool:
             if f.shape != (n,):
                 raise SupportError(f"fixed mask has shape {f.shape}, expected ({n},)")
             fixed_mask = f.copy()
         else:
-            f = f.astype(np.int64).ravel()
+            f = as_index_array(f, "fixed", SupportError).ravel()
             bad = f[(f < 0) | (f >= n)]
             if bad.size:
                 raise SupportError(f"fixed vertex {int(bad[0])} does not exist (valid 0..{n - 1})")

@@ -36,7 +36,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import OptionError, SupportError
-from .mesh import PolygonMesh
+from .mesh import PolygonMesh, as_index_array
 
 __all__ = ["RULE_NAMES", "RULE_SYNTAX", "resolve_supports", "check_supports", "support_mask"]
 
@@ -106,7 +106,7 @@ def resolve_supports(mesh: PolygonMesh, rule=None, *, default: str = "outer", ba
                 raise SupportError(f"support rule '{part}' selects no vertex{_hint(mesh, part)}")
             chosen[sel] = True
         return np.flatnonzero(chosen).astype(np.int64)
-    arr = np.asarray(rule)
+    arr = _as_array(rule, "the support list")
     if arr.dtype == bool:
         if arr.shape != (n,):
             raise SupportError(f"a boolean support mask must have shape ({n},) (one flag per vertex), "
@@ -151,7 +151,7 @@ def check_supports(mesh: PolygonMesh, fixed_indices) -> np.ndarray:
         the component and one of its vertices.
     """
     n = mesh.n_vertices
-    arr = np.asarray(fixed_indices)
+    arr = _as_array(fixed_indices, "the supports")
     if arr.dtype == bool:
         if arr.shape != (n,):
             raise SupportError(f"a boolean support mask must have shape ({n},), got {arr.shape}")
@@ -286,17 +286,16 @@ def _numbers(part: str, text: str, count: int, names: str) -> list[float]:
     return out
 
 
+def _as_array(value, what: str) -> np.ndarray:
+    """``np.asarray(value)``, or a SupportError naming ``what`` for a ragged nested list."""
+    try:
+        return np.asarray(value)
+    except (TypeError, ValueError) as exc:
+        raise SupportError(f"{what} must be integer vertex indices or a boolean mask ({exc})") from None
+
+
 def _as_indices(arr: np.ndarray, n: int, what: str) -> np.ndarray:
-    arr = np.asarray(arr).ravel()
-    if arr.size == 0:
-        return np.zeros(0, dtype=np.int64)
-    if not np.issubdtype(arr.dtype, np.integer):
-        if np.issubdtype(arr.dtype, np.floating) and np.all(np.isfinite(arr)) and np.all(arr == np.round(arr)):
-            arr = arr.astype(np.int64)
-        else:
-            raise SupportError(f"{what} must hold integer vertex indices, got {arr.dtype} values such as "
-                               f"{arr[0]!r}")
-    arr = arr.astype(np.int64)
+    arr = as_index_array(arr, what, SupportError).ravel()
     bad = (arr < 0) | (arr >= n)
     if bad.any():
         i = int(arr[np.flatnonzero(bad)[0]])

@@ -33,14 +33,15 @@ import numpy as np
 from . import metrics
 from .accel import (VANISHING_SHARE, Evaluation, IterationOptions, check_iteration_numbers, iterate_weights,
                     resolve_accel)
-from .errors import LoadError, NumericalBreakdown, OptionError, SupportError
+from .errors import LoadError, MeshError, NumericalBreakdown, OptionError, SupportError
 from .laplacian import LaplacianSystem
 from .loads import LoadCase, vertex_loads
-from .mesh import PolygonMesh
-from .options import flag, make_options, positive_number
+from .mesh import PolygonMesh, as_index_array
+from .options import callable_or_none, flag, make_options, positive_number
 from .perfect import STEADY_MODES, PerfectOptions, flipped_faces, perfect_laplacian
 from .results import ThrustResult
 from .steady import CONTINUE_MAX_SOLVES, SteadyState, SteadyStateProgram
+from .supports import resolve_supports
 
 __all__ = ["ThrustNetwork", "ThrustOptions", "form_find"]
 
@@ -52,7 +53,10 @@ class ThrustNetwork:
     Parameters
     ----------
     mesh : PolygonMesh
-    supports : (s,) int64 indices of supported vertices (fixed in space; they take reactions).
+    supports : (s,) int indices of the supported vertices (fixed in space; they take reactions), an (n,) bool
+        mask, or a support rule string (``"outer"``, ``"corners"``, ... as ``--supports``: see
+        :func:`formfind.supports.resolve_supports`); stored as sorted unique int64 indices. Fractional, boolean
+        (other than a mask) or text indices raise :class:`SupportError`.
     loads : LoadCase (self-weight from thickness x unit weight, area, line and point loads).
     name : label for reports.
     """
@@ -63,8 +67,27 @@ class ThrustNetwork:
     name: str = "network"
 
     def __post_init__(self):
-        s = np.unique(np.asarray(self.supports, dtype=np.int64).ravel())
+        if not isinstance(self.mesh, PolygonMesh):
+            raise MeshError(f"mesh must be a PolygonMesh, not {type(self.mesh).__name__}: read one with "
+                            f"formfind.io.read_mesh(path) or build it with PolygonMesh.from_faces(vertices, faces)")
+        if not isinstance(self.loads, LoadCase):
+            raise LoadError(f"loads must be a LoadCase, not {type(self.loads).__name__}: e.g. "
+                            f"LoadCase(thickness=0.1, unit_weight=20)")
         n = self.mesh.n_vertices
+        if isinstance(self.supports, str):            # a support rule such as "outer" or "corners+below:0.1"
+            s = resolve_supports(self.mesh, self.supports, default=None)
+        else:
+            try:
+                given = np.asarray(self.supports)
+            except (TypeError, ValueError) as exc:
+                raise SupportError(f"supports must be vertex indices, a boolean mask or a rule ({exc})") from None
+            if given.dtype == bool:                   # a mask: one flag per vertex (its int cast would be 0 and 1)
+                if given.shape != (n,):
+                    raise SupportError(f"a boolean support mask must have shape ({n},) (one flag per vertex), "
+                                       f"got {given.shape}")
+                s = np.flatnonzero(given).astype(np.int64)
+            else:
+                s = np.unique(as_index_array(given, "supports", SupportError).ravel())
         bad = s[(s < 0) | (s >= n)]
         if bad.size:
             raise SupportError(f"support {int(bad[0])} is not a vertex of the mesh (valid 0..{n - 1}); "
@@ -310,7 +333,8 @@ def form_find(network: ThrustNetwork, options: ThrustOptions | None = None, call
     network : ThrustNetwork (mesh, supports, loads), or a catalogue :class:`~formfind.structures.Structure`
         (taken as ``ThrustNetwork.from_structure(network)``).
     options : ThrustOptions; keyword arguments override its fields.
-    callback : ``callback(info) -> bool`` after each iteration (True stops; the last exact state is returned).
+    callback : ``callback(info) -> bool`` after each iteration (True stops; the last exact state is returned);
+        not called by ``method="ipopt"`` (IPOPT's iterates are not exact pairs). Not callable: OptionError.
     w0 : (m,) initial force densities (a resumed run starts from saved weights); default 1.
 
     Returns
@@ -328,6 +352,7 @@ def form_find(network: ThrustNetwork, options: ThrustOptions | None = None, call
     """
     network = _as_thrust_network(network)
     opts = make_options(ThrustOptions, options, **kwargs)
+    callable_or_none("callback", callback)
     if opts.method == "ipopt":
         return _form_find_ipopt(network, opts, w0)
     t0 = time.perf_counter()

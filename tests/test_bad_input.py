@@ -230,6 +230,60 @@ def test_all_vertices_supported(tmp_path, capsys):
                 "every vertex is supported", "free some vertices")
 
 
+# -------------------------------------------------------------------- Python inputs of the wrong kind
+@pytest.mark.parametrize("build, error, message", [
+    # a cast truncated 2.5 to the vertex 2 (and 2.7 in an (f, d) array), read True as the vertex 1, or ended in a
+    # raw numpy ValueError / TypeError before
+    (lambda: PolygonMesh.from_faces(V, [[0, 1, 5.5, 4]]), MeshError, r"faces must be integer vertex indices, got 5\.5"),
+    (lambda: PolygonMesh.from_faces(V, np.array([[0, 1, 5, 4.7]])), MeshError, r"faces must be integer .*, got 4\.7"),
+    (lambda: PolygonMesh.from_faces(V, [["0", "1", "5", "4"]]), MeshError,
+     "faces must be integer vertex indices, got text such as '0'"),
+    (lambda: PolygonMesh.from_faces(V, [[True, False, True]]), MeshError, "got booleans such as True"),
+    (lambda: PolygonMesh.from_faces(V, 3), MeshError, "faces must be a list of faces"),
+    (lambda: PolygonMesh.from_faces([["a", "b", "c"]] * 3, [[0, 1, 2]]), MeshError,
+     "vertices must be numbers \\(m\\), got text such as 'a'"),
+    (lambda: PolygonMesh.from_faces([[0, 0, 0], [1, 0]], [[0, 1, 2]]), MeshError,
+     r"vertices must be an \(n, 3\) array of numbers"),
+    (lambda: PolygonMesh.from_faces(V.astype(complex), F), MeshError, "got complex numbers"),
+    (lambda: PolygonMesh.from_faces(V, F, lines=[[0, 1, 2]]), MeshError, r"lines must be \(l, 2\) pairs"),
+    (lambda: PolygonMesh.from_faces(V, F, lines=[[0, 3.5]]), MeshError, r"lines must be integer .*, got 3\.5"),
+    (lambda: ThrustNetwork(PolygonMesh.from_faces(V, F), [0.5, 3.2]), SupportError,
+     r"supports must be integer vertex indices, got 0\.5"),
+    (lambda: ThrustNetwork(PolygonMesh.from_faces(V, F), ["a"]), SupportError,
+     "supports must be integer vertex indices, got text"),
+    (lambda: ThrustNetwork(PolygonMesh.from_faces(V, F), np.ones(5, dtype=bool)), SupportError,
+     r"a boolean support mask must have shape \(16,\)"),
+    (lambda: ThrustNetwork(None, [0]), MeshError, "mesh must be a PolygonMesh, not NoneType"),
+    (lambda: ThrustNetwork(PolygonMesh.from_faces(V, F), [0], {"thickness": 0.1}), LoadError,
+     "loads must be a LoadCase, not dict"),
+    (lambda: form_find(network(thickness="0.1")), LoadError, "thickness must be a number, got text such as '0.1'"),
+    (lambda: form_find(network(thickness=True)), LoadError, "thickness must be a number, got booleans"),
+    (lambda: form_find(network(unit_weight="20")), LoadError, "unit_weight must be a number, got text"),
+    (lambda: form_find(network(live_load=[1.0, 2.0])), LoadError, r"live_load must be one number, got shape \(2,\)"),
+    (lambda: form_find(network(point_loads="x")), LoadError, "point_loads must be a number, got text"),
+    (lambda: form_find(network(self_weight="no")), LoadError, "self_weight must be True or False, got 'no'"),
+    (lambda: form_find(network(), callback=3), OptionError, "callback must be a function"),
+    (lambda: perfect_laplacian(network().mesh, callback="print"), OptionError, "callback must be a function"),
+    (lambda: perfect_laplacian(network().mesh, fixed=[0, 1.5, 3]), SupportError, r"fixed must be integer .*got 1\.5"),
+])
+def test_python_inputs_of_the_wrong_kind(build, error, message):
+    """Meshes, supports, loads and callbacks built in Python are checked for their kind, not only their values:
+    a fraction, a boolean or a text where a vertex index or a number is meant is a typed error naming it."""
+    with pytest.raises(error, match=message):
+        build()
+
+
+def test_supports_as_a_mask_or_a_rule():
+    """A boolean mask of the supported vertices was cast to the indices 0 and 1 (a wrong network, converged);
+    it is now the mask, and a rule string is the rule, as ``--supports`` reads it."""
+    mesh = PolygonMesh.from_faces(V, F)
+    mask = mesh.boundary_vertex_mask
+    for given in (mask, "outer", BOUNDARY.astype(float), list(BOUNDARY)):
+        np.testing.assert_array_equal(ThrustNetwork(mesh, given).supports, BOUNDARY)
+    ra, rb = form_find(ThrustNetwork(mesh, mask)), form_find(ThrustNetwork(mesh, BOUNDARY))
+    assert ra.converged and np.array_equal(ra.vertices, rb.vertices)
+
+
 def test_supports_given_as_unknown_indices(tmp_path, capsys):
     mesh = PolygonMesh.from_faces(V, F)
     with pytest.raises(SupportError, match=r"support 99 is not a vertex of the mesh \(valid 0\.\.15\); fix the"):
