@@ -1034,10 +1034,13 @@ def semicircular_arch(n_voussoirs: int = 200, radius: float = 1.0, thickness: fl
     Vault (edge-only mesh of ``n_voussoirs + 2`` vertices; vertex 0 and the last are the supports; the joints
     are scaled radially about ``R`` by ``beta``).
     """
-    if isinstance(n_voussoirs, bool) or int(n_voussoirs) < 4:
-        raise OptionError("n_voussoirs must be at least 4")
-    if not (radius > 0 and 0 < thickness < 2 * radius):
-        raise OptionError("need radius > 0 and 0 < thickness < 2 radius")
+    whole_number("n_voussoirs", n_voussoirs, minimum=4)
+    for name, value in (("radius", radius), ("thickness", thickness), ("unit_weight", unit_weight),
+                        ("depth", depth)):
+        positive_number(name, value)
+    if not thickness < 2 * radius:
+        raise OptionError(f"thickness must be below 2 radius (the intrados radius R - t/2 > 0), got thickness "
+                          f"{thickness!r} for radius {radius!r}")
     nv = int(n_voussoirs)
     R, t = float(radius), float(thickness)
     dth = np.pi / nv
@@ -1069,6 +1072,9 @@ def arch_min_thickness(n_voussoirs: int = 200, radius: float = 1.0, t_start: flo
     ``beta = 1`` to ``rel_tol``. Returns ``(t_over_R, state, vault)``: the state lies within the section of the
     returned (thinnest) vault at ``beta`` (1 up to ``rel_tol``).
     """
+    positive_number("t_start", t_start)
+    positive_number("rel_tol", rel_tol)
+    whole_number("max_rounds", max_rounds)
     t = float(t_start) * radius
     st = vault = None
     for _ in range(max_rounds):

@@ -86,7 +86,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import breadth_first_order, connected_components
 
 from .errors import FormfindInputError, MeshError, OptionError, SupportError
-from .mesh import PolygonMesh
+from .mesh import PolygonMesh, check_mesh
 from .metrics import active_edge_mask
 
 __all__ = [
@@ -266,9 +266,7 @@ class AiryLift:
 
 # ---------------------------------------------------------------------------------------------------- input
 def _check_inputs(mesh: PolygonMesh, vertices, weights, fixed):
-    if not isinstance(mesh, PolygonMesh):
-        raise MeshError(f"mesh must be a formfind PolygonMesh, got {type(mesh).__name__}; "
-                        f"build it with PolygonMesh.from_faces")
+    check_mesh(mesh)
     n, m = mesh.n_vertices, mesh.n_edges
     x = np.asarray(vertices, dtype=np.float64)
     if x.ndim != 2 or x.shape[0] != n or x.shape[1] not in (2, 3):

@@ -25,7 +25,7 @@ from scipy.sparse.csgraph import connected_components
 
 from .errors import FormfindWarning, MeshError
 
-__all__ = ["PolygonMesh", "as_index_array", "describe_values", "faces_to_offsets"]
+__all__ = ["PolygonMesh", "as_index_array", "check_mesh", "describe_values", "faces_to_offsets"]
 
 MAX_COORDINATE = 1e100  # beyond this, squared lengths and areas overflow float64
 
@@ -60,6 +60,13 @@ def as_index_array(value, what: str, error=MeshError) -> np.ndarray:
     if a.size == 0:
         return np.zeros(a.shape, dtype=np.int64)
     raise error(f"{what} must be integer vertex indices, got {describe_values(a)}")
+
+
+def check_mesh(mesh, what: str = "mesh") -> None:
+    """MeshError unless ``mesh`` is a :class:`PolygonMesh` (``None`` or a raw array would fail deep inside)."""
+    if not isinstance(mesh, PolygonMesh):
+        raise MeshError(f"{what} must be a PolygonMesh, not {type(mesh).__name__}: read one with "
+                        f"formfind.io.read_mesh(path) or build it with PolygonMesh.from_faces(vertices, faces)")
 
 
 def faces_to_offsets(faces) -> tuple[np.ndarray, np.ndarray]:

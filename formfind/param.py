@@ -45,8 +45,8 @@ import numpy as np
 import scipy.sparse as sp
 
 from .errors import FormfindInputError, MeshError, NumericalBreakdown, OptionError
-from .options import positive_number, whole_number
-from .mesh import PolygonMesh
+from .options import flag, positive_number, whole_number
+from .mesh import PolygonMesh, check_mesh
 
 __all__ = ["ParamOptions", "ParamMap", "ParamResult", "parameterize", "boundary_positions", "harmonic_map",
            "face_distortion", "uv_flipped_faces", "METHODS", "BOUNDARIES", "add_arguments", "main",
@@ -644,6 +644,8 @@ def parameterize(mesh: PolygonMesh, boundary: str = "circle", method: str = "per
     """
     t_start = time.perf_counter()
     opts = _options(options, kwargs)
+    check_mesh(mesh)
+    flag("compare", compare)
     if method not in METHODS:
         raise OptionError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
     tri = bool(mesh.n_faces and np.all(mesh.face_degrees == 3))

@@ -18,7 +18,7 @@ from . import metrics
 from .accel import Evaluation, IterationOptions, check_iteration_numbers, iterate_weights, resolve_accel
 from .errors import NumericalBreakdown, OptionError, SupportError
 from .laplacian import LaplacianSystem
-from .mesh import PolygonMesh, as_index_array
+from .mesh import PolygonMesh, as_index_array, check_mesh
 from .options import callable_or_none, flag, make_options  # noqa: F401  (make_options re-exported: formfind.perfect.make_options)
 from .results import PerfectResult
 
@@ -337,6 +337,7 @@ def perfect_laplacian(mesh: PolygonMesh, fixed=None, rhs="auto", w0=None, option
     (True, True)
     """
     opts = make_options(PerfectOptions, options, **kwargs)
+    check_mesh(mesh)
     callable_or_none("callback", callback)
     callable_or_none("observe", observe)
     t0 = time.perf_counter()

@@ -33,10 +33,10 @@ import numpy as np
 from . import metrics
 from .accel import (VANISHING_SHARE, Evaluation, IterationOptions, check_iteration_numbers, iterate_weights,
                     resolve_accel)
-from .errors import LoadError, MeshError, NumericalBreakdown, OptionError, SupportError
+from .errors import LoadError, NumericalBreakdown, OptionError, SupportError
 from .laplacian import LaplacianSystem
 from .loads import LoadCase, vertex_loads
-from .mesh import PolygonMesh, as_index_array
+from .mesh import PolygonMesh, as_index_array, check_mesh
 from .options import callable_or_none, flag, make_options, positive_number
 from .perfect import STEADY_MODES, PerfectOptions, flipped_faces, perfect_laplacian
 from .results import ThrustResult
@@ -67,9 +67,7 @@ class ThrustNetwork:
     name: str = "network"
 
     def __post_init__(self):
-        if not isinstance(self.mesh, PolygonMesh):
-            raise MeshError(f"mesh must be a PolygonMesh, not {type(self.mesh).__name__}: read one with "
-                            f"formfind.io.read_mesh(path) or build it with PolygonMesh.from_faces(vertices, faces)")
+        check_mesh(self.mesh)
         if not isinstance(self.loads, LoadCase):
             raise LoadError(f"loads must be a LoadCase, not {type(self.loads).__name__}: e.g. "
                             f"LoadCase(thickness=0.1, unit_weight=20)")

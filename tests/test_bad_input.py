@@ -273,6 +273,38 @@ def test_python_inputs_of_the_wrong_kind(build, error, message):
         build()
 
 
+def _arch(**kw):
+    from formfind.assess import semicircular_arch
+    return semicircular_arch(**kw)
+
+
+def _param(*args, **kw):
+    from formfind.param import parameterize
+    return parameterize(*args, **kw)
+
+
+def _force_diagram(mesh):
+    from formfind.dual import force_diagram
+    return force_diagram(mesh, V, np.ones(3), np.zeros(16, dtype=bool))
+
+
+@pytest.mark.parametrize("build, error, message", [
+    # raw AttributeErrors (None for a mesh), a truthy "no", a misleading "at least 4" for 2.5 and a raw
+    # TypeError for a text thickness before
+    (lambda: perfect_laplacian(None), MeshError, "mesh must be a PolygonMesh, not NoneType"),
+    (lambda: _param(None), MeshError, "mesh must be a PolygonMesh, not NoneType"),
+    (lambda: _force_diagram(V), MeshError, "mesh must be a PolygonMesh, not ndarray"),
+    (lambda: _param(PolygonMesh.from_faces(V, F), compare="no"), OptionError, "compare must be True or False"),
+    (lambda: _arch(n_voussoirs=2.5), OptionError, "n_voussoirs must be a whole number >= 4, got 2.5"),
+    (lambda: _arch(thickness="0.1"), OptionError, "thickness must be a positive number, got '0.1'"),
+    (lambda: _arch(radius=1.0, thickness=2.5), OptionError, "thickness must be below 2 radius"),
+    (lambda: _arch(unit_weight=-20.0), OptionError, "unit_weight must be a positive number"),
+])
+def test_other_entry_points_check_their_inputs(build, error, message):
+    with pytest.raises(error, match=message):
+        build()
+
+
 def test_supports_as_a_mask_or_a_rule():
     """A boolean mask of the supported vertices was cast to the indices 0 and 1 (a wrong network, converged);
     it is now the mask, and a rule string is the rule, as ``--supports`` reads it."""
