@@ -24,6 +24,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .results import check_result
+
 __all__ = ["result_png", "result_html", "summary_rows", "PNG_SIZE"]
 
 #: Picture size (pixels) of the notebook display.
@@ -51,6 +53,7 @@ def _fmt(value) -> str:
 
 def summary_rows(result) -> list[tuple[str, str]]:
     """``(field, formatted value with unit)`` rows of the result's summary, in reading order (present fields only)."""
+    check_result(result)
     s = result.summary()
     rows = []
     for key, unit in _ROWS:
@@ -78,6 +81,7 @@ def result_png(result, size: tuple[int, int] = PNG_SIZE, backend: str = "auto") 
     """
     from . import viz
 
+    check_result(result)
     supports = getattr(result, "supports", None)
     if supports is None or not len(supports):
         supports = np.flatnonzero(result.fixed & result.mesh.referenced)
@@ -101,6 +105,7 @@ def result_html(result, size: tuple[int, int] = PNG_SIZE, backend: str = "auto")
     str
         Self-contained HTML (no external files); if the picture cannot be drawn its place says why.
     """
+    check_result(result)
     s = result.summary()
     try:
         png = base64.b64encode(result_png(result, size=size, backend=backend)).decode("ascii")

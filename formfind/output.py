@@ -13,13 +13,16 @@ import html
 import json
 import logging
 import sys
+import warnings
 from importlib import metadata
+from os import PathLike
 from pathlib import Path
 
 import numpy as np
 
+from .errors import FileFormatError, OptionError
 from .io import atomic_output_dir, atomic_write_text, read_obj, write_obj
-from .results import FormFindingResult, ThrustResult
+from .results import FormFindingResult, ThrustResult, check_result
 
 __all__ = ["write_result_folder", "read_result_folder", "versions", "file_sha256", "forces_csv"]
 
@@ -142,6 +145,9 @@ def write_result_folder(result: FormFindingResult, outdir, command: str | None =
     input_path : input file, hashed into ``input_sha256``.
     pictures, diagrams, vtp : write the PNGs / duals / VTK file (each skipped with a warning if it fails).
     """
+    check_result(result)
+    if not isinstance(outdir, (str, PathLike)):
+        raise OptionError(f"outdir must be a folder path, not {type(outdir).__name__}")
     summary = result.summary()
     if extra_summary:
         summary.update(extra_summary)
@@ -232,10 +238,49 @@ def _pictures(result, tmp: Path, summary: dict) -> list[str]:
 
 
 def read_result_folder(outdir) -> dict:
-    """Read a result folder back: ``result`` (the JSON), ``vertices`` (n, 3), ``weights`` (m,) in edge order."""
+    """Read a result folder back: ``result`` (the JSON), ``vertices`` (n, 3), ``weights`` (m,) in edge order.
+
+    Raises
+    ------
+    FileFormatError
+        ``outdir`` is not a folder, or ``result.json``, ``network.obj`` or ``forces.csv`` is missing, not valid
+        (the file and, for JSON, the line), or ``forces.csv``'s edges ``(i, j)`` are not the network's edges in
+        order (files of two different runs).
+    """
+    if not isinstance(outdir, (str, PathLike)):
+        raise OptionError(f"a result folder is a path, not {type(outdir).__name__}")
     outdir = Path(outdir)
-    summary = json.loads((outdir / "result.json").read_text())
+    if not outdir.is_dir():
+        raise FileFormatError(outdir, "no such result folder (or not a folder); give the -o/--out folder of a "
+                                      "formfind run")
+    path = outdir / "result.json"
+    try:
+        summary = json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise FileFormatError(path, "no such file; a result folder holds the result.json a formfind run "
+                                    "writes") from None
+    except json.JSONDecodeError as exc:
+        raise FileFormatError(path, f"not valid JSON ({exc.msg}); the file is damaged: run again",
+                              line=exc.lineno) from None
+    except (UnicodeDecodeError, OSError) as exc:
+        raise FileFormatError(path, f"cannot be read ({exc}); the file is damaged: run again") from None
+    if not isinstance(summary, dict):
+        raise FileFormatError(path, f"is not a formfind result (a JSON object expected, got a "
+                                    f"{type(summary).__name__})")
     mesh = read_obj(outdir / "network.obj", validate=False)
-    data = np.genfromtxt(outdir / "forces.csv", delimiter=",", names=True, dtype=None, encoding="utf-8")
-    w = np.atleast_1d(data["force_density"]).astype(np.float64)
+    path = outdir / "forces.csv"
+    if not path.is_file():
+        raise FileFormatError(path, "no such file; a result folder holds the forces.csv a formfind run writes")
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")          # numpy's "empty input" for a file without rows
+            data = np.genfromtxt(path, delimiter=",", names=True, dtype=None, encoding="utf-8")
+        w = np.atleast_1d(data["force_density"]).astype(np.float64)
+        ij = np.column_stack([np.atleast_1d(data["i"]), np.atleast_1d(data["j"])]).astype(np.int64)
+    except (ValueError, TypeError, IndexError) as exc:
+        raise FileFormatError(path, f"not a forces table with columns i, j, force_density ({exc}); the file is "
+                                    f"damaged: run again") from None
+    if ij.shape != mesh.edges.shape or not np.array_equal(ij, mesh.edges):
+        raise FileFormatError(path, f"its {len(ij)} edges are not the {mesh.n_edges} edges of network.obj in "
+                                    f"order (files of different runs?): run again")
     return {"result": summary, "vertices": mesh.vertices, "weights": w, "mesh": mesh}

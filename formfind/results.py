@@ -6,9 +6,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import metrics
+from .errors import OptionError
 from .mesh import PolygonMesh
 
-__all__ = ["FormFindingResult", "PerfectResult", "ThrustResult", "SCHEMA_VERSION"]
+__all__ = ["FormFindingResult", "PerfectResult", "ThrustResult", "SCHEMA_VERSION", "check_result"]
 
 SCHEMA_VERSION = 1
 
@@ -17,6 +18,14 @@ def _f(x):
     """JSON-safe float (None for non-finite)."""
     x = float(x)
     return x if np.isfinite(x) else None
+
+
+def check_result(result, what: str = "result") -> None:
+    """OptionError unless ``result`` is a :class:`FormFindingResult` (what form_find, perfect_laplacian and the
+    baselines return)."""
+    if not isinstance(result, FormFindingResult):
+        raise OptionError(f"{what} must be a formfind result (what form_find or perfect_laplacian returns), not "
+                          f"{type(result).__name__}")
 
 
 @dataclass

@@ -141,6 +141,11 @@ def _inches(size) -> tuple[float, float]:
     return w / _DPI, h / _DPI
 
 
+#: Largest picture side (pixels): VTK aborts the whole process (std::bad_alloc, no Python exception) when its
+#: off-screen window cannot be allocated, which would take a notebook's kernel with it.
+MAX_PICTURE_SIDE = 8192
+
+
 def _check_size(size) -> tuple[int, int]:
     try:
         w, h = (int(v) for v in size)
@@ -148,6 +153,8 @@ def _check_size(size) -> tuple[int, int]:
         raise OptionError(f"size must be (width, height) in pixels, got {size!r}") from None
     if w < 64 or h < 64:
         raise OptionError(f"size must be at least (64, 64) pixels, got {size!r}")
+    if w > MAX_PICTURE_SIDE or h > MAX_PICTURE_SIDE:
+        raise OptionError(f"size must be at most ({MAX_PICTURE_SIDE}, {MAX_PICTURE_SIDE}) pixels, got {size!r}")
     return w, h
 
 

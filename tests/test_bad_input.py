@@ -659,3 +659,41 @@ def test_planar_method_warns_about_a_non_convex_fixed_boundary(tmp_path):
     out = tmp_path / "out"
     assert main(["perfect", str(p), "-o", str(out), "--no-pictures", "--quiet"]) == 0
     assert any("convex" in w for w in json.loads((out / "result.json").read_text())["warnings"])
+
+
+# ---------------------------------------------------------------------------------------- damaged result folders
+def test_damaged_result_folder_is_a_file_error(tmp_path, capsys):
+    """``formfind dual`` / ``render`` / ``--resume`` on a folder whose result.json is damaged ended in a raw
+    JSONDecodeError traceback, and forces.csv from another run was read as this network's weights; each is now
+    a FileFormatError naming the file (exit 2, one line)."""
+    import shutil
+    from formfind.output import read_result_folder
+    good, other = tmp_path / "good", tmp_path / "other"
+    assert main(["solve", "pavilion-vault", "--size", "100", "-o", str(good), "--no-pictures", "--quiet"]) == 0
+    assert main(["solve", "dome-tri", "--size", "100", "-o", str(other), "--no-pictures", "--quiet"]) == 0
+    assert read_result_folder(good)["weights"].shape == (read_result_folder(good)["mesh"].n_edges,)
+
+    def damaged(name, change):
+        folder = tmp_path / name
+        shutil.copytree(good, folder)
+        change(folder)
+        return folder
+
+    cases = [
+        (damaged("json", lambda f: (f / "result.json").write_text('{"kind": "thrust",\n oops}')),
+         r"json/result\.json:2: not valid JSON"),
+        (damaged("list", lambda f: (f / "result.json").write_text("[1, 2]")), "is not a formfind result"),
+        (damaged("nojson", lambda f: (f / "result.json").unlink()), r"result\.json: no such file"),
+        (damaged("csv", lambda f: (f / "forces.csv").write_text("garbage\n1\n")),
+         r"forces\.csv: not a forces table with columns i, j, force_density"),
+        (damaged("mixed", lambda f: shutil.copy(other / "forces.csv", f / "forces.csv")),
+         r"forces\.csv: its \d+ edges are not the \d+ edges of network\.obj"),
+        (tmp_path / "missing", "no such result folder"),
+    ]
+    for folder, message in cases:
+        with pytest.raises(FileFormatError, match=message):
+            read_result_folder(folder)
+        capsys.readouterr()
+        assert main(["dual", str(folder)]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and "Traceback" not in err and "error" in err

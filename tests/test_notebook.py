@@ -69,3 +69,24 @@ def test_perfect_result_displays():
     assert decode(png)[..., :3].std() > 0.02
     rows = dict(NB.summary_rows(r))
     assert rows["kind"] == "perfect" and "perfect_laplacian_exists" in rows
+
+
+def test_wrong_inputs_are_option_errors(results, tmp_path):
+    """``result_png(None)`` was a raw AttributeError, and ``result_html(res, size=(10**6, 10**6))`` aborted the
+    whole process inside VTK (std::bad_alloc: a notebook's kernel dies); both are refused up front now, and the
+    HTML says why where its picture would be."""
+    from formfind.errors import OptionError
+    from formfind.output import write_result_folder
+    from formfind.viz import MAX_PICTURE_SIDE
+    for call in (NB.result_png, NB.result_html, NB.summary_rows):
+        with pytest.raises(OptionError, match="result must be a formfind result .*not NoneType"):
+            call(None)
+    big = (MAX_PICTURE_SIDE + 1, 64)
+    with pytest.raises(OptionError, match=r"size must be at most \(8192, 8192\) pixels"):
+        NB.result_png(results[0], size=big, backend="matplotlib")
+    assert "picture not available: size must be at most" in NB.result_html(results[0], size=(10 ** 6, 10 ** 6))
+    with pytest.raises(OptionError, match="result must be a formfind result .*not dict"):
+        write_result_folder({"kind": "thrust"}, tmp_path / "x")
+    with pytest.raises(OptionError, match="outdir must be a folder path, not NoneType"):
+        write_result_folder(results[0], None)
+    assert not (tmp_path / "x").exists()
