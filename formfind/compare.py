@@ -67,7 +67,7 @@ import time
 from pathlib import Path
 
 from .errors import FormfindInputError, OptionError
-from .options import parse_sizes
+from .options import parse_sizes, positive_number, whole_number
 
 __all__ = ["compare", "add_arguments", "main", "run_variant", "METHODS", "CSV_FIELDS", "variants"]
 
@@ -362,7 +362,7 @@ def _machine() -> dict:
 
 def _check_structures(structures) -> list[str]:
     from .structures import list_structures
-    names = [str(s) for s in structures]
+    names = list(dict.fromkeys(str(s) for s in structures))     # each once, in the order given
     if not names:
         raise OptionError("give at least one structure (a catalogue name such as pavilion-vault, or a .toml spec)")
     known = {i.name for i in list_structures()}
@@ -448,12 +448,14 @@ def compare(structures, sizes=None, methods=("update", "ipopt"), time_limit=None
     Raises
     ------
     OptionError
-        Unknown structure or method, a size below 10, a non-positive time limit.
+        Unknown structure or method, a size below 10, a non-positive time limit, a ``tol`` / ``max_iters`` /
+        ``backend`` / ``tna_options`` value the method would refuse (checked before the first variant runs).
+        A structure or size given twice runs once.
     """
     names = _check_structures(structures)
     methods = _check_methods(methods)
     if sizes is not None:
-        sizes = [int(s) for s in sizes]
+        sizes = list(dict.fromkeys(int(s) for s in sizes))
         if not sizes or any(s < 10 for s in sizes):
             raise OptionError(f"sizes must be vertex counts >= 10, got {sizes!r}")
     if time_limit is not None and not (math.isfinite(float(time_limit)) and float(time_limit) > 0):
@@ -462,11 +464,17 @@ def compare(structures, sizes=None, methods=("update", "ipopt"), time_limit=None
     if tna_options:
         import inspect
 
-        from .tna import tna_form_find
+        from .tna import check_tna_options, tna_form_find
         allowed = set(inspect.signature(tna_form_find).parameters) - {"network"}
         bad = sorted(set(tna_options) - allowed)
         if bad:
             raise OptionError(f"unknown compas_tna option {bad[0]!r}; use {', '.join(sorted(allowed))}")
+        check_tna_options(**tna_options)
+    # the options every variant gets, checked once here: a typo fails at once, not as an error row per variant
+    from .solvers import check_backend
+    positive_number("tol", tol)
+    whole_number("max_iters", max_iters)
+    check_backend(backend)
     if command is None:
         command = " ".join(shlex.quote(a) for a in [Path(sys.argv[0]).name] + sys.argv[1:])
     env = _case_env()

@@ -294,11 +294,20 @@ def make_factorization(upper: sp.csr_matrix, backend: str = "auto") -> Factoriza
         else:
             name = default_backend()
     else:
-        name = backend
-    if name not in _CLASSES:
+        name = check_backend(backend)
+    return _CLASSES[name](upper)
+
+
+def check_backend(backend) -> str:
+    """``backend`` itself when it is ``"auto"`` or a known, installed backend; an OptionError naming it and the
+    choices (unknown) or its install step (not installed) otherwise. Called before long runs (``compare``) so
+    that a typo fails at once rather than in every variant."""
+    if backend == "auto":
+        return backend
+    if backend not in _CLASSES:
         raise OptionError(f"unknown solver backend {backend!r}; choose one of auto, {', '.join(BACKENDS)}")
-    if name not in available_backends():
+    if backend not in available_backends():
         hint = {"pardiso": "pip install pypardiso", "cholmod": "apt-get install libsuitesparse-dev && "
                 "pip install 'formfind[cholmod]'", "qdldl": "pip install qdldl", "cholespy": "pip install cholespy"}
-        raise OptionError(f"solver backend {name!r} is not installed; {hint.get(name, '')}")
-    return _CLASSES[name](upper)
+        raise OptionError(f"solver backend {backend!r} is not installed; {hint.get(backend, '')}")
+    return backend

@@ -57,7 +57,7 @@ from .errors import LoadError, MeshError, OptionError, SupportError
 from .options import positive_number, whole_number
 from .results import ThrustResult
 
-__all__ = ["tna_form_find", "tna_available", "TESTED_VERSION", "HORIZONTAL"]
+__all__ = ["tna_form_find", "tna_available", "check_tna_options", "TESTED_VERSION", "HORIZONTAL"]
 
 TESTED_VERSION = "0.9.0"
 """The compas_tna version this adapter was written and tested against (the ``compare`` extra pins it)."""
@@ -83,6 +83,26 @@ def _input_rise(network, held) -> float:
     free = ~held
     supp = network.support_mask & mesh.referenced
     return float(mesh.vertices[free, 2].max() - mesh.vertices[supp, 2].min())
+
+
+def check_tna_options(rise=None, alpha=100.0, kmax=500, vertical_kmax=200, xtol=None, rtol=None,
+                      horizontal="nodal") -> None:
+    """OptionError for an option of :func:`tna_form_find` of the wrong kind or out of range (without needing
+    compas_tna installed: ``formfind compare`` checks its ``--tna-*`` options before the first variant)."""
+    if horizontal not in HORIZONTAL:
+        raise OptionError(f"unknown horizontal solver {horizontal!r}; choose one of {', '.join(HORIZONTAL)}")
+    if (isinstance(alpha, bool) or not isinstance(alpha, numbers.Real)
+            or not (math.isfinite(alpha) and 0.0 <= alpha <= 100.0)):
+        raise OptionError(f"alpha must be in [0, 100] (100 keeps the plan), got {alpha!r}")
+    whole_number("kmax", kmax)
+    whole_number("vertical_kmax", vertical_kmax)
+    positive_number("xtol", xtol, allow_none=True)
+    positive_number("rtol", rtol, allow_none=True)
+    if rise is not None:
+        try:
+            positive_number("rise", rise)
+        except OptionError:
+            raise OptionError(f"rise must be a positive number of metres, got {rise!r}") from None
 
 
 def tna_form_find(network, rise: float | None = None, alpha: float = 100.0, kmax: int = 500,
@@ -134,20 +154,8 @@ def tna_form_find(network, rise: float | None = None, alpha: float = 100.0, kmax
     """
     if not tna_available():
         raise OptionError(_INSTALL_HINT)
-    if horizontal not in HORIZONTAL:
-        raise OptionError(f"unknown horizontal solver {horizontal!r}; choose one of {', '.join(HORIZONTAL)}")
-    if (isinstance(alpha, bool) or not isinstance(alpha, numbers.Real)
-            or not (math.isfinite(alpha) and 0.0 <= alpha <= 100.0)):
-        raise OptionError(f"alpha must be in [0, 100] (100 keeps the plan), got {alpha!r}")
-    whole_number("kmax", kmax)
-    whole_number("vertical_kmax", vertical_kmax)
-    positive_number("xtol", xtol, allow_none=True)
-    positive_number("rtol", rtol, allow_none=True)
-    if rise is not None:
-        try:
-            positive_number("rise", rise)
-        except OptionError:
-            raise OptionError(f"rise must be a positive number of metres, got {rise!r}") from None
+    check_tna_options(rise=rise, alpha=alpha, kmax=kmax, vertical_kmax=vertical_kmax, xtol=xtol, rtol=rtol,
+                      horizontal=horizontal)
     t0 = time.perf_counter()
     mesh = network.mesh
     if mesh.n_faces == 0:

@@ -108,6 +108,12 @@ def test_tna_row_skipped_when_compas_tna_missing(monkeypatch):
     ({"structures": ["arch"], "sizes": [5]}, "sizes"),
     ({"structures": ["arch"], "time_limit": -1}, "time limit"),
     ({"structures": ["arch"], "tna_options": {"beta": 1}}, "unknown compas_tna option"),
+    # each of these was an "error" row for every variant (and exit 0) before: now refused before the first one
+    ({"structures": ["arch"], "tol": 0.0}, "tol must be a positive number, got 0.0"),
+    ({"structures": ["arch"], "max_iters": 0}, "max_iters must be a whole number >= 1, got 0"),
+    ({"structures": ["arch"], "backend": "mumps"}, "unknown solver backend 'mumps'"),
+    ({"structures": ["arch"], "tna_options": {"alpha": 200}}, r"alpha must be in \[0, 100\]"),
+    ({"structures": ["arch"], "tna_options": {"kmax": 0}}, "kmax must be a whole number >= 1"),
 ])
 def test_bad_input(kwargs, match):
     with pytest.raises(OptionError, match=match):
@@ -121,6 +127,19 @@ def test_cli_bad_input_exit_2_and_no_folder(tmp_path):
     assert p.returncode == 2
     assert p.stderr.count("\n") == 1 and "unknown structure" in p.stderr
     assert not out.exists()
+
+
+def test_cli_bad_option_is_refused_before_any_variant(tmp_path):
+    out = tmp_path / "x"
+    p = subprocess.run([sys.executable, "-m", "formfind.compare", "arch", "--sizes", "25", "--tol", "0", "-o",
+                        str(out)], capture_output=True, text=True, timeout=120)
+    assert p.returncode == 2 and p.stderr.count("\n") == 1 and "tol must be a positive number" in p.stderr
+    assert not out.exists()
+
+
+def test_a_structure_or_size_given_twice_runs_once():
+    res = cmp.compare(["arch", "arch"], sizes=[25, 25], methods=("update",), warm_up=False)
+    assert [(r["structure"], r["size_requested"], r["method"]) for r in res["rows"]] == [("arch", 25, "update")]
 
 
 def test_csv_floats_round_trip(small):
