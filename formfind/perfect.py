@@ -19,7 +19,8 @@ from .accel import Evaluation, IterationOptions, check_iteration_numbers, iterat
 from .errors import NumericalBreakdown, OptionError, SupportError
 from .laplacian import LaplacianSystem
 from .mesh import PolygonMesh, as_index_array, check_mesh
-from .options import callable_or_none, flag, make_options  # noqa: F401  (make_options re-exported: formfind.perfect.make_options)
+# make_options is re-exported (formfind.perfect.make_options)
+from .options import callable_or_none, flag, make_options  # noqa: F401
 from .results import PerfectResult
 
 __all__ = ["PerfectOptions", "perfect_laplacian", "mean_curvature_normal", "existence_lp", "flipped_faces",

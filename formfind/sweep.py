@@ -54,9 +54,11 @@ Spec fields (TOML shown; JSON has the same structure)::
     [plot]        table  metrics (["total_thrust", "deviation_max"]) against every swept parameter;
                          contact_sheet_max (64) thumbnails on the contact sheet
 
-The spec checks the names and types of fields (:class:`~formfind.errors.SpecError` naming the field); the values
-themselves (a negative thickness, an unknown support rule) are checked by the library when the variant runs, and
-a bad value makes that variant's row an error.
+The spec checks the names and types of fields (:class:`~formfind.errors.SpecError` naming the field), and each
+form_find option (``[method]`` and the listed values of ``method.<name>``) as form_find's options would on its
+own (``tol = 0`` is refused when the spec is read); the other values (a negative thickness, an unknown support
+rule, an option that clashes with another) are checked by the library when the variant runs, and a bad value
+makes that variant's row an error.
 
 Examples
 --------
@@ -300,7 +302,19 @@ def _thrust_option_fields() -> dict:
 
 
 def _check_method_value(where: str, fieldname: str, key: str, value, fields_: dict):
-    """Type check of one form_find option (values are checked by ThrustOptions when the variant runs)."""
+    """Type check of one form_find option, then ThrustOptions's own check of that value alone (``tol = 0``
+    would otherwise be an error row in every variant); combinations are checked when the variant runs."""
+    checked = _typed_method_value(where, fieldname, key, value, fields_)
+    from .thrust import ThrustOptions
+    try:
+        ThrustOptions(**{key: checked})
+    except FormfindInputError as exc:
+        raise _err(where, fieldname, f"is refused: {exc}") from None
+    return checked
+
+
+def _typed_method_value(where: str, fieldname: str, key: str, value, fields_: dict):
+    """The type check of :func:`_check_method_value`."""
     if key not in fields_:
         raise _err(where, fieldname, f"is not a form_find option; valid: {', '.join(fields_)}")
     default = fields_[key].default
@@ -641,6 +655,8 @@ def read_sweep_spec(source, base_dir=None) -> SweepSpec:
                     not isinstance(default, bool) else "bool" if isinstance(default, bool) else
                     "integer" if isinstance(default, int) else "string")
             d = _domain(where, pname, value, kind, mode)
+            for k, v in enumerate(d.values or ()):
+                _check_method_value(where, f"parameters.{pname}[{k}]", key, v, fields_)
         elif pname.startswith("method."):
             raise _err(where, f"parameters.{pname}", f"is not a form_find option; valid: "
                                                      f"{', '.join('method.' + k for k in fields_)}")

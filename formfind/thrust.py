@@ -31,8 +31,8 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from . import metrics
-from .accel import (VANISHING_SHARE, Evaluation, IterationOptions, check_iteration_numbers, iterate_weights,
-                    resolve_accel)
+from .accel import (ACCEL_METHODS, VANISHING_SHARE, Evaluation, IterationOptions, check_iteration_numbers,
+                    iterate_weights, resolve_accel)
 from .errors import LoadError, NumericalBreakdown, OptionError, SupportError
 from .laplacian import LaplacianSystem
 from .loads import LoadCase, vertex_loads
@@ -187,6 +187,8 @@ class ThrustOptions:
         if self.method not in ("update", "ipopt"):
             raise OptionError(f"unknown method {self.method!r}; choose update or ipopt")
         check_iteration_numbers(self)     # here too: the ipopt method never builds IterationOptions
+        if self.accel not in ACCEL_METHODS:
+            raise OptionError(f"unknown accel {self.accel!r}; choose one of {', '.join(ACCEL_METHODS)}")
         if self.steady not in STEADY_MODES:
             raise OptionError(f"unknown steady {self.steady!r}; choose one of {', '.join(STEADY_MODES)}")
         if self.rise is not None:

@@ -82,6 +82,11 @@ def serial(tmp_path_factory):
     ({"parameters": {"method.acel": ["none"]}}, r"field 'parameters.method.acel' is not a form_find option"),
     ({"method": {"tol": "small"}}, r"field 'method.tol' must be a number"),
     ({"method": {"max_iter": 10}}, r"field 'method.max_iter' is not a form_find option"),
+    # values form_find's options refuse on their own were an error row in every variant (exit 0) before
+    ({"method": {"tol": 0.0}}, r"field 'method.tol' is refused: tol must be a positive number, got 0.0"),
+    ({"method": {"accel": "fast"}}, r"field 'method.accel' is refused: unknown accel 'fast'"),
+    ({"method": {"rise": -1.0}}, r"field 'method.rise' is refused: rise must be a positive number of metres"),
+    ({"parameters": {"method.memory": [4, 0]}}, r"field 'parameters.method.memory\[1\]' is refused: memory must be"),
     ({"metrics": ["speed"]}, r"field 'metrics\[0\]' = 'speed' is not a metric"),
     ({"sampling": {"mode": "random"}}, r"field 'sampling.samples' must be an integer"),
     ({"sampling": {"mode": "latin"}}, r"field 'sampling.mode' must be 'grid' or 'random'"),
