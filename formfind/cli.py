@@ -197,22 +197,6 @@ def _resume_weights(args, mesh):
     return w
 
 
-def _read_any_mesh(path, args):
-    """Our own OBJ/OFF/PLY reader, or formfind.formats for STL, VTK, COMPAS JSON, Rhino .3dm, DXF, meshio."""
-    if Path(path).suffix.lower() in (".obj", ".off", ".ply"):
-        from .io import read_mesh
-        return read_mesh(path, units=args.units)
-    from .formats import read_mesh_file
-    return read_mesh_file(path, units=args.units).mesh
-
-
-def _names_a_mesh_file(source: Path) -> bool:
-    """True when STRUCTURE / INPUT is to be read as a mesh file: it has a suffix other than ``.toml`` (an unknown
-    one is formfind.formats's error naming the suffixes it reads, or meshio's format), or it is an existing file
-    without one; otherwise it is a catalogue name or a spec."""
-    return source.suffix.lower() != ".toml" and bool(source.suffix or source.is_file())
-
-
 def _network_from_args(args):
     """ThrustNetwork and the input path from the STRUCTURE argument."""
     from .loads import LoadCase
@@ -233,9 +217,11 @@ def _network_from_args(args):
                         unit_weight=20.0 if args.unit_weight is None else args.unit_weight,
                         live_load=args.live_load or 0.0, given=net_in.loads)
         return ThrustNetwork(net_in.mesh, supports, case, name=path.stem), path, net_in.flat
-    if _names_a_mesh_file(path):
+    from .structures import names_a_mesh_file
+    if names_a_mesh_file(path):
+        from .formats import read_mesh_file
         from .supports import resolve_supports
-        mesh = _read_any_mesh(path, args)
+        mesh = read_mesh_file(path, units=args.units).mesh
         supports = resolve_supports(mesh, args.supports or "outer")
         case = LoadCase(thickness=0.1 if args.thickness is None else args.thickness,
                         unit_weight=20.0 if args.unit_weight is None else args.unit_weight,
@@ -320,12 +306,8 @@ def cmd_structures(args):
 def cmd_perfect(args):
     from .perfect import perfect_laplacian
     from .supports import resolve_supports
-    source = Path(args.input)
-    if _names_a_mesh_file(source):
-        mesh = _read_any_mesh(args.input, args)
-    else:              # a catalogue name or spec: its mesh (positions and faces; not its supports or loads)
-        from .structures import load_structure
-        mesh = load_structure(args.input, size=args.size).mesh
+    from .structures import input_mesh
+    mesh = input_mesh(args.input, size=args.size, units=args.units)
     fixed = resolve_supports(mesh, args.fixed or "boundary-all") if args.fixed or mesh.boundary_loops else None
     w0 = _resume_weights(args, mesh)
     cb, bar = _progress(args, args.max_iters)

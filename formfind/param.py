@@ -45,7 +45,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from .errors import FormfindInputError, MeshError, NumericalBreakdown, OptionError
-from .options import flag, positive_number, whole_number
+from .options import flag, positive_number, vertex_count, whole_number
 from .mesh import PolygonMesh, check_mesh
 
 __all__ = ["ParamOptions", "ParamMap", "ParamResult", "parameterize", "boundary_positions", "harmonic_map",
@@ -812,7 +812,10 @@ def _json_default(o):
 # ============================================================================================== command line
 def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     """Options of ``formfind param INPUT -o OUTDIR``."""
-    parser.add_argument("input", help="disc-like mesh file (.obj, .off, .ply)")
+    parser.add_argument("input", help="disc-like mesh file (.obj .off .ply .stl .vtk ... as formfind solve reads), "
+                                      "or a catalogue name / spec .toml (its mesh, with --size)")
+    parser.add_argument("--size", type=vertex_count, default=None, help="target vertex count of a catalogue "
+                                                                         "structure (2000 or 1e4)")
     parser.add_argument("-o", "--out", metavar="OUTDIR", default=None, help="output folder (default out/param)")
     parser.add_argument("--boundary", choices=BOUNDARIES, default="circle",
                         help="convex boundary: circle by arc length (default) or the unit square")
@@ -837,8 +840,8 @@ def main(args) -> int:
 
     Bad input raises :class:`~formfind.errors.FormfindInputError` (the CLI turns it into exit 2).
     """
-    from .io import read_mesh
-    mesh = read_mesh(args.input, units=args.units)
+    from .structures import input_mesh
+    mesh = input_mesh(args.input, size=args.size, units=args.units)
     res = parameterize(mesh, boundary=args.boundary, method=args.method, compare=not args.no_compare,
                        weight_floor=args.weight_floor, tol=args.tol, max_iters=args.max_iters, backend=args.backend)
     outdir = args.out or "out/param"

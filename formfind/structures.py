@@ -63,6 +63,8 @@ __all__ = [
     "load_structure",
     "read_spec",
     "generate",
+    "input_mesh",
+    "names_a_mesh_file",
     "CATALOGUE_PACKAGE",
 ]
 
@@ -998,3 +1000,21 @@ def load_structure(name_or_path, size: int | None = None) -> Structure:
                      point_loads=point, units=spec["units"], description=spec["description"],
                      source=spec["source"], tags=tuple(spec["tags"]), spec=spec, size_requested=size,
                      generator=spec["generator"], line_load=line_load, path=str(source))
+
+
+def names_a_mesh_file(source) -> bool:
+    """True when a command's input is to be read as a mesh file: it has a suffix other than ``.toml`` (an unknown
+    one is :func:`formfind.formats.read_mesh_file`'s error naming the suffixes it reads, or meshio's format), or
+    it is an existing file without one; otherwise it is a catalogue name or a spec."""
+    source = Path(source)
+    return source.suffix.lower() != ".toml" and bool(source.suffix or source.is_file())
+
+
+def input_mesh(source, size: int | None = None, units: str | None = "m") -> PolygonMesh:
+    """The mesh of a command's input (``formfind perfect`` / ``param``): a mesh file in any format
+    :mod:`formfind.formats` reads (its lengths in ``units``), or a catalogue name or spec ``.toml`` (its
+    generated mesh at ``size``; positions and faces, not its supports or loads)."""
+    if names_a_mesh_file(source):
+        from .formats import read_mesh_file
+        return read_mesh_file(source, units=units).mesh
+    return load_structure(source, size=size).mesh

@@ -323,6 +323,28 @@ def test_folder_and_cli(tmp_path):
     assert len(proc.stderr.strip().splitlines()) == 1 and "triangle mesh" in proc.stderr
 
 
+def test_cli_takes_a_catalogue_name_and_every_mesh_format(tmp_path):
+    """``formfind param dome-tri`` said "unknown mesh file suffix '(none)'" and a meshio or VTK file was refused
+    (only OBJ / OFF / PLY were read), while ``perfect`` and ``solve`` read them: the same input rule now, the
+    same map from the catalogue name, its mesh written to OBJ, and the same mesh as VTK."""
+    from formfind.cli import main
+    from formfind.formats import write_any
+    from formfind.structures import load_structure
+    mesh = load_structure("dome-tri", size=150).mesh
+    write_any(tmp_path / "dome.obj", mesh)
+    write_any(tmp_path / "dome.vtp", mesh)
+    uv = {}
+    for name, source in (("named", ["dome-tri", "--size", "150"]), ("obj", [str(tmp_path / "dome.obj")]),
+                         ("vtp", [str(tmp_path / "dome.vtp")])):
+        out = tmp_path / name
+        assert main(["param", *source, "-o", str(out), "--no-compare", "--no-pictures", "--quiet"]) == 0
+        uv[name] = np.array([[float(t) for t in line.split()[1:3]] for line in (out / "uv.obj").read_text()
+                             .splitlines() if line.startswith("vt ")])
+    assert uv["named"].shape == (mesh.n_vertices, 2)
+    np.testing.assert_allclose(uv["obj"], uv["named"], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(uv["vtp"], uv["named"], rtol=0, atol=1e-12)
+
+
 def test_write_param_folder_without_pictures(tmp_path):
     r = parameterize(T.spherical_cap_triangles(), boundary="square", **FAST)
     out = write_param_folder(r, tmp_path / "p", pictures=False)
