@@ -139,6 +139,10 @@ FIRST_SCALE_STEP = 0.1     # ... whose first step is this fraction of the gap (s
                            # the cross vault, the fan vault and the perturbed cross vault 1.3-3.2 s more each)
 TANGENT_STEP = 0.01         # ... or the tangent's prediction over this fraction of the gap, where it has one
 STEADY_REFINE_NEAR = 1e-4  # ... refining a program's solution only where its gap is within this (relative)
+LOAD_RESOLVES_MAX = 10     # update_loads: solves at most, weights held, to balance the loads of the returned geometry
+LOAD_DEFECT_TOL = 1e-11    # ... until its CONTRACT.md residual against those loads is this small (3 solves on the
+                           # catalogue at 300 vertices: 4.4e-9, 7.6e-10, 8.4e-11, 7.3e-12 on the barrel vault)
+RESIDUAL_TARGET = 1e-9     # CONTRACT.md: the residual of every returned state
 
 
 @dataclass(frozen=True)
@@ -656,10 +660,27 @@ def form_find(network: ThrustNetwork, options: ThrustOptions | None = None, call
     outcome = iterate_weights(evaluate, u0, diag, opts.iteration(), callback=on_iteration, deviation=deviation,
                               rescue=steady_jump)
     ev = outcome.evaluation
+    load_info = {}
     if opts.update_loads:
-        # re-solve with the loads of the final geometry so the returned state balances its own loads
-        state["loads"] = network.vertex_loads(ev.x)
-        ev = evaluate(np.log(ev.w))
+        # The last solve used the loads of the iterate before it, so the returned network balanced loads one step
+        # behind its geometry (1e-9..1e-11 of the forces at convergence, 8e-7 on a stalled run). Re-solve with
+        # the weights held and the loads of the newest geometry (a fixed point that contracts ~10x a solve)
+        # until the state balances the self-weight of its own geometry.
+        for k in range(1, LOAD_RESOLVES_MAX + 1):
+            state["loads"] = network.vertex_loads(ev.x)
+            ev = evaluate(np.log(ev.w))
+            own = network.vertex_loads(ev.x)
+            own_target = np.zeros((n, 3))
+            own_target[free_idx, 2] = -own[free_idx]
+            load_defect = metrics.residual_max_rel(ev.x, full_w(ev.w), mesh.edges, free, own_target)
+            load_info = {"load_resolves": k, "load_defect": float(load_defect)}
+            if load_defect <= LOAD_DEFECT_TOL:
+                break
+        if outcome.converged and load_info["load_defect"] > RESIDUAL_TARGET:
+            warnings_.append(f"the network balances the self-weight of its own geometry only to "
+                             f"{load_info['load_defect']:.3g} (CONTRACT.md residual) after {LOAD_RESOLVES_MAX} "
+                             f"load updates with the weights held; it balances the loads it was solved with to "
+                             f"{ev.residual:.3g}")
     w = full_w(ev.w)
     F = ev.extra["loads"]
     target = np.zeros((n, 3))
@@ -679,7 +700,7 @@ def form_find(network: ThrustNetwork, options: ThrustOptions | None = None, call
     extra = {"backend": system.backend_name, "rejected_steps": outcome.rejected_steps, **outcome.stats,
              "thrust_scale": float(1.0 / state["t"]), "flipped_faces": flips["flipped"],
              "timings": {k: float(v) for k, v in system.timings.items()}, "update_loads": bool(opts.update_loads),
-             "steady_state": dict(steady_info)}
+             **load_info, "steady_state": dict(steady_info)}
     return ThrustResult(
         kind="thrust", method="update" if opts.accel == "none" else
         f"update+{resolve_accel(opts.accel, int(active.sum()))}"

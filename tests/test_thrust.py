@@ -150,6 +150,49 @@ def test_update_loads_balances_its_own_loads():
     assert r.residual_max_rel <= 1e-9
 
 
+def _plain_self_weight(vertices, faces, thickness, unit_weight, live_load):
+    """Tributary self-weight and plan-area live load per vertex by a plain loop over faces (independent of
+    formfind.loads): each face's 3D / plan area split equally among its corners."""
+    loads = np.zeros(len(vertices))
+    for face in faces:
+        p = vertices[face]
+        vector_area = 0.5 * sum(np.cross(p[k], p[(k + 1) % len(face)]) for k in range(len(face)))
+        loads[face] += (np.linalg.norm(vector_area) * thickness * unit_weight
+                        + abs(vector_area[2]) * live_load) / len(face)
+    return loads
+
+
+def _plain_residual(x, w, edges, loads, free):
+    """CONTRACT.md residual of eq. 12 by hand: max_i |sum_j w_ij (x_j - x_i) + F_i e_z| / max(F_i, sum_j |..|)."""
+    force = w[:, None] * (x[edges[:, 1]] - x[edges[:, 0]])
+    r = np.zeros_like(x)
+    np.add.at(r, edges[:, 0], force)
+    np.add.at(r, edges[:, 1], -force)
+    r[:, 2] += loads
+    size = np.zeros(len(x))
+    np.add.at(size, edges.ravel(), np.repeat(np.linalg.norm(force, axis=1), 2))
+    return float((np.linalg.norm(r, axis=1) / np.maximum(loads, size))[free].max())
+
+
+@pytest.mark.parametrize("name", ["barrel-vault", "dome-oculus"])
+def test_update_loads_state_balances_the_self_weight_of_its_own_geometry(name):
+    """The last solve of the load update used the loads of the iterate before it: the returned network balanced
+    the self-weight of its own geometry only to 4.4e-9 (barrel vault at 300 vertices, above CONTRACT.md's 1e-9)
+    while reporting 3e-15. Re-solves with the weights held now bring it below 1e-11, checked by hand here."""
+    from formfind.structures import load_structure
+    st = load_structure(name, size=300)
+    net = ThrustNetwork.from_structure(st)
+    r = form_find(net, update_loads=True)
+    assert r.converged and r.residual_max_rel <= 1e-9
+    own = _plain_self_weight(r.vertices, st.mesh.faces, st.thickness, st.unit_weight, st.live_load or 0.0)
+    free = ~net.support_mask & st.mesh.referenced
+    by_hand = _plain_residual(r.vertices, r.weights, st.mesh.edges, own, free)
+    assert by_hand <= 1e-10
+    assert 1 <= r.extra["load_resolves"] <= 10 and r.extra["load_defect"] <= 1e-11
+    assert abs(np.log10(by_hand) - np.log10(r.extra["load_defect"])) < 0.5       # the same figure
+    np.testing.assert_allclose(r.reactions[:, 2].sum(), own.sum(), rtol=1e-10)   # reactions carry that weight
+
+
 def test_bad_input_errors():
     net = grid_vault(n=5)
     with pytest.raises(LoadError, match="total load is zero"):
