@@ -139,9 +139,11 @@ FIRST_SCALE_STEP = 0.1     # ... whose first step is this fraction of the gap (s
                            # the cross vault, the fan vault and the perturbed cross vault 1.3-3.2 s more each)
 TANGENT_STEP = 0.01         # ... or the tangent's prediction over this fraction of the gap, where it has one
 STEADY_REFINE_NEAR = 1e-4  # ... refining a program's solution only where its gap is within this (relative)
-LOAD_RESOLVES_MAX = 10     # update_loads: solves at most, weights held, to balance the loads of the returned geometry
-LOAD_DEFECT_TOL = 1e-11    # ... until its CONTRACT.md residual against those loads is this small (3 solves on the
-                           # catalogue at 300 vertices: 4.4e-9, 7.6e-10, 8.4e-11, 7.3e-12 on the barrel vault)
+LOAD_RESOLVES_MAX = 50     # update_loads: solves at most to balance the self-weight of the returned geometry
+LOAD_DEFECT_TOL = 1e-11    # ... until its CONTRACT.md residual against those loads is this small (after the update,
+                           # catalogue at 300 vertices: 1-4 solves, 4.4e-9, 7.6e-10, 8.4e-11, 7.3e-12 on the barrel
+                           # vault; the fixed plan starts 4e-3 off and contracts 0.1-0.3 a solve: 9-16 solves)
+LOAD_STALL = 0.9           # ... or gives up once a solve no longer cuts the residual by this factor (3 solves on)
 RESIDUAL_TARGET = 1e-9     # CONTRACT.md: the residual of every returned state
 
 
@@ -661,31 +663,22 @@ def form_find(network: ThrustNetwork, options: ThrustOptions | None = None, call
                               rescue=steady_jump)
     ev = outcome.evaluation
     load_info = {}
+    status, converged = outcome.status, outcome.converged
+    message = outcome.message
     if opts.update_loads:
-        # The last solve used the loads of the iterate before it, so the returned network balanced loads one step
-        # behind its geometry (1e-9..1e-11 of the forces at convergence, 8e-7 on a stalled run). Re-solve with
-        # the weights held and the loads of the newest geometry (a fixed point that contracts ~10x a solve)
-        # until the state balances the self-weight of its own geometry.
-        for k in range(1, LOAD_RESOLVES_MAX + 1):
-            state["loads"] = network.vertex_loads(ev.x)
-            ev = evaluate(np.log(ev.w))
-            own = network.vertex_loads(ev.x)
-            own_target = np.zeros((n, 3))
-            own_target[free_idx, 2] = -own[free_idx]
-            load_defect = metrics.residual_max_rel(ev.x, full_w(ev.w), mesh.edges, free, own_target)
-            load_info = {"load_resolves": k, "load_defect": float(load_defect)}
-            if load_defect <= LOAD_DEFECT_TOL:
-                break
-        if outcome.converged and load_info["load_defect"] > RESIDUAL_TARGET:
-            warnings_.append(f"the network balances the self-weight of its own geometry only to "
-                             f"{load_info['load_defect']:.3g} (CONTRACT.md residual) after {LOAD_RESOLVES_MAX} "
-                             f"load updates with the weights held; it balances the loads it was solved with to "
-                             f"{ev.residual:.3g}")
+        # the last solve used the loads of the iterate before it (one step behind its geometry): settle them
+        def resolve(loads, previous):
+            state["loads"] = loads
+            ev_new = evaluate(np.log(previous[2].w))
+            return ev_new.x, full_w(ev_new.w), ev_new
+
+        (_, _, ev), _, load_info = _settle_loads(network, held, (ev.x, full_w(ev.w), ev), resolve)
+        if converged and load_info["load_defect"] > RESIDUAL_TARGET:
+            status, converged, message = "stalled", False, _unsettled_loads_message(load_info)
     w = full_w(ev.w)
     F = ev.extra["loads"]
     target = np.zeros((n, 3))
     target[free_idx, 2] = -F[free_idx]
-    message = outcome.message
     if outcome.status == "stalled":
         message += _edge_list_note(mesh.edges, metrics.vanishing_edge_mask(w, system.active))
     if outcome.rescued_at is not None:
@@ -705,8 +698,8 @@ def form_find(network: ThrustNetwork, options: ThrustOptions | None = None, call
         kind="thrust", method="update" if opts.accel == "none" else
         f"update+{resolve_accel(opts.accel, int(active.sum()))}"
         + ("+steady" if outcome.rescued_at is not None else ""), mesh=mesh,
-        vertices=ev.x, weights=w, fixed=held, target=target, converged=outcome.converged,
-        status=outcome.status, message=message, iterations=outcome.iterations,
+        vertices=ev.x, weights=w, fixed=held, target=target, converged=converged,
+        status=status, message=message, iterations=outcome.iterations,
         time_s=time.perf_counter() - t0, history=outcome.history, evaluations=outcome.evaluations,
         iterates=outcome.iterates, options=_options_dict(opts), warnings=warnings_, extra=extra,
         loads=F, supports=network.supports)
@@ -922,16 +915,18 @@ def _options_dict(opts) -> dict:
     return {k: v for k, v in asdict(opts).items()}
 
 
-def _vertical_solve(network, w, plan, loads, rise, backend):
+def _vertical_solve(network, w, plan, loads, rise, backend, system=None):
     """Heights for fixed force densities ``w`` and plan: ``z = z_h + t z_p`` with t from ``rise``.
 
-    Returns positions (n, 3) and the scaled force densities ``w / t`` that solve eq. 12 exactly with them.
+    Returns positions (n, 3), the scaled force densities ``w / t`` that solve eq. 12 exactly with them, ``t`` and
+    the factorised system (pass it back as ``system`` to solve again with the same ``w``, other loads).
     """
     mesh = network.mesh
     supp = network.support_mask
-    system = LaplacianSystem(mesh.n_vertices, mesh.edges, supp, inert=~mesh.referenced, backend=backend)
+    if system is None:
+        system = LaplacianSystem(mesh.n_vertices, mesh.edges, supp, inert=~mesh.referenced, backend=backend)
+        system.factor(w)
     free_idx = system.free_index
-    system.factor(w)
     b = system.rhs(plan)
     sol = system.solve_free(np.column_stack([b[:, 2], loads[free_idx]]))
     supp_z_min = float(plan[supp & mesh.referenced, 2].min())
@@ -941,6 +936,40 @@ def _vertical_solve(network, w, plan, loads, rise, backend):
     x = np.array(plan, dtype=np.float64, copy=True)
     x[free_idx, 2] = sol[:, 0] + t * sol[:, 1]
     return x, w / t, t, system
+
+
+def _settle_loads(network, held, state, solve):
+    """``update_loads`` for the state a run ends with: re-solve with the loads of the newest geometry, the
+    force densities' pattern held, until the state balances the self-weight of its own geometry.
+
+    ``state`` is a tuple whose first two items are positions (n, 3) and force densities (m,) kN/m;
+    ``solve(loads, state) -> state`` solves again under ``loads`` (n,) kN. A fixed point (the loads depend on the
+    geometry through the face areas only) that contracts 0.1-0.3 a solve: at most ``LOAD_RESOLVES_MAX`` solves,
+    until the CONTRACT.md residual against the loads of the state's own geometry is ``<= LOAD_DEFECT_TOL``, or
+    until a solve no longer cuts it by ``LOAD_STALL``.
+
+    Returns ``(state, loads it was solved with, {"load_resolves": k, "load_defect": residual})``.
+    """
+    edges, free = network.mesh.edges, ~held
+    info, loads, previous = {}, None, np.inf
+    for k in range(1, LOAD_RESOLVES_MAX + 1):
+        loads = network.vertex_loads(state[0])
+        state = solve(loads, state)
+        own = network.vertex_loads(state[0])
+        own_target = np.zeros((network.mesh.n_vertices, 3))
+        own_target[free, 2] = -own[free]
+        defect = float(metrics.residual_max_rel(state[0], state[1], edges, free, own_target))
+        info = {"load_resolves": k, "load_defect": defect}
+        if defect <= LOAD_DEFECT_TOL or (k >= 3 and defect > LOAD_STALL * previous):
+            break
+        previous = defect
+    return state, loads, info
+
+
+def _unsettled_loads_message(info) -> str:
+    return (f"the self-weight did not settle: after {info['load_resolves']} solves with the loads of the newest "
+            f"geometry the network balances the self-weight of its own geometry only to {info['load_defect']:.3g} "
+            f"(CONTRACT.md residual; it balances the loads it was solved with, saved as its loads)")
 
 
 def _result_from_state(network, opts, t0, x, w, loads, held, status, message, iterations, history, extra,
@@ -1234,11 +1263,19 @@ def _flat_moving_plan(network, opts, t0, loads, callback, w0=None):
     plan, w_plan, canon, canon_warning = _canonical_plan_weights(network, plan, pres.weights, loads, opts,
                                                                  already_canonical=jumped)
     x, w, t, system = _vertical_solve(network, w_plan, plan, loads, opts.rise, opts.backend)
+    status, message, load_info = pres.status, pres.message, {}
+    if opts.update_loads:    # the plan does not depend on the loads: only the heights settle
+        (x, w, t, system), loads, load_info = _settle_loads(
+            network, held, (x, w, t, system),
+            lambda f, st: _vertical_solve(network, w_plan, plan, f, opts.rise, opts.backend, system=st[3]))
+        if status == "converged" and load_info["load_defect"] > RESIDUAL_TARGET:
+            status, message = "stalled", _unsettled_loads_message(load_info)
     extra = {"backend": system.backend_name, "thrust_scale": float(1.0 / t), "plan_method": "perfect-laplacian",
              "rejected_steps": pres.extra.get("rejected_steps", 0), "plan_weights": canon,
-             "plan_steady_state": pres.extra.get("steady_state", {})}
+             "plan_steady_state": pres.extra.get("steady_state", {}), "update_loads": bool(opts.update_loads),
+             **load_info}
     warnings_ = list(pres.warnings) + ([canon_warning] if canon_warning else [])
-    res = _result_from_state(network, opts, t0, x, w, loads, held, pres.status, pres.message, pres.iterations,
+    res = _result_from_state(network, opts, t0, x, w, loads, held, status, message, pres.iterations,
                              pres.history, extra, warnings_, pres.method)
     res.iterates = pres.iterates
     return res
@@ -1253,22 +1290,33 @@ def _fixed_plan(network, opts, t0, loads, flat):
     mesh = network.mesh
     supp = network.support_mask
     held = supp | ~mesh.referenced
-    qp = fixed_plan_weights(mesh, supp, loads, None if flat else mesh.vertices[:, 2], ridge=opts.ridge)
-    if qp["status"] != "ok":
-        # no state to return: without force densities there is no equilibrium (the input with w = 0 would be a
-        # "result" of zero forces and residual 1), so the request is refused, as formfind assess refuses it
-        if qp["status"] == "failed":
-            raise NumericalBreakdown(qp["message"])
-        raise SupportError(f"no compression-only equilibrium on this fixed plan: {qp['message']}")
-    w = qp["weights"]
-    x, w_used, t, system = _vertical_solve(network, w, mesh.vertices, loads, opts.rise, opts.backend)
+    def solve(f, _previous=None):
+        """QP force densities under the loads ``f`` (n,) kN, then the heights: (x, w_used, t, system, qp)."""
+        qp = fixed_plan_weights(mesh, supp, f, None if flat else mesh.vertices[:, 2], ridge=opts.ridge)
+        if qp["status"] != "ok":
+            # no state to return: without force densities there is no equilibrium (the input with w = 0 would be
+            # a "result" of zero forces and residual 1), so the request is refused, as formfind assess refuses it
+            if qp["status"] == "failed":
+                raise NumericalBreakdown(qp["message"])
+            raise SupportError(f"no compression-only equilibrium on this fixed plan: {qp['message']}")
+        return (*_vertical_solve(network, qp["weights"], mesh.vertices, f, opts.rise, opts.backend), qp)
+
+    state = solve(loads)
+    status, load_info = "converged", {}
+    if opts.update_loads:    # the heights move the self-weight, which moves the QP's force densities
+        state, loads, load_info = _settle_loads(network, held, state, solve)
+    x, w_used, t, system, qp = state
+    message = qp["message"]
+    if load_info and load_info["load_defect"] > RESIDUAL_TARGET:
+        status, message = "stalled", _unsettled_loads_message(load_info)
     extra = {"backend": system.backend_name, "thrust_scale": float(1.0 / t), "qp": qp.get("info", {}),
-             "zero_weight_edges": qp.get("zero_edges", [])}
+             "zero_weight_edges": qp.get("zero_edges", []), "update_loads": bool(opts.update_loads), **load_info}
     warnings_ = []
     if qp.get("zero_edges"):
         warnings_.append(f"{len(qp['zero_edges'])} edges carry no force in the fixed-plan solution")
-    return _result_from_state(network, opts, t0, x, w_used, loads, held, "converged", qp["message"], 1,
-                              {"distance": np.array([0.0])}, extra, warnings_, "fixed-plan-qp")
+    return _result_from_state(network, opts, t0, x, w_used, loads, held, status, message,
+                              1 + load_info.get("load_resolves", 0), {"distance": np.array([0.0])}, extra, warnings_,
+                              "fixed-plan-qp")
 
 
 def _form_find_ipopt(network, opts, w0=None):

@@ -174,23 +174,32 @@ def _plain_residual(x, w, edges, loads, free):
     return float((np.linalg.norm(r, axis=1) / np.maximum(loads, size))[free].max())
 
 
-@pytest.mark.parametrize("name", ["barrel-vault", "dome-oculus"])
-def test_update_loads_state_balances_the_self_weight_of_its_own_geometry(name):
+@pytest.mark.parametrize("name, flat, options", [
+    ("barrel-vault", False, {}), ("dome-oculus", False, {}),
+    ("dome-oculus", False, {"fixed_plan": True}), ("pavilion-vault", True, {"rise": 2.5}),
+    ("pavilion-vault", True, {"rise": 2.5, "fixed_plan": True})])
+def test_update_loads_state_balances_the_self_weight_of_its_own_geometry(name, flat, options):
     """The last solve of the load update used the loads of the iterate before it: the returned network balanced
     the self-weight of its own geometry only to 4.4e-9 (barrel vault at 300 vertices, above CONTRACT.md's 1e-9)
-    while reporting 3e-15. Re-solves with the weights held now bring it below 1e-11, checked by hand here."""
+    while reporting 3e-15; the fixed plan and a flat input ignored update_loads altogether (the input's loads:
+    0.6 % off on the domed oculus with the fixed plan). The state is now solved again with the loads of the newest
+    geometry until it balances its own self-weight to 1e-11, checked by hand here."""
     from formfind.structures import load_structure
     st = load_structure(name, size=300)
-    net = ThrustNetwork.from_structure(st)
-    r = form_find(net, update_loads=True)
-    assert r.converged and r.residual_max_rel <= 1e-9
-    own = _plain_self_weight(r.vertices, st.mesh.faces, st.thickness, st.unit_weight, st.live_load or 0.0)
-    free = ~net.support_mask & st.mesh.referenced
-    by_hand = _plain_residual(r.vertices, r.weights, st.mesh.edges, own, free)
+    mesh = st.mesh.with_vertices(np.column_stack([st.mesh.vertices[:, :2], np.zeros(st.mesh.n_vertices)])) \
+        if flat else st.mesh
+    net = ThrustNetwork(mesh, st.supports, ThrustNetwork.from_structure(st).loads)
+    r = form_find(net, update_loads=True, **options)
+    assert r.converged and r.residual_max_rel <= 1e-9 and r.extra["update_loads"] is True
+    own = _plain_self_weight(r.vertices, mesh.faces, st.thickness, st.unit_weight, st.live_load or 0.0)
+    free = ~net.support_mask & mesh.referenced
+    by_hand = _plain_residual(r.vertices, r.weights, mesh.edges, own, free)
     assert by_hand <= 1e-10
-    assert 1 <= r.extra["load_resolves"] <= 10 and r.extra["load_defect"] <= 1e-11
+    assert 1 <= r.extra["load_resolves"] <= 50 and r.extra["load_defect"] <= 1e-11
     assert abs(np.log10(by_hand) - np.log10(r.extra["load_defect"])) < 0.5       # the same figure
     np.testing.assert_allclose(r.reactions[:, 2].sum(), own.sum(), rtol=1e-10)   # reactions carry that weight
+    if "rise" in options:
+        assert abs(r.rise - options["rise"]) <= 1e-9
 
 
 def test_bad_input_errors():
