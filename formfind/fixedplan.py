@@ -29,10 +29,11 @@ Steps
    variables off the bound (quasi-definite regularisation, ``scipy.sparse.linalg.splu``, iterative refinement
    against the unregularised KKT, so dependent equilibrium rows are harmless); variables that turn negative go
    to the bound, bound variables with a negative multiplier come off it. On smooth vaults the start is already
-   optimal (one round). If it does not settle within 15 rounds, casadi's OSQP and then casadi's HiGHS QP give
-   the support, and the same KKT solves polish it.
-3. Every accepted solution is KKT-certified at round-off (primal ``w >= 0``, bound multipliers ``>= 0``), hence
-   the unique global optimum; the horizontal defect is at round-off (``~1e-16`` relative), which the vertical
+   optimal (one round). If it does not settle within 15 rounds, IPOPT (interior point), casadi's OSQP and then
+   casadi's HiGHS QP give the support, and the same KKT solves polish it (see :func:`_solve_qp`).
+3. Every accepted solution is KKT-certified at round-off (primal ``w >= 0``, bound multipliers ``>= 0``, the
+   equality rows), hence the unique global optimum (or IPOPT's own optimum to 1e-12 where the equations are
+   too nearly dependent for the active set, its rows checked vertex by vertex); the horizontal defect is at round-off (``~1e-16`` relative), which the vertical
    solve and the CONTRACT residual (``<= 1e-9``) need -- a first-order QP solver alone leaves ``~1e-6``.
 4. Stranded vertices. A free vertex whose incident weights all vanish (``< 1e-12 max w``) would make the
    vertical system singular. If it carries load the fixed plan cannot hold it at the target heights:
@@ -62,7 +63,11 @@ __all__ = ["fixed_plan_weights"]
 
 ZERO_RELATIVE = 1e-12
 HIGHS_QP_ITERATIONS = 20000   # HiGHS's QP solver: at most this many iterations ...
-HIGHS_QP_SECONDS = 60.0       # ... and seconds (it can cycle forever on ill-conditioned problems)
+HIGHS_QP_SECONDS = 60.0       # ... and seconds (it can cycle forever on ill-conditioned problems); IPOPT's too
+IPOPT_QP_ITERATIONS = 500     # the interior point's iteration cap (hex.sss of the corpus: 0.06 s)
+KKT_GMRES_CYCLES = 5          # GMRES restart cycles after the stationary refinement of a KKT solve stalls ...
+KKT_GMRES_RESTART = 100       # ... each of this many iterations
+EQUALITY_CERTIFIED = 1e-10    # a polished QP solution is certified only where |A w - b| <= this * |A| |w|
 _SUGGEST = ("use the default method (moving plan: fixed_plan=False / no --fixed-plan), which moves the plan to a "
             "compression-only equilibrium")
 
@@ -106,12 +111,17 @@ def _vertex_list(bad, show=10):
 # exact equality-constrained solves and the active-set polish
 # ----------------------------------------------------------------------------------------------------------------
 
-def _kkt_solve(H, g, A, b, delta=1e-10, max_refine=30):
+def _kkt_solve(H, g, A, b, delta=1e-10, max_refine=30, gmres=True):
     """Solve ``min 1/2 w'Hw + g'w  s.t. A w = b`` (H SPD) by one sparse KKT factorisation.
 
     The quasi-definite system ``[H A'; A -d I]`` (``d`` relative to the diagonal of H) is factorised once and
     used to refine against the exact KKT system, which converges also when rows of ``A`` are dependent
-    (consistent). Returns ``(w, lam)`` with ``H w + g + A' lam = 0``.
+    (consistent). Where ``A`` has singular values near ``sqrt(d)`` the stationary refinement contracts only by
+    ``d / (d + sigma^2)`` a step (a quad plan from the corpus, ``hex.sss``: smallest singular value 1.9e-6,
+    horizontal defect 1e-6 after 30 steps); with ``gmres`` it then goes on as GMRES on the exact system with the
+    same factorisation as preconditioner, which removes those few directions in a few dozen iterations (an
+    inconsistent system, as the active set's trial supports can give, gains nothing from it). Returns
+    ``(w, lam)`` with ``H w + g + A' lam = 0``.
     """
     nv, nc = H.shape[0], A.shape[0]
     if nc == 0:
@@ -130,17 +140,29 @@ def _kkt_solve(H, g, A, b, delta=1e-10, max_refine=30):
     for _ in range(max_refine):
         r = rhs - K_exact @ sol
         if float(np.abs(r).max()) <= 1e-15 * scale:
-            break
+            return sol[:nv], sol[nv:]
         sol = sol + lu.solve(r)
+    if not gmres:
+        return sol[:nv], sol[nv:]
+    preconditioner = spla.LinearOperator(K_exact.shape, matvec=lu.solve, dtype=np.float64)
+    for _ in range(KKT_GMRES_CYCLES):
+        r = rhs - K_exact @ sol
+        if float(np.abs(r).max()) <= 1e-15 * scale:
+            break
+        step, _info = spla.gmres(K_exact, r, M=preconditioner, rtol=1e-14, atol=0.0, restart=KKT_GMRES_RESTART,
+                                 maxiter=1)
+        if not np.isfinite(step).all():
+            break
+        sol = sol + step
     return sol[:nv], sol[nv:]
 
 
-def _polish(H, g, A, b, w0, max_rounds=50):
+def _polish(H, g, A, b, w0, max_rounds=50, gmres=True):
     """Exact solution of ``min 1/2 w'Hw + g'w  s.t. A w = b, w >= 0`` from an approximate one.
 
     Primal-dual active-set iterations started from the support of ``w0``: solve the equality QP with the
     bounded variables at zero, move negative variables to the bound and variables with a negative bound
-    multiplier off it. Returns ``(w, rounds, ok)``.
+    multiplier off it (``gmres``: see :func:`_kkt_solve`). Returns ``(w, rounds, ok)``.
     """
     nv = H.shape[0]
     wmax = max(float(w0.max()), 1e-300)
@@ -157,7 +179,7 @@ def _polish(H, g, A, b, w0, max_rounds=50):
         nz = np.diff(sp.csr_matrix(As).indptr) > 0
         As = sp.csr_matrix(As)[nz]
         bs = b[nz]
-        ws, lam_s = _kkt_solve(H[idx][:, idx], g[idx], As, bs)
+        ws, lam_s = _kkt_solve(H[idx][:, idx], g[idx], As, bs, gmres=gmres)
         lam = np.zeros(A.shape[0])
         lam[nz] = lam_s
         w = np.zeros(nv)
@@ -169,11 +191,25 @@ def _polish(H, g, A, b, w0, max_rounds=50):
         bad_mu = ~free & (mu < -tol_mu)
         if not neg.any() and not bad_mu.any():
             w[idx] = np.maximum(ws, 0.0)
-            return w, rounds, True
+            # certified only where the equality rows hold too: a reduced system the KKT solve could not meet
+            # (rows that the bound variables leave inconsistent) is no optimum, however its signs look
+            return w, rounds, _equality_holds(A, b, w)
         free = (free & ~neg) | bad_mu
         if not free.any():
             break
     return np.maximum(w, 0.0), max_rounds, False
+
+
+def _equality_holds(A, b, w, per_row: bool = False) -> bool:
+    """``|A w - b| <= EQUALITY_CERTIFIED * scale``: the scale of the terms, not of b (the horizontal rows have
+    b = 0), the largest over all rows, or with ``per_row`` each row's own ``max(|b_i|, (|A| |w|)_i)`` (the
+    CONTRACT.md residual's form: a vertex whose forces are small is held to its own scale)."""
+    terms = abs(A) @ np.abs(w)
+    if per_row:
+        scale = np.maximum(np.abs(b), terms)
+        return bool(np.all(np.abs(A @ w - b) <= EQUALITY_CERTIFIED * scale + 1e-300))
+    scale = max(float(np.abs(b).max()) if b.size else 0.0, float(terms.max()), 1e-300)
+    return float(np.abs(A @ w - b).max()) <= EQUALITY_CERTIFIED * scale
 
 
 @contextlib.contextmanager
@@ -196,7 +232,8 @@ def _c_stdout_silenced():
 
 
 def _qp_casadi(name, H, g, A, b, w_start):
-    """The QP ``min 1/2 w'Hw + g'w, A w = b, w >= 0`` by a casadi conic plugin. Returns ``(w, iterations, ok)``."""
+    """The QP ``min 1/2 w'Hw + g'w, A w = b, w >= 0`` by a casadi conic plugin. Returns ``(w, iterations, ok)``
+    (``w`` None where the plugin is not installed)."""
     import casadi
 
     def dm(M):
@@ -208,21 +245,30 @@ def _qp_casadi(name, H, g, A, b, w_start):
     # HiGHS's QP solver can cycle forever on ill-conditioned problems (a flat grid perturbed by 1e-8 with a degree-3
     # vertex on a nearly straight chain: no end, "dimension mismatch" printed millions of times; HiGHS issues
     # #1000, #1583, #2489), so it gets an iteration and a time limit
-    opts = {"osqp": {"osqp": {"verbose": False, "eps_abs": 1e-9, "eps_rel": 1e-9, "max_iter": 100000,
+    opts = {"ipopt": {"nlpsol": "ipopt", "nlpsol_options": {"ipopt.print_level": 0, "ipopt.sb": "yes",
+                                                             "print_time": False, "ipopt.tol": 1e-12,
+                                                             "ipopt.max_iter": IPOPT_QP_ITERATIONS,
+                                                             "ipopt.max_cpu_time": HIGHS_QP_SECONDS,
+                                                             # w >= 0 exactly, not relaxed by 1e-8
+                                                             "ipopt.bound_relax_factor": 0.0,
+                                                             "ipopt.honor_original_bounds": "yes"}},
+            "osqp": {"osqp": {"verbose": False, "eps_abs": 1e-9, "eps_rel": 1e-9, "max_iter": 100000,
                               "polish": True}, "warm_start_primal": True},
             "highs": {"highs": {"output_flag": False, "primal_feasibility_tolerance": 1e-10,
                                 "dual_feasibility_tolerance": 1e-10, "qp_iteration_limit": HIGHS_QP_ITERATIONS,
                                 "time_limit": HIGHS_QP_SECONDS}}}[name]
-    if not casadi.has_conic(name):
-        return w_start.copy(), 0, False
+    plugin = "nlpsol" if name == "ipopt" else name
+    if not casadi.has_conic(plugin):
+        return None, 0, False
     Hc, Ac = dm(H), dm(A)
-    solver = casadi.conic("fixedplan", name, {"h": Hc.sparsity(), "a": Ac.sparsity()},
+    solver = casadi.conic("fixedplan", plugin, {"h": Hc.sparsity(), "a": Ac.sparsity()},
                           dict(opts, error_on_fail=False))
     with _c_stdout_silenced():     # the solvers' own prints would land in the CLI's stdout (--json)
         r = solver(h=Hc, g=g, a=Ac, lba=b, uba=b, lbx=0.0, ubx=np.inf, x0=w_start)
     st = solver.stats()
     w = np.asarray(r["x"]).ravel()
-    it = st.get("iter", -1) if name == "osqp" else st.get("qp_iteration_count", st.get("iter_count", -1))
+    it = {"osqp": st.get("iter", -1), "ipopt": (st.get("solver_stats") or {}).get("iter_count", -1)}.get(
+        name, st.get("qp_iteration_count", st.get("iter_count", -1)))
     return w, int(it if it is not None else -1), bool(st.get("success", False)) and bool(np.isfinite(w).all())
 
 
@@ -231,23 +277,41 @@ def _solve_qp(H, g, A, b, w_start):
 
     First the primal-dual active-set method started from ``w_start`` (one sparse KKT solve per round; on smooth
     vaults the start support is already optimal and one round suffices). If it does not settle in a few rounds,
-    casadi's OSQP (ADMM) and then HiGHS's QP solver (active set) provide the support, polished exactly by the
-    same KKT solves. A returned ``ok`` means the KKT conditions hold at round-off (the global optimum).
+    IPOPT (an interior point, through casadi's ``nlpsol`` conic: it finds the support where the plan's equations
+    are nearly dependent and the active set cycles; ``hex.sss`` of the corpus: 0.06 s), then casadi's OSQP (ADMM)
+    and HiGHS's QP solver (active set) provide the support (a solver that stopped short still gives one to try),
+    polished exactly by the same KKT solves; last, the active set from ``w_start`` again, longer, with GMRES. A
+    returned ``ok`` means the KKT conditions hold at round-off, equality rows included (the global optimum).
     Returns ``(w, solver, iterations, polish_rounds, ok)``.
     """
-    w, rounds, ok = _polish(H, g, A, b, w_start, max_rounds=15)
+    # the first pass from the LP's support without GMRES: where it does not settle, its trial supports are often
+    # inconsistent systems, and the interior point below finds the support faster than refining them
+    w, rounds, ok = _polish(H, g, A, b, w_start, max_rounds=15, gmres=False)
     if ok:
         return w, "active-set (scipy splu KKT)", rounds, rounds, True
     best = (w, "active-set (scipy splu KKT)", rounds, rounds, False)
-    for name in ("osqp", "highs"):
+    for name in ("ipopt", "osqp", "highs"):
         try:
             w0, it, ok0 = _qp_casadi(name, H, g, A, b, w_start)
         except Exception:  # pragma: no cover - plugin failure: try the next one
             continue
-        w, rounds, ok = _polish(H, g, A, b, np.maximum(w0, 0.0) if ok0 else w_start)
+        if w0 is None or not (np.isfinite(w0).all() and float(w0.max(initial=0.0)) > 0):
+            continue       # not installed, or nothing to polish (HiGHS returns zeros where it gives up)
+        w, rounds, ok = _polish(H, g, A, b, np.maximum(w0, 0.0))
+        label = f"{name} (casadi{'' if ok0 else ', stopped short'}) + active-set polish"
         if ok:
-            return w, f"{name} (casadi) + active-set polish", it, rounds, True
-        best = (w, f"{name} (casadi) + active-set polish", it, rounds, False)
+            return w, label, it, rounds, True
+        best = (w, label, it, rounds, False)
+        w_ip = np.maximum(w0, 0.0)        # IPOPT keeps w >= 0 (bound_relax_factor 0) up to round-off
+        if name == "ipopt" and ok0 and _equality_holds(A, b, w_ip, per_row=True):
+            # the active set cannot polish where the plan's equations are dependent to ~1e-8 (a grid perturbed by
+            # 1e-8: every trial support is an inconsistent system), but the interior point's own point is optimal
+            # to its tolerance, on the bounds exactly and on the equality rows at round-off: accepted as it is
+            return w_ip, "ipopt (casadi, interior point to 1e-12)", it, 0, True
+    # last: the active set from the LP's support again, longer and with GMRES in its KKT solves
+    w, rounds, ok = _polish(H, g, A, b, w_start, max_rounds=50, gmres=True)
+    if ok:
+        return w, "active-set (scipy splu KKT + GMRES)", rounds, rounds, True
     return best
 
 
@@ -379,8 +443,8 @@ def fixed_plan_weights(mesh, supported, loads, target_z=None, ridge: float = 1e-
     info.update(solver=solver, iterations=iters, polish_rounds=rounds, kkt_certified=ok_pol, mode=mode,
                 ridge=float(ridge), scale_length=L, scale_load=Fs)
     if not ok_pol:
-        return result("failed", "the fixed-plan QP did not reach a KKT-certified optimum (active-set, OSQP and "
-                                "HiGHS failed); " + _SUGGEST)
+        return result("failed", "the fixed-plan QP did not reach a KKT-certified optimum (active-set, IPOPT, OSQP "
+                                "and HiGHS failed); " + _SUGGEST)
     wmax = float(w_s.max()) if m_a else 0.0
     if not wmax > 0:
         return result("infeasible",

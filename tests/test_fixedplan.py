@@ -207,23 +207,59 @@ def test_flat_input_with_rise():
     assert res.residual_max_rel <= 1e-9
 
 
-def test_casadi_fallback_agrees(monkeypatch):
-    """Forcing the active-set start to fail, OSQP (casadi) + polish reaches the same certified optimum."""
+@pytest.mark.parametrize("failing, expected", [((), "ipopt"), (("ipopt",), "osqp"), (("ipopt", "osqp"), "highs")])
+def test_casadi_fallback_agrees(monkeypatch, failing, expected):
+    """Forcing the active-set start to fail, IPOPT (casadi's nlpsol conic) + polish reaches the same certified
+    optimum; with IPOPT failing too, OSQP; with both failing, HiGHS."""
     import formfind.fixedplan as fp
     mesh, supp = _pavilion()
     loads = np.full(mesh.n_vertices, LOAD)
     ref = fixed_plan_weights(mesh, supp, loads, mesh.vertices[:, 2])["weights"]
-    polish = fp._polish
+    polish, qp_casadi = fp._polish, fp._qp_casadi
 
-    def failing_first(H, g, A, b, w0, max_rounds=50):
+    def failing_first(H, g, A, b, w0, max_rounds=50, gmres=True):
         if max_rounds == 15:
             return np.zeros_like(w0), max_rounds, False
-        return polish(H, g, A, b, w0, max_rounds)
+        return polish(H, g, A, b, w0, max_rounds, gmres)
+
+    def failing_solvers(name, H, g, A, b, w_start):
+        if name in failing:
+            return np.zeros_like(w_start), 0, False
+        return qp_casadi(name, H, g, A, b, w_start)
 
     monkeypatch.setattr(fp, "_polish", failing_first)
+    monkeypatch.setattr(fp, "_qp_casadi", failing_solvers)
     r = fixed_plan_weights(mesh, supp, loads, mesh.vertices[:, 2])
-    assert r["status"] == "ok" and r["info"]["solver"].startswith("osqp")
+    assert r["status"] == "ok" and r["info"]["solver"].startswith(expected)
     assert np.abs(r["weights"] - ref).max() <= 1e-9 * ref.max()
+
+
+def test_nearly_dependent_plan_from_the_corpus():
+    """``hex.sss`` (a quad vault of the self-supporting-surfaces corpus) with its plan kept: the plan's 1004
+    horizontal equations have singular values down to 1.9e-6, the active set cycled from the LP's support, the
+    KKT solves' stationary refinement left a horizontal defect of 1e-6, OSQP stopped short and HiGHS failed, so
+    the fixed plan ended in a breakdown after 6.4 s. IPOPT now finds the support and GMRES on the KKT system
+    makes it exact: compression only, exact equilibrium, every equality row at round-off."""
+    import os
+    import warnings
+    from pathlib import Path
+    from formfind.io import read_sss
+    from formfind.loads import LoadCase
+    from formfind.thrust import ThrustNetwork, form_find
+    base = Path(os.environ.get("FORMFIND_SHARED") or Path(__file__).resolve().parents[1].parent / "shared")
+    path = base / "corpus" / "selfsupporting-sss" / "hex.sss"
+    if not path.is_file():
+        pytest.skip("../shared/corpus is absent")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")      # its two unreferenced vertices (kept inert; tested in test_thrust)
+        s = read_sss(path)
+    net = ThrustNetwork(s.mesh, np.flatnonzero(s.pinned), LoadCase(given=s.loads))
+    qp = fixed_plan_weights(s.mesh, net.support_mask, net.vertex_loads(), s.mesh.vertices[:, 2])
+    assert qp["status"] == "ok" and qp["info"]["kkt_certified"]
+    assert qp["info"]["horizontal_defect_max"] <= 1e-12
+    r = form_find(net, fixed_plan=True)
+    assert r.converged and r.residual_max_rel <= 1e-12 and r.weights.min() >= 0
+    np.testing.assert_array_equal(r.vertices[:, :2], s.mesh.vertices[:, :2])      # the plan kept exactly
 
 
 HIGHS_CYCLE_SCRIPT = r"""
