@@ -641,6 +641,36 @@ def form_find(network: ThrustNetwork, options: ThrustOptions | None = None, call
         steady_info["status"] = "solved"
         return u
 
+    def coupled_jump(ev, from_claim=False):
+        """``steady_jump``, and with ``update_loads`` again under the loads of each jump's geometry until they
+        settle: the steady state is the fixed point of the update for fixed loads, so the loads' fixed point is
+        reached by jumps (contracting like :func:`_settle_loads`) instead of by the update's linear tail (the
+        quad dome at 300 vertices: 4740 iterations, 7.3 s)."""
+        u = steady_jump(ev, from_claim)
+        if u is None or not opts.update_loads:
+            return u
+        totals = {k: steady_info.get(k, 0) for k in ("programs", "interior_point_iterations", "refined", "continued")}
+        jumps, total_time, previous = 1, steady_info.get("time_s", 0.0), np.inf
+        for _ in range(LOAD_RESOLVES_MAX):
+            ev_u = evaluate(u)
+            loads_new = network.vertex_loads(ev_u.x)
+            change = float(np.abs(loads_new - state["loads"]).max()) / max(float(loads_new.max()), 1e-300)
+            if change <= LOAD_DEFECT_TOL or change > LOAD_STALL * previous:
+                break
+            previous = change
+            state["loads"] = loads_new
+            u_next = steady_jump(ev_u)
+            jumps += 1
+            total_time += steady_info.get("time_s", 0.0)
+            for k in totals:
+                totals[k] += steady_info.get(k, 0)
+            if u_next is None:       # keep the last jump; the update finishes from there
+                steady_info["status"] = "solved"
+                break
+            u = u_next
+        steady_info.update(totals, time_s=total_time, load_jumps=jumps)
+        return u
+
     def on_iteration(info):
         state["steps"] = info["iteration"]
         if opts.update_loads:
@@ -660,7 +690,7 @@ def form_find(network: ThrustNetwork, options: ThrustOptions | None = None, call
         return float(np.sqrt(np.einsum("ij,ij->i", dx, dx).max()) / (diag if diag > 0 else 1.0))
 
     outcome = iterate_weights(evaluate, u0, diag, opts.iteration(), callback=on_iteration, deviation=deviation,
-                              rescue=steady_jump)
+                              rescue=coupled_jump)
     ev = outcome.evaluation
     load_info = {}
     status, converged = outcome.status, outcome.converged

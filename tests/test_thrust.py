@@ -202,6 +202,22 @@ def test_update_loads_state_balances_the_self_weight_of_its_own_geometry(name, f
         assert abs(r.rise - options["rise"]) <= 1e-9
 
 
+def test_update_loads_reaches_its_fixed_point_by_jumps():
+    """With update_loads the steady-state jump was made once, under the loads of that moment; the update then
+    crawled to the loads' own fixed point (the quad dome at 300 vertices: 4740 iterations, 7.3 s; dome-tri at 1e4
+    vertices: 5000 iterations, not converged). The jump is now repeated under the loads of each jump's geometry
+    until they settle: the same fixed point as the update alone (steady='off') at a tolerance 1000x tighter."""
+    from formfind.structures import load_structure
+    net = ThrustNetwork.from_structure(load_structure("dome-quad", size=150))
+    jumped = form_find(net, update_loads=True)
+    assert jumped.converged and jumped.iterations <= 100
+    assert jumped.extra["steady_state"]["load_jumps"] >= 2 and jumped.extra["load_defect"] <= 1e-11
+    crawled = form_find(net, update_loads=True, steady="off", tol=1e-9, max_iters=20000)
+    assert crawled.converged
+    gap = np.linalg.norm(jumped.vertices - crawled.vertices, axis=1).max() / net.mesh.bbox_diagonal
+    assert gap <= 1e-6                                            # the run's tolerance (measured 2.1e-8)
+
+
 def test_bad_input_errors():
     net = grid_vault(n=5)
     with pytest.raises(LoadError, match="total load is zero"):
