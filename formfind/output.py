@@ -237,6 +237,11 @@ def _pictures(result, tmp: Path, summary: dict) -> list[str]:
     return out
 
 
+#: the main file of the folders the other commands write, which a result folder reader may be pointed at
+OTHER_FOLDERS = (("param.json", "param"), ("assess.json", "assess"), ("comparison.json", "compare"),
+                 ("sweep.json", "sweep"), ("bench.json", "bench"))
+
+
 def read_result_folder(outdir) -> dict:
     """Read a result folder back: ``result`` (the JSON), ``vertices`` (n, 3), ``weights`` (m,) in edge order.
 
@@ -257,6 +262,10 @@ def read_result_folder(outdir) -> dict:
     try:
         summary = json.loads(path.read_text(encoding="utf-8"))
     except FileNotFoundError:
+        for name, command in OTHER_FOLDERS:
+            if (outdir / name).is_file():
+                raise FileFormatError(outdir, f"is the folder of formfind {command} ({name}), not of formfind solve "
+                                              f"or perfect, whose result.json dual, render and --resume read") from None
         raise FileFormatError(path, "no such file; a result folder holds the result.json a formfind run "
                                     "writes") from None
     except json.JSONDecodeError as exc:

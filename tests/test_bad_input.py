@@ -689,6 +689,8 @@ def test_damaged_result_folder_is_a_file_error(tmp_path, capsys):
         (damaged("mixed", lambda f: shutil.copy(other / "forces.csv", f / "forces.csv")),
          r"forces\.csv: its \d+ edges are not the \d+ edges of network\.obj"),
         (tmp_path / "missing", "no such result folder"),
+        (damaged("param", lambda f: ((f / "result.json").unlink(), (f / "param.json").write_text("{}"))),
+         r"param: is the folder of formfind param \(param\.json\), not of formfind solve or perfect"),
     ]
     for folder, message in cases:
         with pytest.raises(FileFormatError, match=message):
