@@ -546,8 +546,14 @@ def main(args) -> int:
                 kind = "result"
             else:
                 doc = _read_spec_document(p)
-                kind = "result" if isinstance(doc, dict) and "schema_version" in doc else "spec"
-                (validate_result if kind == "result" else validate_spec)(doc, str(p))
+                if isinstance(doc, dict) and "generator" not in doc and ("parameters" in doc or "base" in doc):
+                    # a sweep spec (formfind sweep): its own reader checks every field, as the sweep would
+                    from .sweep import read_sweep_spec
+                    read_sweep_spec(p)
+                    kind = "sweep spec"
+                else:
+                    kind = "result" if isinstance(doc, dict) and "schema_version" in doc else "spec"
+                    (validate_result if kind == "result" else validate_spec)(doc, str(p))
             report["files"].append({"file": str(p), "kind": kind, "valid": True, "errors": []})
         except SchemaValidationError as exc:
             status = 2

@@ -180,3 +180,18 @@ def test_cli_writes_and_validates(tmp_path, thrust_result):
     assert "size: expected an integer >= 10" in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
     proc = subprocess.run([sys.executable, "-m", "formfind.schema"], capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2
+
+
+def test_schema_command_checks_a_sweep_spec(tmp_path, capsys):
+    """A sweep spec given to ``formfind schema`` was validated as a structure spec ("name: is missing (and 4
+    more)"); it is read by the sweep's own reader now: valid, or the field named."""
+    from formfind.cli import main
+    good = tmp_path / "sweep.toml"
+    good.write_text('description = "t"\n[base]\nstructure = "pavilion-vault"\nsize = 80\n'
+                    '[parameters]\nthickness = [0.05, 0.1]\n')
+    assert main(["schema", str(good)]) == 0
+    assert "valid sweep spec" in capsys.readouterr().out
+    bad = tmp_path / "bad.toml"
+    bad.write_text(good.read_text() + '[method]\ntol = 0.0\n')
+    assert main(["schema", str(bad)]) == 2
+    assert "field 'method.tol' is refused: tol must be a positive number" in capsys.readouterr().err
