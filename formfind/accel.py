@@ -52,10 +52,10 @@ VERIFY_STEPS = 8         # plain steps at most to verify an accelerated converge
 STALL_PROBE = 50         # plain steps after a stagnation before the steps still needed are predicted
 
 
-def check_iteration_numbers(opts) -> None:
-    """OptionError for a numeric option of ``opts`` (IterationOptions, or the method options that build one) of
-    the wrong kind: ``tol`` and ``time_limit`` (or None) positive numbers, ``max_iters`` and ``memory`` whole
-    numbers >= 1, ``weight_floor`` in (0, 1e-6)."""
+def check_iteration_options(opts) -> None:
+    """OptionError for an option of ``opts`` (IterationOptions, or the method options that build one) of the
+    wrong kind: ``tol`` and ``time_limit`` (or None) positive numbers, ``max_iters`` and ``memory`` whole
+    numbers >= 1, ``weight_floor`` in (0, 1e-6), ``accel`` one of :data:`ACCEL_METHODS`."""
     positive_number("tol", opts.tol)
     whole_number("max_iters", opts.max_iters)
     whole_number("memory", opts.memory)
@@ -63,6 +63,8 @@ def check_iteration_numbers(opts) -> None:
     positive_number("weight_floor", opts.weight_floor)
     if not opts.weight_floor < 1e-6:
         raise OptionError(f"weight_floor must be in (0, 1e-6), got {opts.weight_floor}")
+    if opts.accel not in ACCEL_METHODS:
+        raise OptionError(f"unknown accel {opts.accel!r}; choose one of {', '.join(ACCEL_METHODS)}")
 
 
 @dataclass(frozen=True)
@@ -113,9 +115,7 @@ class IterationOptions:
     check_claims: bool = False
 
     def __post_init__(self):
-        check_iteration_numbers(self)
-        if self.accel not in ACCEL_METHODS:
-            raise OptionError(f"unknown accel {self.accel!r}; choose one of {', '.join(ACCEL_METHODS)}")
+        check_iteration_options(self)
 
 
 @dataclass

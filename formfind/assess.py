@@ -62,7 +62,7 @@ from scipy.optimize import linprog
 from .errors import LoadError, NumericalBreakdown, OptionError, SupportError
 from .options import positive_number, vertex_count, whole_number
 from .mesh import PolygonMesh
-from .metrics import active_edge_mask, residual_max_rel
+from .metrics import RESIDUAL_TARGET, active_edge_mask, residual_max_rel
 
 __all__ = [
     "Vault",
@@ -84,7 +84,6 @@ __all__ = [
 
 BOUND_TOL = 1e-9
 """Bounds hold to this (m) in every returned state."""
-RESIDUAL_TARGET = 1e-9
 PROBLEMS = ("feasible", "min_thrust", "max_thrust", "min_thickness")
 
 

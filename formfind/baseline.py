@@ -52,7 +52,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from .errors import LoadError, MeshError, OptionError, SupportError
-from .metrics import active_edge_mask, residual_max_rel
+from .metrics import RESIDUAL_TARGET, active_edge_mask, residual_max_rel
 
 __all__ = [
     "BaselineOutcome",
@@ -63,8 +63,6 @@ __all__ = [
     "balance_horizontal",
 ]
 
-RESIDUAL_TARGET = 1e-9
-"""CONTRACT.md target for ``residual_max_rel`` of every returned state."""
 
 NEGATIVE_WEIGHT_TOL = 1e-12
 """A force density below ``-1e-12`` counts as tension (not converged)."""

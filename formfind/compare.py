@@ -458,8 +458,7 @@ def compare(structures, sizes=None, methods=("update", "ipopt"), time_limit=None
         sizes = list(dict.fromkeys(int(s) for s in sizes))
         if not sizes or any(s < 10 for s in sizes):
             raise OptionError(f"sizes must be vertex counts >= 10, got {sizes!r}")
-    if time_limit is not None and not (math.isfinite(float(time_limit)) and float(time_limit) > 0):
-        raise OptionError(f"time limit must be a positive number of seconds, got {time_limit!r}")
+    positive_number("time limit", time_limit, allow_none=True, unit="seconds")
     tna_options = dict(tna_options or {})
     if tna_options:
         import inspect

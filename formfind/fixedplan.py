@@ -33,8 +33,9 @@ Steps
    casadi's HiGHS QP give the support, and the same KKT solves polish it (see :func:`_solve_qp`).
 3. Every accepted solution is KKT-certified at round-off (primal ``w >= 0``, bound multipliers ``>= 0``, the
    equality rows), hence the unique global optimum (or IPOPT's own optimum to 1e-12 where the equations are
-   too nearly dependent for the active set, its rows checked vertex by vertex); the horizontal defect is at round-off (``~1e-16`` relative), which the vertical
-   solve and the CONTRACT residual (``<= 1e-9``) need -- a first-order QP solver alone leaves ``~1e-6``.
+   too nearly dependent for the active set, its rows checked vertex by vertex); the horizontal defect is at
+   round-off (``~1e-16`` relative), which the vertical solve and the CONTRACT residual (``<= 1e-9``) need -- a
+   first-order QP solver alone leaves ``~1e-6``.
 4. Stranded vertices. A free vertex whose incident weights all vanish (``< 1e-12 max w``) would make the
    vertical system singular. If it carries load the fixed plan cannot hold it at the target heights:
    ``"infeasible"``. If it carries no load, the weights are floored by adding ``1e-12 max(w) / max(w_lp)``
@@ -297,17 +298,17 @@ def _solve_qp(H, g, A, b, w_start):
             continue
         if w0 is None or not (np.isfinite(w0).all() and float(w0.max(initial=0.0)) > 0):
             continue       # not installed, or nothing to polish (HiGHS returns zeros where it gives up)
-        w, rounds, ok = _polish(H, g, A, b, np.maximum(w0, 0.0))
+        w_pos = np.maximum(w0, 0.0)       # IPOPT keeps w >= 0 (bound_relax_factor 0) up to round-off
+        w, rounds, ok = _polish(H, g, A, b, w_pos)
         label = f"{name} (casadi{'' if ok0 else ', stopped short'}) + active-set polish"
         if ok:
             return w, label, it, rounds, True
         best = (w, label, it, rounds, False)
-        w_ip = np.maximum(w0, 0.0)        # IPOPT keeps w >= 0 (bound_relax_factor 0) up to round-off
-        if name == "ipopt" and ok0 and _equality_holds(A, b, w_ip, per_row=True):
+        if name == "ipopt" and ok0 and _equality_holds(A, b, w_pos, per_row=True):
             # the active set cannot polish where the plan's equations are dependent to ~1e-8 (a grid perturbed by
             # 1e-8: every trial support is an inconsistent system), but the interior point's own point is optimal
             # to its tolerance, on the bounds exactly and on the equality rows at round-off: accepted as it is
-            return w_ip, "ipopt (casadi, interior point to 1e-12)", it, 0, True
+            return w_pos, "ipopt (casadi, interior point to 1e-12)", it, 0, True
     # last: the active set from the LP's support again, longer and with GMRES in its KKT solves
     w, rounds, ok = _polish(H, g, A, b, w_start, max_rounds=50, gmres=True)
     if ok:

@@ -24,9 +24,12 @@ __all__ = [
     "vanishing_edge_mask",
     "face_nonplanarity",
     "active_edge_mask",
+    "RESIDUAL_TARGET",
 ]
 
 VANISHING_RELATIVE = 1e-12
+RESIDUAL_TARGET = 1e-9
+"""CONTRACT.md target for ``residual_max_rel`` of every returned state."""
 
 
 def edge_vectors(x: np.ndarray, edges: np.ndarray) -> np.ndarray:

@@ -9,16 +9,19 @@ import numpy as np
 
 from .errors import OptionError
 
-__all__ = ["callable_or_none", "flag", "make_options", "parse_sizes", "positive_number", "vertex_count", "whole_number"]
+__all__ = ["callable_or_none", "flag", "make_options", "parse_sizes", "positive_number", "vertex_count",
+           "whole_number"]
 
 
-def positive_number(name: str, value, allow_none: bool = False) -> None:
+def positive_number(name: str, value, allow_none: bool = False, unit: str | None = None) -> None:
     """OptionError unless ``value`` is a finite real number > 0 (or None where ``allow_none``): a string, a bool,
-    NaN, an infinity, zero or a negative number each get one message naming the option."""
+    NaN, an infinity, zero or a negative number each get one message naming the option (and its ``unit``, as in
+    "rise must be a positive number of metres")."""
     if value is None and allow_none:
         return
     if isinstance(value, bool) or not isinstance(value, numbers.Real) or not (math.isfinite(value) and value > 0):
-        raise OptionError(f"{name} must be a positive number, got {value!r}")
+        of_unit = f" of {unit}" if unit else ""
+        raise OptionError(f"{name} must be a positive number{of_unit}, got {value!r}")
 
 
 def whole_number(name: str, value, minimum: int = 1) -> None:
@@ -62,13 +65,20 @@ def vertex_count(text: str) -> int:
     structure that is built."""
     import argparse
     try:
-        v = float(text)
+        count = _whole_count(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"{text!r} is not a vertex count; give a whole number such as 2000 "
                                          f"or 1e4") from None
-    if not math.isfinite(v) or v != round(v):
+    if count is None:
         raise argparse.ArgumentTypeError(f"{text!r} is not a whole vertex count; give e.g. 2000 or 1e4")
-    return int(round(v))
+    return count
+
+
+def _whole_count(text: str) -> int | None:
+    """``"1e3"`` -> 1000: the number ``text`` spells when it is whole and finite, None when it is another number;
+    ValueError when it is no number."""
+    v = float(text)
+    return int(round(v)) if math.isfinite(v) and v == round(v) else None
 
 
 def parse_sizes(text: str, example: str = "1e3,1e4", error=OptionError) -> list[int]:
@@ -79,12 +89,12 @@ def parse_sizes(text: str, example: str = "1e3,1e4", error=OptionError) -> list[
         if not part:
             continue
         try:
-            v = float(part)
+            count = _whole_count(part)
         except ValueError:
             raise error(f"--sizes: {part!r} is not a number; give a comma list like {example}") from None
-        if not math.isfinite(v) or v < 10 or v != round(v):
+        if count is None or count < 10:
             raise error(f"--sizes: {part!r} must be a whole vertex count >= 10 (e.g. 1e3)")
-        out.append(int(round(v)))
+        out.append(count)
     if not out:
         raise error(f"--sizes is empty; give a comma list like {example}")
     return out

@@ -15,13 +15,14 @@ import numpy as np
 import scipy.sparse as sp
 
 from . import metrics
-from .accel import Evaluation, IterationOptions, check_iteration_numbers, iterate_weights, resolve_accel
+from .accel import Evaluation, IterationOptions, check_iteration_options, iterate_weights, resolve_accel
 from .errors import NumericalBreakdown, OptionError, SupportError
 from .laplacian import LaplacianSystem
-from .mesh import PolygonMesh, as_index_array, check_mesh
+from .mesh import PolygonMesh, check_mesh
 # make_options is re-exported (formfind.perfect.make_options)
 from .options import callable_or_none, flag, make_options  # noqa: F401
 from .results import PerfectResult
+from .supports import vertex_selection
 
 __all__ = ["PerfectOptions", "perfect_laplacian", "mean_curvature_normal", "existence_lp", "flipped_faces",
            "is_planar"]
@@ -60,7 +61,7 @@ class PerfectOptions:
     steady: str = "auto"
 
     def __post_init__(self):
-        check_iteration_numbers(self)
+        check_iteration_options(self)
         flag("record_iterates", self.record_iterates)
         flag("normalise", self.normalise, allow_none=True)
         flag("check_existence", self.check_existence, allow_none=True)
@@ -347,20 +348,11 @@ def perfect_laplacian(mesh: PolygonMesh, fixed=None, rhs="auto", w0=None, option
         fixed_mask = _default_fixed(mesh)
     else:
         fixed_mask = np.zeros(n, dtype=bool)
-        try:
-            f = np.asarray(fixed)
-        except (TypeError, ValueError) as exc:
-            raise SupportError(f"fixed must be vertex indices or a boolean mask ({exc})") from None
-        if f.dtype == bool:
-            if f.shape != (n,):
-                raise SupportError(f"fixed mask has shape {f.shape}, expected ({n},)")
-            fixed_mask = f.copy()
-        else:
-            f = as_index_array(f, "fixed", SupportError).ravel()
-            bad = f[(f < 0) | (f >= n)]
-            if bad.size:
-                raise SupportError(f"fixed vertex {int(bad[0])} does not exist (valid 0..{n - 1})")
-            fixed_mask[f] = True
+        f = vertex_selection(fixed, n, "fixed", mask="fixed mask")
+        bad = f[(f < 0) | (f >= n)]
+        if bad.size:
+            raise SupportError(f"fixed vertex {int(bad[0])} does not exist (valid 0..{n - 1})")
+        fixed_mask[f] = True
     _check_fixed(mesh, fixed_mask)
     held = fixed_mask | ~mesh.referenced
     planar = is_planar(mesh.vertices[mesh.referenced])

@@ -38,7 +38,7 @@ import numpy as np
 from .errors import OptionError, SupportError
 from .mesh import PolygonMesh, as_index_array
 
-__all__ = ["RULE_NAMES", "RULE_SYNTAX", "resolve_supports", "check_supports", "support_mask"]
+__all__ = ["RULE_NAMES", "RULE_SYNTAX", "resolve_supports", "check_supports", "support_mask", "vertex_selection"]
 
 RULE_NAMES = ("outer", "boundary-all", "corners", "below", "box", "near", "file")
 RULE_SYNTAX = ("outer, boundary-all, corners[:angle], below:z, box:xmin,ymin,zmin,xmax,ymax,zmax, near:x,y,z:r, "
@@ -106,14 +106,7 @@ def resolve_supports(mesh: PolygonMesh, rule=None, *, default: str = "outer", ba
                 raise SupportError(f"support rule '{part}' selects no vertex{_hint(mesh, part)}")
             chosen[sel] = True
         return np.flatnonzero(chosen).astype(np.int64)
-    arr = _as_array(rule, "the support list")
-    if arr.dtype == bool:
-        if arr.shape != (n,):
-            raise SupportError(f"a boolean support mask must have shape ({n},) (one flag per vertex), "
-                               f"got {arr.shape}")
-        idx = np.flatnonzero(arr).astype(np.int64)
-    else:
-        idx = _as_indices(arr, n, "the support list")
+    idx = _as_indices(vertex_selection(rule, n, "the support list"), n, "the support list")
     if idx.size == 0:
         raise SupportError("the support list is empty; give at least one vertex index or a rule such as 'outer'")
     return np.unique(idx)
@@ -151,13 +144,7 @@ def check_supports(mesh: PolygonMesh, fixed_indices) -> np.ndarray:
         the component and one of its vertices.
     """
     n = mesh.n_vertices
-    arr = _as_array(fixed_indices, "the supports")
-    if arr.dtype == bool:
-        if arr.shape != (n,):
-            raise SupportError(f"a boolean support mask must have shape ({n},), got {arr.shape}")
-        idx = np.flatnonzero(arr).astype(np.int64)
-    else:
-        idx = np.unique(_as_indices(arr, n, "the supports"))
+    idx = np.unique(_as_indices(vertex_selection(fixed_indices, n, "the supports"), n, "the supports"))
     ref = mesh.referenced
     fixed = np.zeros(n, dtype=bool)
     fixed[idx] = True
@@ -286,12 +273,21 @@ def _numbers(part: str, text: str, count: int, names: str) -> list[float]:
     return out
 
 
-def _as_array(value, what: str) -> np.ndarray:
-    """``np.asarray(value)``, or a SupportError naming ``what`` for a ragged nested list."""
+def vertex_selection(value, n: int, what: str = "supports", mask: str = "support mask") -> np.ndarray:
+    """Vertices given as an ``(n,)`` boolean mask or as 0-based indices (integers or whole floats, any shape):
+    ``(k,)`` int64 indices as given (not sorted, not range-checked: each caller names its own range error).
+
+    Raises :class:`SupportError` naming ``what`` (or the ``mask``) for a mask of another shape, a ragged list,
+    fractions, booleans that are no mask, or text (a cast would read True as the vertex 1 and 2.7 as 2)."""
     try:
-        return np.asarray(value)
+        arr = np.asarray(value)
     except (TypeError, ValueError) as exc:
         raise SupportError(f"{what} must be integer vertex indices or a boolean mask ({exc})") from None
+    if arr.dtype == bool:
+        if arr.shape != (n,):
+            raise SupportError(f"a boolean {mask} must have shape ({n},) (one flag per vertex), got {arr.shape}")
+        return np.flatnonzero(arr).astype(np.int64)
+    return as_index_array(arr, what, SupportError).ravel()
 
 
 def _as_indices(arr: np.ndarray, n: int, what: str) -> np.ndarray:

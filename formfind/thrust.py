@@ -31,17 +31,18 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from . import metrics
-from .accel import (ACCEL_METHODS, VANISHING_SHARE, Evaluation, IterationOptions, check_iteration_numbers,
-                    iterate_weights, resolve_accel)
+from .accel import (VANISHING_SHARE, Evaluation, IterationOptions, check_iteration_options, iterate_weights,
+                    resolve_accel)
 from .errors import LoadError, NumericalBreakdown, OptionError, SupportError
 from .laplacian import LaplacianSystem
 from .loads import LoadCase, vertex_loads
-from .mesh import PolygonMesh, as_index_array, check_mesh
+from .mesh import PolygonMesh, check_mesh
+from .metrics import RESIDUAL_TARGET
 from .options import callable_or_none, flag, make_options, positive_number
 from .perfect import STEADY_MODES, PerfectOptions, flipped_faces, perfect_laplacian
 from .results import ThrustResult
 from .steady import CONTINUE_MAX_SOLVES, SteadyState, SteadyStateProgram
-from .supports import resolve_supports
+from .supports import resolve_supports, vertex_selection
 
 __all__ = ["ThrustNetwork", "ThrustOptions", "form_find"]
 
@@ -74,18 +75,8 @@ class ThrustNetwork:
         n = self.mesh.n_vertices
         if isinstance(self.supports, str):            # a support rule such as "outer" or "corners+below:0.1"
             s = resolve_supports(self.mesh, self.supports, default=None)
-        else:
-            try:
-                given = np.asarray(self.supports)
-            except (TypeError, ValueError) as exc:
-                raise SupportError(f"supports must be vertex indices, a boolean mask or a rule ({exc})") from None
-            if given.dtype == bool:                   # a mask: one flag per vertex (its int cast would be 0 and 1)
-                if given.shape != (n,):
-                    raise SupportError(f"a boolean support mask must have shape ({n},) (one flag per vertex), "
-                                       f"got {given.shape}")
-                s = np.flatnonzero(given).astype(np.int64)
-            else:
-                s = np.unique(as_index_array(given, "supports", SupportError).ravel())
+        else:                                         # a mask or indices (an empty list fails in form_find)
+            s = np.unique(vertex_selection(self.supports, n))
         bad = s[(s < 0) | (s >= n)]
         if bad.size:
             raise SupportError(f"support {int(bad[0])} is not a vertex of the mesh (valid 0..{n - 1}); "
@@ -144,7 +135,6 @@ LOAD_DEFECT_TOL = 1e-11    # ... until its CONTRACT.md residual against those lo
                            # catalogue at 300 vertices: 1-4 solves, 4.4e-9, 7.6e-10, 8.4e-11, 7.3e-12 on the barrel
                            # vault; the fixed plan starts 4e-3 off and contracts 0.1-0.3 a solve: 9-16 solves)
 LOAD_STALL = 0.9           # ... or gives up once a solve no longer cuts the residual by this factor (3 solves on)
-RESIDUAL_TARGET = 1e-9     # CONTRACT.md: the residual of every returned state
 
 
 @dataclass(frozen=True)
@@ -192,16 +182,10 @@ class ThrustOptions:
     def __post_init__(self):
         if self.method not in ("update", "ipopt"):
             raise OptionError(f"unknown method {self.method!r}; choose update or ipopt")
-        check_iteration_numbers(self)     # here too: the ipopt method never builds IterationOptions
-        if self.accel not in ACCEL_METHODS:
-            raise OptionError(f"unknown accel {self.accel!r}; choose one of {', '.join(ACCEL_METHODS)}")
+        check_iteration_options(self)     # here too: the ipopt method never builds IterationOptions
         if self.steady not in STEADY_MODES:
             raise OptionError(f"unknown steady {self.steady!r}; choose one of {', '.join(STEADY_MODES)}")
-        if self.rise is not None:
-            try:
-                positive_number("rise", self.rise)
-            except OptionError:
-                raise OptionError(f"rise must be a positive number of metres, got {self.rise!r}") from None
+        positive_number("rise", self.rise, allow_none=True, unit="metres")
         positive_number("ridge", self.ridge)
         for name in ("record_iterates", "update_loads", "fixed_plan"):
             flag(name, getattr(self, name))
@@ -703,8 +687,8 @@ def form_find(network: ThrustNetwork, options: ThrustOptions | None = None, call
             return ev_new.x, full_w(ev_new.w), ev_new
 
         (_, _, ev), _, load_info = _settle_loads(network, held, (ev.x, full_w(ev.w), ev), resolve)
-        if converged and load_info["load_defect"] > RESIDUAL_TARGET:
-            status, converged, message = "stalled", False, _unsettled_loads_message(load_info)
+        status, message = _unless_settled(status, message, load_info)
+        converged = converged and status == "converged"
     w = full_w(ev.w)
     F = ev.extra["loads"]
     target = np.zeros((n, 3))
@@ -897,8 +881,9 @@ def _force_spread_warnings(w: np.ndarray, active: np.ndarray, x: np.ndarray, edg
     """A warning when the largest force density is beyond ``FORCE_SPREAD_WARNING`` times the median (a free
     vertex on a nearly straight line between supports, a flat arch: near-infinite forces, and force densities
     the geometry no longer determines), or else when the largest axial force ``w |e|`` (positions ``x`` (n, 3)
-    m, ``edges`` (m, 2)) is beyond ``FORCE_LOAD_WARNING`` times the ``total_load`` (kN) on the free vertices (a nearly straight free edge spanning supports: forces that grow like
-    1 / sag, while the force densities elsewhere stay moderate)."""
+    m, ``edges`` (m, 2)) is beyond ``FORCE_LOAD_WARNING`` times the ``total_load`` (kN) on the free vertices (a
+    nearly straight free edge spanning supports: forces that grow like 1 / sag, while the force densities
+    elsewhere stay moderate)."""
     wa = w[active]
     wa = wa[wa > 0]
     if wa.size == 0:
@@ -981,9 +966,10 @@ def _settle_loads(network, held, state, solve):
     Returns ``(state, loads it was solved with, {"load_resolves": k, "load_defect": residual})``.
     """
     edges, free = network.mesh.edges, ~held
-    info, loads, previous = {}, None, np.inf
+    info, previous = {}, np.inf
+    own = network.vertex_loads(state[0])
     for k in range(1, LOAD_RESOLVES_MAX + 1):
-        loads = network.vertex_loads(state[0])
+        loads = own
         state = solve(loads, state)
         own = network.vertex_loads(state[0])
         own_target = np.zeros((network.mesh.n_vertices, 3))
@@ -996,10 +982,15 @@ def _settle_loads(network, held, state, solve):
     return state, loads, info
 
 
-def _unsettled_loads_message(info) -> str:
-    return (f"the self-weight did not settle: after {info['load_resolves']} solves with the loads of the newest "
-            f"geometry the network balances the self-weight of its own geometry only to {info['load_defect']:.3g} "
-            f"(CONTRACT.md residual; it balances the loads it was solved with, saved as its loads)")
+def _unless_settled(status: str, message: str, info: dict) -> tuple[str, str]:
+    """``(status, message)`` of a run, or ``stalled`` where it converged but :func:`_settle_loads` left its self-weight
+    above the CONTRACT.md residual (``info`` empty: no load update, nothing changes)."""
+    if status != "converged" or not info or info["load_defect"] <= RESIDUAL_TARGET:
+        return status, message
+    return "stalled", (f"the self-weight did not settle: after {info['load_resolves']} solves with the loads of "
+                       f"the newest geometry the network balances the self-weight of its own geometry only to "
+                       f"{info['load_defect']:.3g} (CONTRACT.md residual; it balances the loads it was solved "
+                       f"with, saved as its loads)")
 
 
 def _result_from_state(network, opts, t0, x, w, loads, held, status, message, iterations, history, extra,
@@ -1024,9 +1015,9 @@ def _result_from_state(network, opts, t0, x, w, loads, held, status, message, it
         else:
             message = f"{message}; {note}"
         extra = dict(extra, stranded_vertices=stranded.tolist())
-    converged = status == "converged" and res <= 1e-9
+    converged = status == "converged" and res <= RESIDUAL_TARGET
     if status == "converged" and not converged:
-        status, message = "breakdown", f"final residual {res:.2e} above 1e-9"
+        status, message = "breakdown", f"final residual {res:.2e} above {RESIDUAL_TARGET:g}"
     return ThrustResult(kind="thrust", method=method, mesh=network.mesh, vertices=x, weights=w, fixed=held,
                         target=target, converged=converged, status=status, message=message,
                         iterations=iterations, time_s=time.perf_counter() - t0, history=history,
@@ -1298,8 +1289,7 @@ def _flat_moving_plan(network, opts, t0, loads, callback, w0=None):
         (x, w, t, system), loads, load_info = _settle_loads(
             network, held, (x, w, t, system),
             lambda f, st: _vertical_solve(network, w_plan, plan, f, opts.rise, opts.backend, system=st[3]))
-        if status == "converged" and load_info["load_defect"] > RESIDUAL_TARGET:
-            status, message = "stalled", _unsettled_loads_message(load_info)
+        status, message = _unless_settled(status, message, load_info)
     extra = {"backend": system.backend_name, "thrust_scale": float(1.0 / t), "plan_method": "perfect-laplacian",
              "rejected_steps": pres.extra.get("rejected_steps", 0), "plan_weights": canon,
              "plan_steady_state": pres.extra.get("steady_state", {}), "update_loads": bool(opts.update_loads),
@@ -1336,9 +1326,7 @@ def _fixed_plan(network, opts, t0, loads, flat):
     if opts.update_loads:    # the heights move the self-weight, which moves the QP's force densities
         state, loads, load_info = _settle_loads(network, held, state, solve)
     x, w_used, t, system, qp = state
-    message = qp["message"]
-    if load_info and load_info["load_defect"] > RESIDUAL_TARGET:
-        status, message = "stalled", _unsettled_loads_message(load_info)
+    status, message = _unless_settled(status, qp["message"], load_info)
     extra = {"backend": system.backend_name, "thrust_scale": float(1.0 / t), "qp": qp.get("info", {}),
              "zero_weight_edges": qp.get("zero_edges", []), "update_loads": bool(opts.update_loads), **load_info}
     warnings_ = []

@@ -66,7 +66,6 @@ HORIZONTAL = ("nodal", "nodal_numpy")
 """Horizontal solvers offered: ``horizontal_nodal`` (pure Python, compas_tna's reference) and
 ``horizontal_nodal_numpy`` (same iteration, numpy edge vectors)."""
 
-RESIDUAL_TARGET = 1e-9
 TENSION_ANGLE_DEG = 90.0
 
 _INSTALL_HINT = (f"compas_tna is not installed: install the optional extra with pip install \"formfind[compare]\" "
@@ -98,11 +97,7 @@ def check_tna_options(rise=None, alpha=100.0, kmax=500, vertical_kmax=200, xtol=
     whole_number("vertical_kmax", vertical_kmax)
     positive_number("xtol", xtol, allow_none=True)
     positive_number("rtol", rtol, allow_none=True)
-    if rise is not None:
-        try:
-            positive_number("rise", rise)
-        except OptionError:
-            raise OptionError(f"rise must be a positive number of metres, got {rise!r}") from None
+    positive_number("rise", rise, allow_none=True, unit="metres")
 
 
 def tna_form_find(network, rise: float | None = None, alpha: float = 100.0, kmax: int = 500,
@@ -249,8 +244,8 @@ def tna_form_find(network, rise: float | None = None, alpha: float = 100.0, kmax
     if tension.size:
         problems.append(f"{tension.size} edges turned to tension (force-diagram edge reversed; first: edge "
                         f"{int(tension[0])})")
-    if not res <= RESIDUAL_TARGET:
-        problems.append(f"residual_max_rel {res:.3g} > {RESIDUAL_TARGET:g} (horizontal equilibrium not reached "
+    if not res <= metrics.RESIDUAL_TARGET:
+        problems.append(f"residual_max_rel {res:.3g} > {metrics.RESIDUAL_TARGET:g} (horizontal equilibrium not reached "
                         f"in kmax={int(kmax)} parallelisation iterations; max angle deviation "
                         f"{float(angle[active].max()) if active.any() else 0.0:.3g} deg)")
     if uncovered.any():
