@@ -605,7 +605,8 @@ def form_find(network: ThrustNetwork, options: ThrustOptions | None = None, call
                                      f"near the scale searched)")
         steady_info["time_s"] = time.perf_counter() - t_begin
         if not found:
-            steady_info.setdefault("status", "failed: the program was not solved")
+            steady_info.setdefault("status", f"not used: the programs of {failed} scales were not solved" if failed
+                                   else "failed: the program was not solved")
             return None
         c = _best_scale(found)
         u, gap, n_slack, _ = found[c]
@@ -775,6 +776,16 @@ def _scale_tolerance_for_positions(found: dict, diag: float, share_of_tol: float
     return asked if asked < rtol and asked < mismatch else None
 
 
+def _into_feasible(low: tuple, high: tuple, slope_at=None) -> float:
+    """The next scale between an infeasible ``low`` (c, inf) and a feasible ``high`` (c, gap < 0): Newton's step
+    from ``high`` on its program's tangent (``slope_at``) where that lands inside the bracket, else halfway."""
+    if _usable_slope(slope_at, high[0]):
+        newton = high[0] - high[1] / slope_at(high[0])
+        if low[0] < newton < high[0]:
+            return newton
+    return 0.5 * (low[0] + high[0])
+
+
 def _find_scale(gap_at, c0: float, max_evaluations: int, rtol: float, slope_at=None,
                 previous: tuple | None = None) -> float | None:
     """Root of ``gap_at(c) = t(c) - c`` near ``c0``: the steady state's own thrust scale.
@@ -802,7 +813,10 @@ def _find_scale(gap_at, c0: float, max_evaluations: int, rtol: float, slope_at=N
         gap = gap_at(c)
         if gap is None:
             low = (c, np.inf)
-            nxt = 0.5 * (c + high[0]) if high is not None else (0.5 * (c + 1.0) if c < 1.0 else None)
+            # the input's own lengths (c = 1) span the supports: go there at once rather than by halving towards
+            # it (each halving a program that does not finish: the vault with openings at 200 vertices under
+            # updated loads started at 0.950 with its root at 0.996 and gave up after three)
+            nxt = _into_feasible(low, high, slope_at) if high is not None else (1.0 if c < 1.0 else None)
             if nxt is None:
                 return None
             c = nxt
@@ -836,7 +850,7 @@ def _find_scale(gap_at, c0: float, max_evaluations: int, rtol: float, slope_at=N
                 if not (a < nxt < b) and not (b < nxt < a):
                     nxt = 0.5 * (a + b)
         elif low is not None and high is not None:
-            nxt = 0.5 * (low[0] + high[0])          # below: infeasible, above: too long
+            nxt = _into_feasible(low, high, slope_at)   # below: infeasible, above: too long
         elif _usable_slope(slope_at, c):
             # Newton's method on the program's tangent: near-quadratic where t(c) is curved (the cross vaults at
             # 1e4 vertices: one program fewer than the secant), kept between a hundredth and twice the gap and,

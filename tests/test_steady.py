@@ -252,6 +252,27 @@ def test_find_scale_brackets_steep_and_infeasible_gaps():
     assert calls[1] == pytest.approx(0.99733 + 0.1 * 2.2 * (0.99877 - 0.99733), rel=1e-14)
 
 
+def test_find_scale_from_an_infeasible_start_goes_to_the_input_lengths_then_newton():
+    """A first scale whose program is not solved (links too short to span the supports) sent the search halfway
+    to c = 1 each time (0.950, 0.975, 0.988 when the root was at 0.996: three failures, and the search gave up).
+    It now evaluates c = 1 (the input's own lengths, always feasible) next, and from there Newton's step on the
+    program's tangent where that stays above the infeasible scale."""
+    calls = []
+
+    def gap(c):                      # nothing solvable below 0.99, the root at 0.996
+        calls.append(c)
+        return None if c < 0.99 else -2.0 * (c - 0.996)
+
+    c = _find_scale(gap, 0.95, 20, 1e-12, slope_at=lambda c: -2.0)
+    assert c == pytest.approx(0.996, rel=1e-12)
+    assert calls[:3] == [0.95, 1.0, pytest.approx(0.996, rel=1e-12)]
+    assert sum(x < 0.99 for x in calls) == 1                 # one infeasible program, not three
+    # a Newton step from c = 1 that lands below the infeasible scale is not taken: halfway instead
+    calls.clear()
+    assert _find_scale(gap, 0.985, 20, 1e-12, slope_at=lambda c: -0.1) == pytest.approx(0.996, rel=1e-12)
+    assert calls[:3] == [0.985, 1.0, pytest.approx(0.9925)]
+
+
 def test_scale_tangent_closed_form_and_finite_differences():
     """dw/dc of the interior point's solution: the two-link arch has w(c) = P / (2 h), h = sqrt(c^2 L^2 - a^2), so
     dw/dc = -P c L^2 / (2 h^3); on the pavilion vault it matches central differences of two programs on the
@@ -285,7 +306,8 @@ def test_scale_tangent_closed_form_and_finite_differences():
 
 def test_search_gives_up_and_the_run_goes_on_as_without_the_jump(monkeypatch):
     """Where the interior point does not solve the program (nearly infeasible near the scale searched), the search
-    stops after three scales and the run continues exactly as it would without the jump."""
+    stops (here after the iterate's scale and the input's lengths, c = 1, beyond which it does not search up) and
+    the run continues exactly as it would without the jump."""
     import formfind.steady as steady
 
     net = ThrustNetwork.from_structure(load_structure("dome-quad", size=150))
@@ -293,8 +315,8 @@ def test_search_gives_up_and_the_run_goes_on_as_without_the_jump(monkeypatch):
     monkeypatch.setattr(steady.SteadyStateProgram, "solve", lambda self, c, loads, time_limit=None, **kw: None)
     r = form_find(net, max_iters=3000)
     info = r.extra["steady_state"]
-    # three scales tried, each warm-started from the iterate and then cold from the input
-    assert info["programs"] == 6 and info["status"].startswith("not used") and info["jumped_at"] is None
+    # two scales tried, each warm-started from the iterate and then cold from the input
+    assert info["programs"] == 4 and info["status"].startswith("not used") and info["jumped_at"] is None
     assert not r.method.endswith("+steady") and r.status == off.status
     assert np.array_equal(r.vertices, off.vertices) and np.array_equal(r.weights, off.weights)
 

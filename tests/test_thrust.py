@@ -218,6 +218,22 @@ def test_update_loads_reaches_its_fixed_point_by_jumps():
     assert gap <= 1e-6                                            # the run's tolerance (measured 2.1e-8)
 
 
+def test_update_loads_scale_search_from_an_infeasible_scale_goes_to_the_input_lengths():
+    """The vault with openings at 200 vertices under updated loads jumped at iteration 31 from a thrust scale of
+    0.950, which the links cannot span; the search halved towards the input's lengths (c = 1), gave up after
+    three programs that did not finish (0.950, 0.975, 0.988; the root is at 0.996) and the run stalled after 4995
+    iterations. From an infeasible scale the search now goes to c = 1 and takes Newton's step from there."""
+    from formfind.structures import load_structure
+    st = load_structure("vault-openings", size=200)
+    net = ThrustNetwork.from_structure(st)
+    r = form_find(net, update_loads=True)
+    assert r.converged and r.iterations <= 100, (r.status, r.iterations)
+    assert r.extra["steady_state"]["status"] == "solved" and r.extra["steady_state"]["jumped_at"] is not None
+    own = _plain_self_weight(r.vertices, net.mesh.faces, st.thickness, st.unit_weight, st.live_load or 0.0)
+    free = ~net.support_mask & net.mesh.referenced
+    assert _plain_residual(r.vertices, r.weights, net.mesh.edges, own, free) <= 1e-10
+
+
 def test_bad_input_errors():
     net = grid_vault(n=5)
     with pytest.raises(LoadError, match="total load is zero"):
