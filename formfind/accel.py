@@ -582,6 +582,27 @@ def _growing_edges(u, r, options, heavier_than: float) -> np.ndarray:
     return np.flatnonzero(heavy & (r > GROWTH_TOL))
 
 
+def _unclaimed_reason(u, r, max_weight: list, heavy_residual: list, options, verifying: int,
+                      claim_check_distance: float | None) -> str:
+    """Why a run whose last distance estimate was within tol claimed no convergence (``u``, ``r``: (m_active,)
+    log-weights and fixed-point residuals of the last iterate; ``max_weight``, ``heavy_residual``: the histories
+    the claim tests read): the first of the stopping rule's further checks that does not hold, for the message."""
+    if _outlier_still_growing(u, r, max_weight):
+        return (f"the force density of an edge at {OUTLIER_SPREAD:g} times the median or more was still growing (a "
+                f"nearly straight free edge: its sag still moves)")
+    growing = _growing_edges(u, r, options, heavier_than=1e-6)
+    if growing.size:
+        return f"the force densities of {growing.size} edges were still growing"
+    if not _weights_settling(heavy_residual):
+        return "the heavy edges' fixed-point residual was not yet decreasing (force densities still redistributing)"
+    if claim_check_distance is not None and claim_check_distance > options.tol:
+        return (f"an earlier claim was {claim_check_distance:.2g} from the steady state of the convex program and "
+                f"the update had not claimed again")
+    if verifying:
+        return "the claim was still being verified by plain steps"
+    return "the estimate had not yet held on the steps the stopping rule asks for"
+
+
 VANISHING_SHARE = 1e-6   # a force density below this share of the largest: the edge is vanishing
 RESCUE_NEAR = 100.0      # an estimated distance within this many tol: the run is about to converge, the rescue waits
 
@@ -956,7 +977,14 @@ def _iterate_weights(evaluate: Callable[[np.ndarray], Evaluation], u0: np.ndarra
                 n_vanished = int((ev.w < 1e-12 * ev.w.max()).sum()) if ev.w.size else 0   # CONTRACT.md
                 message = _stalled_message(k, stalled_at, need[0], need[1], options.max_iters - k, n_vanished)
                 break
-    if status == "max_iters":
+    if status == "max_iters" and dist <= options.tol:
+        # the estimate alone would have claimed: say which check held the claim back, not "distance > tol"
+        reason = _unclaimed_reason(u, r, hist["max_weight"], heavy_residual, options, verifying,
+                                   newton_stats.get("claim_check_distance"))
+        message = (f"did not converge in {k} iterations: the estimated distance to the fixed point {dist:.3g} is "
+                   f"within tol {options.tol:g}, but {reason}, so convergence is not claimed; raise --max-iters")
+        message += _shrinking_note(u, r)
+    elif status == "max_iters":
         message = (f"did not converge in {k} iterations: estimated distance to the fixed point {dist:.3g} > tol "
                    f"{options.tol:g}; raise --max-iters or loosen --tol")
         message += _shrinking_note(u, r)

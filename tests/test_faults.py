@@ -76,6 +76,42 @@ def solve_args(out, *extra):
 
 
 # ---------------------------------------------------------------------------------------------------- cap
+# found in a sample of random networks with free edges (2026-12-21): free vertex 5 lies on the straight rim between
+# the supports 0 and 10, so its edges' force densities grow without bound (2e8 times the median after 3000 steps)
+STRAIGHT_RIM_V = [[0.0, 0.0, 0.0], [0.0, 2.6762353988631453, 0.0], [0.0, 5.352470797726291, 0.0],
+                  [0.0, 8.028706196589436, 0.0], [0.0, 10.704941595452581, 0.0], [2.056113675578163, 0.0, 0.0],
+                  [2.334801053887512, 2.2098907810241193, 1.1102945033282747],
+                  [1.7939716817080034, 5.590022495165984, 1.591200430607092],
+                  [1.9546485996202374, 8.083819376591595, 1.136894348264025],
+                  [2.056113675578163, 10.704941595452581, -1.6118267386385702e-17], [4.112227351156326, 0.0, 0.0],
+                  [4.112227351156326, 2.6762353988631453, 8.059133693192851e-18],
+                  [4.112227351156326, 5.352470797726291, 9.869592281269212e-34],
+                  [4.112227351156326, 8.028706196589436, -8.059133693192851e-18],
+                  [4.112227351156326, 10.704941595452581, -1.9739184562538424e-33]]
+STRAIGHT_RIM_F = [[0, 5, 6, 1], [1, 6, 7, 2], [2, 7, 8, 3], [3, 8, 9, 4], [5, 10, 11, 6], [6, 11, 12, 7],
+                  [7, 12, 13, 8], [8, 13, 14, 9]]
+STRAIGHT_RIM_S = [0, 1, 2, 3, 4, 9, 10, 11, 12, 13, 14]
+
+
+def test_cap_message_says_why_a_distance_within_tol_was_not_claimed():
+    """The run ended at the cap with the estimate 2.9e-13 (tol 1e-6), held back by the check on a still-growing
+    outlier force density, and its message said "estimated distance to the fixed point 2.92e-13 > tol 1e-06": a
+    false statement. It now says the estimate is within tol and names the check that held the claim back."""
+    net = ThrustNetwork(PolygonMesh.from_faces(np.array(STRAIGHT_RIM_V), STRAIGHT_RIM_F), STRAIGHT_RIM_S,
+                        LoadCase(thickness=0.15559626329067322, unit_weight=10.704941595452581,
+                                 point_loads=np.array([0.0] * 7 + [2.32624817] + [0.0, 0.0, 2.86505399] + [0.0] * 4)))
+    import warnings
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        r = form_find(net, tol=1e-6, max_iters=3000, backend="splu")
+    assert not r.converged and r.status in ("max_iters", "stalled", "diverged"), r.status
+    assert r.residual_max_rel <= 1e-9                         # the last exact pair, as for every cap
+    dist = float(r.history["distance"][-1])
+    assert "> tol" not in r.message or dist > 1e-6, (dist, r.message)
+    if r.status == "max_iters" and dist <= 1e-6:
+        assert f"{dist:.3g} is within tol" in r.message and "still growing" in r.message, r.message
+
+
 def test_non_convergence_returns_the_last_exact_pair(vault):
     seen = []
 
