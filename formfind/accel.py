@@ -49,6 +49,9 @@ STALL_ITERATIONS = 1000  # accelerated iterations without a new best residual be
 ROUNDING_CHANGE = 64 * np.finfo(float).eps   # a relative step this small is rounding noise
 POLISH_STEPS = 50        # plain steps after a rescue (jump to the steady state) before accelerating again
 VERIFY_STEPS = 8         # plain steps at most to verify an accelerated convergence claim
+SMALL_STEP_SHARE = 1e-3  # accelerated steps this share of tol or less, twice in a row, are verified by plain steps
+                         # once even where their own ratios (noise) give no distance estimate: a run resumed from a
+                         # converged state took 24-30 such steps (changes ~1e-11, estimate inf) to claim
 STALL_PROBE = 50         # plain steps after a stagnation before the steps still needed are predicted
 
 
@@ -747,6 +750,7 @@ def _iterate_weights(evaluate: Callable[[np.ndarray], Evaluation], u0: np.ndarra
     rescue_asked, rescued_at = False, None
     polish, resume = 0, (accel_on, newton_on)
     pending_jump = None    # a claim's check found the fixed point farther than tol: jump there next
+    small_step_check = True   # one verification of accelerated steps far below tol whose estimate is inf
     claim_note = ""
     while k < options.max_iters:
         if options.time_limit is not None and time.perf_counter() - t_start > options.time_limit:
@@ -927,6 +931,12 @@ def _iterate_weights(evaluate: Callable[[np.ndarray], Evaluation], u0: np.ndarra
                 plain_ratios, plain_heavy_ratios = [], []
             elif weights_settling:
                 converged, status = True, "converged"
+        elif (accel_on and small_step_check and k >= 3
+              and max(hist["change"][-2:]) <= SMALL_STEP_SHARE * options.tol):
+            # the accelerated steps are far below tol but too noisy for a contraction ratio (a resumed run): the
+            # plain steps' own ratios decide, once
+            small_step_check, verifying = False, 1
+            plain_ratios, plain_heavy_ratios = [], []
         if converged and options.detect_divergence:
             if _max_weight_growing(hist["max_weight"]):
                 # the positions settled but the largest force densities keep growing: there is no fixed point

@@ -674,6 +674,19 @@ def form_find(network: ThrustNetwork, options: ThrustOptions | None = None, call
         dx = x - x_hat
         return float(np.sqrt(np.einsum("ij,ij->i", dx, dx).max()) / (diag if diag > 0 else 1.0))
 
+    start_load_info = {}
+    if w0 is not None and opts.update_loads:
+        # a resumed run starts under the loads of its own starting geometry: under the input's loads a converged
+        # state it resumes from is pulled away, and the update crawls back (pavilion vault at 300 vertices: 41
+        # iterations, as many as from w = 1)
+        def resolve_start(loads, previous):
+            state["loads"] = loads
+            ev_new = evaluate(u0)
+            return ev_new.x, full_w(ev_new.w), ev_new
+
+        ev_start = evaluate(u0)
+        _, _, start_load_info = _settle_loads(network, held, (ev_start.x, full_w(ev_start.w), ev_start),
+                                              resolve_start)
     outcome = iterate_weights(evaluate, u0, diag, opts.iteration(), callback=on_iteration, deviation=deviation,
                               rescue=coupled_jump)
     ev = outcome.evaluation
@@ -709,6 +722,8 @@ def form_find(network: ThrustNetwork, options: ThrustOptions | None = None, call
              "thrust_scale": float(1.0 / state["t"]), "flipped_faces": flips["flipped"],
              "timings": {k: float(v) for k, v in system.timings.items()}, "update_loads": bool(opts.update_loads),
              **load_info, "steady_state": dict(steady_info)}
+    if start_load_info:
+        extra["start_load_resolves"] = start_load_info["load_resolves"]
     return ThrustResult(
         kind="thrust", method="update" if opts.accel == "none" else
         f"update+{resolve_accel(opts.accel, int(active.sum()))}"

@@ -234,6 +234,25 @@ def test_update_loads_scale_search_from_an_infeasible_scale_goes_to_the_input_le
     assert _plain_residual(r.vertices, r.weights, net.mesh.edges, own, free) <= 1e-10
 
 
+def test_resume_of_a_converged_run_claims_in_a_few_iterations():
+    """Resumed from its own converged weights, the quad dome took 24 iterations to claim again: its accelerated
+    steps were ~1e-11 (tol 1e-6) but too noisy for a contraction ratio, so the estimate stayed inf until the
+    steady-state jump. Such steps are now verified by plain steps once. With update_loads the resumed run also
+    started under the input's loads, which pulled the converged state away (the pavilion vault: 41 iterations,
+    as many as from w = 1); it now starts under the loads of its starting geometry."""
+    from formfind.structures import load_structure
+    for name, options, most in (("dome-quad", {}, 10), ("pavilion-vault", {"update_loads": True}, 15)):
+        net = ThrustNetwork.from_structure(load_structure(name, size=300))
+        first = form_find(net, **options)
+        again = form_find(net, w0=first.weights, **options)
+        assert first.converged and again.converged
+        assert again.iterations <= most, (name, again.iterations)
+        moved = np.linalg.norm(again.vertices - first.vertices, axis=1).max() / net.mesh.bbox_diagonal
+        assert moved <= 1e-6, (name, moved)
+        if options:
+            assert again.extra["start_load_resolves"] >= 1 and again.extra["load_defect"] <= 1e-11
+
+
 def test_bad_input_errors():
     net = grid_vault(n=5)
     with pytest.raises(LoadError, match="total load is zero"):
