@@ -740,8 +740,8 @@ def _iterate_weights(evaluate: Callable[[np.ndarray], Evaluation], u0: np.ndarra
     diverged_edges = np.zeros(0, dtype=np.int64)
     verifying = 0          # > 0: plain steps taken to verify an accelerated convergence claim
     plain_ratios: list[float] = []
-    plain_heavy_ratios: list[float] = []   # heavy-edge residual ratios over the verification steps
-    heavy_ratios: list[float] = []         # ... over plain steps (accelerated steps off)
+    plain_heavy_ratios: list[float | None] = []   # heavy-edge residual ratios over the verification steps
+    heavy_ratios: list[float | None] = []         # ... over plain steps (accelerated steps off)
     resolved = resolve_accel(options.accel, len(u))
     accel_on = resolved in ("anderson", "newton")     # Newton falls back to Anderson steps
     newton_on = resolved == "newton"
@@ -865,10 +865,13 @@ def _iterate_weights(evaluate: Callable[[np.ndarray], Evaluation], u0: np.ndarra
             # steps at the rounding level: the ratio of two rounding errors says nothing about contraction
             dist = 100.0 * change
         elif not accel_on:
-            if heavy_ratio is not None:
-                heavy_ratios.append(heavy_ratio)
+            # the heavy ratios of the same last steps as the position ratios: a step whose heavy residual is at
+            # the rounding level (None) gives no ratio, and must not leave an older one in the window (the first
+            # step after a jump, 1.36 from 7.5e-10 to 1.0e-9, held the estimate at inf for the 50 plain steps
+            # after the jump: dome-tri at 175 vertices with update_loads, 85 iterations)
+            heavy_ratios.append(heavy_ratio)
             if len(ratios) >= 2:
-                rho = max(ratios[-3:] + heavy_ratios[-3:])
+                rho = max(ratios[-3:] + [h for h in heavy_ratios[-3:] if h is not None])
                 dist = change * rho / (1.0 - rho) if rho < 1.0 else np.inf
             else:
                 dist = np.inf
@@ -876,10 +879,9 @@ def _iterate_weights(evaluate: Callable[[np.ndarray], Evaluation], u0: np.ndarra
             # contraction of the plain map, observed on consecutive plain steps only
             if ratio is not None and verifying >= 2:
                 plain_ratios.append(ratio)
-                if heavy_ratio is not None:
-                    plain_heavy_ratios.append(heavy_ratio)
+                plain_heavy_ratios.append(heavy_ratio)     # None: at the rounding level (as above)
             if len(plain_ratios) >= 2:
-                rho = max(plain_ratios[-2:] + plain_heavy_ratios[-2:])
+                rho = max(plain_ratios[-2:] + [h for h in plain_heavy_ratios[-2:] if h is not None])
                 dist = change * rho / (1.0 - rho) if rho < 1.0 else np.inf
             else:
                 dist = np.inf

@@ -253,6 +253,23 @@ def test_resume_of_a_converged_run_claims_in_a_few_iterations():
             assert again.extra["start_load_resolves"] >= 1 and again.extra["load_defect"] <= 1e-11
 
 
+def test_plain_steps_after_a_jump_estimate_their_distance():
+    """After the steady-state jump, the domed oculus at 175 vertices under updated loads took 50 plain steps far
+    below tol 1e-6 with an infinite distance estimate: the heavy edges' residual ratio of the first step after the
+    jump (1.43, from 2.6e-9 to 3.7e-9) stayed in the estimate's window while the later ones were at the rounding
+    level (not recorded), so only the return to accelerated steps ended the run (85 iterations; dome-quad and
+    dome-tri at 800 vertices alike). A step at the rounding level now leaves the window too: 40 iterations, the
+    same fixed point."""
+    from formfind.structures import load_structure
+    net = ThrustNetwork.from_structure(load_structure("dome-oculus", size=175))
+    r = form_find(net, update_loads=True)
+    assert r.converged and r.extra["steady_state"]["jumped_at"] is not None
+    assert r.iterations <= r.extra["steady_state"]["jumped_at"] + 20, r.iterations
+    tight = form_find(net, update_loads=True, tol=1e-11)
+    assert tight.converged
+    assert np.linalg.norm(r.vertices - tight.vertices, axis=1).max() / net.mesh.bbox_diagonal <= 1e-6
+
+
 def test_bad_input_errors():
     net = grid_vault(n=5)
     with pytest.raises(LoadError, match="total load is zero"):
