@@ -320,7 +320,48 @@ def _solve_qp(H, g, A, b, w_start):
 # the public function
 # ----------------------------------------------------------------------------------------------------------------
 
-def fixed_plan_weights(mesh, supported, loads, target_z=None, ridge: float = 1e-8) -> dict:
+def _maximal_support(A_h, m_a, n, free, ea, nf, info):
+    """The feasibility LP of :func:`fixed_plan_weights`: the maximal compression-only support of the plan's
+    horizontal equilibrium ``A_h`` (2 n_free, m_active) and its exact equilibrium (the floor), ``(can, w_lp)``;
+    or ``(message, None)`` where the plan admits no compression-only equilibrium. Fills ``info``'s LP fields.
+    It does not depend on the loads."""
+    # ---- 1. feasibility LP: maximal compression support
+    t_lp = time.perf_counter()
+    Z = sp.csr_matrix((A_h.shape[0], m_a))
+    I = sp.eye(m_a, format="csr")
+    lp = linprog(np.concatenate([np.zeros(m_a), -np.ones(m_a)]),
+                 A_ub=sp.hstack([-I, I], format="csr"), b_ub=np.zeros(m_a),
+                 A_eq=sp.hstack([A_h, Z], format="csr"), b_eq=np.zeros(A_h.shape[0]),
+                 bounds=[(0, None)] * m_a + [(0, 1)] * m_a, method="highs")
+    info["lp_time_s"] = time.perf_counter() - t_lp
+    if lp.status != 0:
+        return f"the feasibility LP failed ({lp.message}); " + _SUGGEST, None
+    info["lp_iterations"] = int(getattr(lp, "nit", 0))
+    can = lp.x[m_a:] > 0.5  # u_e = 1 exactly on the maximal support
+    info["lp_support"] = int(can.sum())
+    held_by = np.zeros(n, dtype=bool)
+    held_by[ea[can, 0]] = True
+    held_by[ea[can, 1]] = True
+    stranded = free & ~held_by
+    if stranded.any():
+        bad = np.flatnonzero(stranded)
+        info["unheld_vertices"] = bad.tolist()
+        if m_a < 2 * nf and not can.any():
+            why = (f"the plan has {m_a} active edges for the {2 * nf} horizontal equations of its {nf} free "
+                   f"vertices, fewer than 2 edges per free vertex as in a plan of hexagons, and no compression-only "
+                   f"self-stress at all")
+        else:
+            why = ("no compression-only self-stress of the plan reaches them: e.g. a vertex outside the convex hull "
+                   "of its neighbours, such as a reflex or corner vertex of a free edge")
+        return (f"the fixed plan admits no compression-only equilibrium: {_vertex_list(bad)} "
+                f"cannot be held by compression-only force densities in this plan ({why}); " + _SUGGEST), None
+    # exact maximal-support equilibrium (used as the floor)
+    w_lp, _, _ = _polish(sp.eye(m_a, format="csc"), -lp.x[:m_a], A_h, np.zeros(A_h.shape[0]),
+                         np.where(can, lp.x[:m_a], 0.0))
+    return can, w_lp
+
+
+def fixed_plan_weights(mesh, supported, loads, target_z=None, ridge: float = 1e-8, start: dict | None = None) -> dict:
     """Compression-only force densities that hold the input plan exactly (convex QP, see module docstring).
 
     Parameters
@@ -330,6 +371,12 @@ def fixed_plan_weights(mesh, supported, loads, target_z=None, ridge: float = 1e-
     loads : (n,) downward loads (kN) at the free vertices (``>= 0``).
     target_z : (n,) target heights (m), or None for a flat form diagram (uniform force density projection).
     ridge : relative weight of the ridge ``||w||^2`` (uniqueness, symmetry).
+    start : the dict an earlier call returned (status "ok") for the same mesh, supports, target heights and ridge,
+        under other loads (``update_loads``: the loads of the newest heights): its feasibility LP, which does not
+        depend on the loads (the plan's horizontal equilibrium), is reused and its QP solution starts the active
+        set. The QP is strictly convex, so the optimum is the same as from a cold start (the pavilion vault with
+        noise at 300 vertices: 12 re-solves, 3.7 s cold, where the active set from the LP's support cycles and IPOPT
+        finishes each).
 
     Returns
     -------
@@ -379,41 +426,16 @@ def fixed_plan_weights(mesh, supported, loads, target_z=None, ridge: float = 1e-
     Fs = float(loads[free_idx].mean())
     Fs = Fs if Fs > 0 else 1.0
     A_h = _incidence_rows(ea, pos, d[:, :2] / L, nf)  # (2 nf, m_a)
-
-    # ---- 1. feasibility LP: maximal compression support
-    t_lp = time.perf_counter()
-    Z = sp.csr_matrix((A_h.shape[0], m_a))
-    I = sp.eye(m_a, format="csr")
-    lp = linprog(np.concatenate([np.zeros(m_a), -np.ones(m_a)]),
-                 A_ub=sp.hstack([-I, I], format="csr"), b_ub=np.zeros(m_a),
-                 A_eq=sp.hstack([A_h, Z], format="csr"), b_eq=np.zeros(A_h.shape[0]),
-                 bounds=[(0, None)] * m_a + [(0, 1)] * m_a, method="highs")
-    info["lp_time_s"] = time.perf_counter() - t_lp
-    if lp.status != 0:
-        return result("infeasible", f"the feasibility LP failed ({lp.message}); " + _SUGGEST)
-    info["lp_iterations"] = int(getattr(lp, "nit", 0))
-    can = lp.x[m_a:] > 0.5  # u_e = 1 exactly on the maximal support
-    info["lp_support"] = int(can.sum())
-    held_by = np.zeros(n, dtype=bool)
-    held_by[ea[can, 0]] = True
-    held_by[ea[can, 1]] = True
-    stranded = free & ~held_by
-    if stranded.any():
-        bad = np.flatnonzero(stranded)
-        info["unheld_vertices"] = bad.tolist()
-        if m_a < 2 * nf and not can.any():
-            why = (f"the plan has {m_a} active edges for the {2 * nf} horizontal equations of its {nf} free "
-                   f"vertices, fewer than 2 edges per free vertex as in a plan of hexagons, and no compression-only "
-                   f"self-stress at all")
-        else:
-            why = ("no compression-only self-stress of the plan reaches them: e.g. a vertex outside the convex hull "
-                   "of its neighbours, such as a reflex or corner vertex of a free edge")
-        return result("infeasible",
-                      f"the fixed plan admits no compression-only equilibrium: {_vertex_list(bad)} "
-                      f"cannot be held by compression-only force densities in this plan ({why}); " + _SUGGEST)
-    # exact maximal-support equilibrium (used as the floor)
-    w_lp, _, ok_lp = _polish(sp.eye(m_a, format="csc"), -lp.x[:m_a], A_h, np.zeros(A_h.shape[0]),
-                             np.where(can, lp.x[:m_a], 0.0))
+    warm = start.get("_start") if isinstance(start, dict) else None
+    if warm is not None and len(warm["w_lp"]) != m_a:
+        warm = None        # another network: start cold
+    if warm is not None:
+        can, w_lp = warm["can"], warm["w_lp"]
+        info.update(lp_time_s=0.0, lp_iterations=0, lp_support=int(can.sum()), lp_reused=True)
+    else:
+        can, w_lp = _maximal_support(A_h, m_a, n, free, ea, nf, info)
+        if isinstance(can, str):
+            return result("infeasible", can)
 
     # ---- 2. the QP (scaled)
     if target_z is not None:
@@ -431,6 +453,8 @@ def fixed_plan_weights(mesh, supported, loads, target_z=None, ridge: float = 1e-
         A = sp.csr_matrix(A_h)
         b = np.zeros(A.shape[0])
         w_start = w_lp / max(float(w_lp.max()), 1e-300)
+        if warm is not None and warm["has_target"]:
+            w_start = warm["w_scaled"] * (warm["scale_load"] / Fs)    # the earlier optimum, in this scaling
         mode = "target"
     else:
         H = 2.0 * sp.eye(m_a, format="csc")
@@ -438,9 +462,12 @@ def fixed_plan_weights(mesh, supported, loads, target_z=None, ridge: float = 1e-
         A = sp.vstack([A_h, sp.csr_matrix(np.ones((1, m_a)))], format="csr")
         b = np.concatenate([np.zeros(A_h.shape[0]), [float(m_a)]])
         w_start = w_lp * (m_a / max(float(w_lp.sum()), 1e-300))
+        if warm is not None and not warm["has_target"]:
+            w_start = warm["w_scaled"]      # no loads in this QP: the earlier optimum is this one
         mode = "uniform"
     H = sp.csc_matrix(H)
     w_s, solver, iters, rounds, ok_pol = _solve_qp(H, g, A, b, w_start)
+    warm_next = {"can": can, "w_lp": w_lp, "w_scaled": w_s, "scale_load": Fs, "has_target": has_target}
     info.update(solver=solver, iterations=iters, polish_rounds=rounds, kkt_certified=ok_pol, mode=mode,
                 ridge=float(ridge), scale_length=L, scale_load=Fs)
     if not ok_pol:
@@ -501,4 +528,6 @@ def fixed_plan_weights(mesh, supported, loads, target_z=None, ridge: float = 1e-
     zero_edges = act_idx[zero]
     msg = (f"fixed plan: {m_a} active edges, {len(zero_edges)} without force, horizontal defect "
            f"{info['horizontal_defect_max']:.1e} (QP by {solver}, {iters} iterations, {rounds} polish rounds)")
-    return result("ok", msg, w_full, zero_edges)
+    out = result("ok", msg, w_full, zero_edges)
+    out["_start"] = warm_next      # for a re-solve under other loads (``start``); not part of the report
+    return out

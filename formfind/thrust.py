@@ -1339,9 +1339,11 @@ def _fixed_plan(network, opts, t0, loads, flat):
     mesh = network.mesh
     supp = network.support_mask
     held = supp | ~mesh.referenced
-    def solve(f, _previous=None):
-        """QP force densities under the loads ``f`` (n,) kN, then the heights: (x, w_used, t, system, qp)."""
-        qp = fixed_plan_weights(mesh, supp, f, None if flat else mesh.vertices[:, 2], ridge=opts.ridge)
+    def solve(f, previous=None):
+        """QP force densities under the loads ``f`` (n,) kN, then the heights: (x, w_used, t, system, qp); a
+        ``previous`` state's QP (the same plan under other loads) starts this one."""
+        qp = fixed_plan_weights(mesh, supp, f, None if flat else mesh.vertices[:, 2], ridge=opts.ridge,
+                                start=None if previous is None else previous[4])
         if qp["status"] != "ok":
             # no state to return: without force densities there is no equilibrium (the input with w = 0 would be
             # a "result" of zero forces and residual 1), so the request is refused, as formfind assess refuses it

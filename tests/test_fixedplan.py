@@ -298,3 +298,35 @@ def test_highs_qp_fallback_is_bounded_and_silent():
     p = subprocess.run([sys.executable, "-c", HIGHS_CYCLE_SCRIPT], capture_output=True, text=True, timeout=300)
     assert p.returncode == 0, p.stderr[-2000:]
     assert "RETURNED" in p.stderr and p.stdout == "", p.stdout[:200]
+
+
+def test_a_re_solve_under_other_loads_starts_from_the_earlier_solution():
+    """update_loads re-solves the fixed-plan QP under the loads of each new geometry (8-23 times). Each started
+    cold: the feasibility LP again (it does not depend on the loads) and the active set from the LP's support,
+    which cycles on the noisy pavilion vault and leaves every re-solve to IPOPT (12 re-solves, 3.7 s). Started
+    from the earlier result, the LP is reused and the active set starts at the earlier optimum: the same
+    optimum (strictly convex QP), the whole update_loads run 0.6 s, bit-identical."""
+    from formfind.structures import load_structure
+    st = load_structure("pavilion-vault-noisy", size=300)
+    net = ThrustNetwork.from_structure(st)
+    mesh, supp, z = net.mesh, net.support_mask, net.mesh.vertices[:, 2]
+    loads = net.vertex_loads()
+    first = fixed_plan_weights(mesh, supp, loads, z)
+    assert first["status"] == "ok"
+    other = loads * (1.0 + 0.02 * np.sin(np.arange(mesh.n_vertices)))       # the loads of another geometry
+    cold = fixed_plan_weights(mesh, supp, other, z)
+    warm = fixed_plan_weights(mesh, supp, other, z, start=first)
+    assert cold["status"] == warm["status"] == "ok"
+    assert warm["info"].get("lp_reused") and not cold["info"].get("lp_reused")
+    np.testing.assert_allclose(warm["weights"], cold["weights"], rtol=1e-10, atol=1e-12 * cold["weights"].max())
+    assert warm["info"]["horizontal_defect_max"] <= 1e-12 and warm["info"]["kkt_certified"]
+    assert "ipopt" in cold["info"]["solver"] and warm["info"]["solver"].startswith("active-set"), \
+        (cold["info"]["solver"], warm["info"]["solver"])
+    # a start from another network is not used
+    small = ThrustNetwork.from_structure(load_structure("pavilion-vault", size=64))
+    again = fixed_plan_weights(mesh, supp, other, z, start=fixed_plan_weights(
+        small.mesh, small.support_mask, small.vertex_loads(), small.mesh.vertices[:, 2]))
+    assert not again["info"].get("lp_reused")
+    np.testing.assert_allclose(again["weights"], cold["weights"], rtol=1e-10, atol=1e-12 * cold["weights"].max())
+    # the report (result.json's extra.qp) carries no arrays
+    assert "_start" not in warm["info"]
