@@ -417,7 +417,7 @@ def _plain_steps_needed(ratios: list, change: float, tol: float):
 
 def _stalled_message(k, stalled_at, steps, rho, left, n_floored):
     """The message of a run ended because the plain update cannot reach tol within the iterations left."""
-    need = "an unbounded number of" if not np.isfinite(steps) else f"about {steps:.3g}"
+    need = "an unbounded number of" if not np.isfinite(steps) else f"about {int(np.ceil(steps))}"
     return (f"stalled at iteration {k}: Anderson acceleration stagnated at iteration {stalled_at} and the plain "
             f"update contracts by only about {rho:.6g} per iteration (observed), so reaching tol needs {need} more iterations, more "
             f"than the {left} left; {n_floored} edges have vanished (force density at the floor): what is left is "

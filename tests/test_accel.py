@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from formfind.accel import STALL_PROBE, _plain_steps_needed
+from formfind.accel import STALL_PROBE, _plain_steps_needed, _stalled_message
 
 
 def test_plain_steps_needed_closed_form():
@@ -13,6 +13,14 @@ def test_plain_steps_needed_closed_form():
     steps, rho = _plain_steps_needed([0.5] * STALL_PROBE, 1e-3, 1e-6)
     assert rho == 0.5
     np.testing.assert_allclose(steps, np.log(1e-3) / np.log(0.5), rtol=1e-12)
+
+
+def test_stalled_message_counts_whole_iterations():
+    """It said "reaching tol needs about 5.29 more iterations, more than the 5 left"."""
+    msg = _stalled_message(4995, 2599, 5.29, 0.997804, 5, 6)
+    assert "needs about 6 more iterations, more than the 5 left" in msg and "6 edges have vanished" in msg
+    assert "an unbounded number of more" in _stalled_message(10, 5, np.inf, 1.0, 90, 0)
+    assert "about 12346 more" in _stalled_message(10, 5, 12345.2, 0.9999, 90, 0)
 
 
 def test_plain_steps_needed_uses_the_typical_ratio_and_waits_for_enough_steps():
