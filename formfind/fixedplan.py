@@ -322,9 +322,9 @@ def _solve_qp(H, g, A, b, w_start):
 
 def _maximal_support(A_h, m_a, n, free, ea, nf, info):
     """The feasibility LP of :func:`fixed_plan_weights`: the maximal compression-only support of the plan's
-    horizontal equilibrium ``A_h`` (2 n_free, m_active) and its exact equilibrium (the floor), ``(can, w_lp)``;
-    or ``(message, None)`` where the plan admits no compression-only equilibrium. Fills ``info``'s LP fields.
-    It does not depend on the loads."""
+    horizontal equilibrium ``A_h`` (2 n_free, m_active) and its exact equilibrium (the floor), ``(can, w_lp,
+    None)``; or ``(None, None, message)`` where the plan admits no compression-only equilibrium. Fills ``info``'s
+    LP fields. It does not depend on the loads."""
     # ---- 1. feasibility LP: maximal compression support
     t_lp = time.perf_counter()
     Z = sp.csr_matrix((A_h.shape[0], m_a))
@@ -335,7 +335,7 @@ def _maximal_support(A_h, m_a, n, free, ea, nf, info):
                  bounds=[(0, None)] * m_a + [(0, 1)] * m_a, method="highs")
     info["lp_time_s"] = time.perf_counter() - t_lp
     if lp.status != 0:
-        return f"the feasibility LP failed ({lp.message}); " + _SUGGEST, None
+        return None, None, f"the feasibility LP failed ({lp.message}); " + _SUGGEST
     info["lp_iterations"] = int(getattr(lp, "nit", 0))
     can = lp.x[m_a:] > 0.5  # u_e = 1 exactly on the maximal support
     info["lp_support"] = int(can.sum())
@@ -353,12 +353,12 @@ def _maximal_support(A_h, m_a, n, free, ea, nf, info):
         else:
             why = ("no compression-only self-stress of the plan reaches them: e.g. a vertex outside the convex hull "
                    "of its neighbours, such as a reflex or corner vertex of a free edge")
-        return (f"the fixed plan admits no compression-only equilibrium: {_vertex_list(bad)} "
-                f"cannot be held by compression-only force densities in this plan ({why}); " + _SUGGEST), None
+        return None, None, (f"the fixed plan admits no compression-only equilibrium: {_vertex_list(bad)} "
+                            f"cannot be held by compression-only force densities in this plan ({why}); " + _SUGGEST)
     # exact maximal-support equilibrium (used as the floor)
     w_lp, _, _ = _polish(sp.eye(m_a, format="csc"), -lp.x[:m_a], A_h, np.zeros(A_h.shape[0]),
                          np.where(can, lp.x[:m_a], 0.0))
-    return can, w_lp
+    return can, w_lp, None
 
 
 def fixed_plan_weights(mesh, supported, loads, target_z=None, ridge: float = 1e-8, start: dict | None = None) -> dict:
@@ -427,15 +427,15 @@ def fixed_plan_weights(mesh, supported, loads, target_z=None, ridge: float = 1e-
     Fs = Fs if Fs > 0 else 1.0
     A_h = _incidence_rows(ea, pos, d[:, :2] / L, nf)  # (2 nf, m_a)
     warm = start.get("_start") if isinstance(start, dict) else None
-    if warm is not None and len(warm["w_lp"]) != m_a:
-        warm = None        # another network: start cold
+    if warm is not None and not np.array_equal(warm["plan"], d[:, :2]):
+        warm = None        # another plan (or network): start cold
     if warm is not None:
         can, w_lp = warm["can"], warm["w_lp"]
         info.update(lp_time_s=0.0, lp_iterations=0, lp_support=int(can.sum()), lp_reused=True)
     else:
-        can, w_lp = _maximal_support(A_h, m_a, n, free, ea, nf, info)
-        if isinstance(can, str):
-            return result("infeasible", can)
+        can, w_lp, refusal = _maximal_support(A_h, m_a, n, free, ea, nf, info)
+        if refusal is not None:
+            return result("infeasible", refusal)
 
     # ---- 2. the QP (scaled)
     if target_z is not None:
@@ -467,7 +467,8 @@ def fixed_plan_weights(mesh, supported, loads, target_z=None, ridge: float = 1e-
         mode = "uniform"
     H = sp.csc_matrix(H)
     w_s, solver, iters, rounds, ok_pol = _solve_qp(H, g, A, b, w_start)
-    warm_next = {"can": can, "w_lp": w_lp, "w_scaled": w_s, "scale_load": Fs, "has_target": has_target}
+    warm_next = {"plan": d[:, :2], "can": can, "w_lp": w_lp, "w_scaled": w_s, "scale_load": Fs,
+                 "has_target": has_target}
     info.update(solver=solver, iterations=iters, polish_rounds=rounds, kkt_certified=ok_pol, mode=mode,
                 ridge=float(ridge), scale_length=L, scale_load=Fs)
     if not ok_pol:

@@ -674,19 +674,20 @@ def form_find(network: ThrustNetwork, options: ThrustOptions | None = None, call
         dx = x - x_hat
         return float(np.sqrt(np.einsum("ij,ij->i", dx, dx).max()) / (diag if diag > 0 else 1.0))
 
+    def solved_under(loads, u):
+        """update_loads: the state of log-weights ``u`` (m_active,) under ``loads`` (n,) kN, as
+        :func:`_settle_loads` takes it: (x (n, 3), w (m,), evaluation)."""
+        state["loads"] = loads
+        ev_new = evaluate(u)
+        return ev_new.x, full_w(ev_new.w), ev_new
+
     start_load_info = {}
     if w0 is not None and opts.update_loads:
         # a resumed run starts under the loads of its own starting geometry: under the input's loads a converged
         # state it resumes from is pulled away, and the update crawls back (pavilion vault at 300 vertices: 41
         # iterations, as many as from w = 1)
-        def resolve_start(loads, previous):
-            state["loads"] = loads
-            ev_new = evaluate(u0)
-            return ev_new.x, full_w(ev_new.w), ev_new
-
-        ev_start = evaluate(u0)
-        _, _, start_load_info = _settle_loads(network, held, (ev_start.x, full_w(ev_start.w), ev_start),
-                                              resolve_start)
+        _, _, start_load_info = _settle_loads(network, held, solved_under(state["loads"], u0),
+                                              lambda loads, _previous: solved_under(loads, u0))
     outcome = iterate_weights(evaluate, u0, diag, opts.iteration(), callback=on_iteration, deviation=deviation,
                               rescue=coupled_jump)
     ev = outcome.evaluation
@@ -695,12 +696,8 @@ def form_find(network: ThrustNetwork, options: ThrustOptions | None = None, call
     message = outcome.message
     if opts.update_loads:
         # the last solve used the loads of the iterate before it (one step behind its geometry): settle them
-        def resolve(loads, previous):
-            state["loads"] = loads
-            ev_new = evaluate(np.log(previous[2].w))
-            return ev_new.x, full_w(ev_new.w), ev_new
-
-        (_, _, ev), _, load_info = _settle_loads(network, held, (ev.x, full_w(ev.w), ev), resolve)
+        (_, _, ev), _, load_info = _settle_loads(network, held, (ev.x, full_w(ev.w), ev),
+                                                 lambda loads, previous: solved_under(loads, np.log(previous[2].w)))
         status, message = _unless_settled(status, message, load_info)
         converged = converged and status == "converged"
     w = full_w(ev.w)
