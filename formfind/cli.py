@@ -61,11 +61,12 @@ def _common(p, solver=True):
         p.add_argument("--tol", type=float, default=1e-6,
                        help="bound on the estimated distance to the fixed point, relative to the bbox diagonal")
         p.add_argument("--max-iters", type=int, default=5000, help="iteration cap")
-        p.add_argument("--accel", choices=["auto", "anderson", "newton", "none"], default="auto",
+        p.add_argument("--accel", choices=["auto", "anderson", "newton", "none"], default=None,
                        help="auto (thrust: Newton-Krylov up to 5000 edges, else Anderson; perfect: Anderson), "
                             "damped Newton-Krylov, safeguarded Anderson on log-weights, or the plain update (eq. 8)")
         p.add_argument("--backend", default="auto", help="sparse factorisation: auto, pardiso, cholmod, qdldl, splu")
-        p.add_argument("--units", choices=["mm", "cm", "m"], default="m", help="units of the input coordinates")
+        p.add_argument("--units", choices=["mm", "cm", "m"], default=None,
+                       help="unit of a mesh file's lengths (default: the unit the file declares, 3dm and DXF, else m)")
         p.add_argument("--time-limit", type=float, default=None, help="seconds")
         p.add_argument("--no-pictures", action="store_true", help="skip the PNG pictures")
         p.add_argument("--resume", metavar="OUTDIR", help="start from the force densities saved in OUTDIR")
@@ -113,7 +114,7 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
     p.add_argument("--update-loads", action="store_true", help="recompute self-weight from the current geometry")
     p.add_argument("--rise", type=float, default=None, help="target rise (m); required for flat input")
     p.add_argument("--fixed-plan", action="store_true", help="keep the plan exactly (convex QP for the weights)")
-    p.add_argument("--steady", choices=["auto", "start", "off"], default="auto",
+    p.add_argument("--steady", choices=["auto", "start", "off"], default=None,
                    help="jump to the steady state solved as a convex program (own interior point): auto (once the "
                         "update is slow or edges vanish), start (before the first step) or off")
     _common(p)
@@ -205,9 +206,11 @@ def _network_from_args(args):
     path = Path(src)
     suffix = path.suffix.lower()
     input_path = None
+    from .structures import check_input_options
+    is_file = check_input_options(src, args.size, args.units)
     if suffix == ".sss":
         from .io import read_sss
-        net_in = read_sss(path, units=args.units)
+        net_in = read_sss(path, units=args.units or "m")
         import numpy as np
         supports = np.flatnonzero(net_in.pinned)
         if args.supports:
@@ -217,8 +220,7 @@ def _network_from_args(args):
                         unit_weight=20.0 if args.unit_weight is None else args.unit_weight,
                         live_load=args.live_load or 0.0, given=net_in.loads)
         return ThrustNetwork(net_in.mesh, supports, case, name=path.stem), path, net_in.flat
-    from .structures import names_a_mesh_file
-    if names_a_mesh_file(path):
+    if is_file:
         from .formats import read_mesh_file
         from .supports import resolve_supports
         mesh = read_mesh_file(path, units=args.units).mesh
@@ -266,17 +268,33 @@ def _finish(args, result, outdir, input_path):
     return 0 if result.converged else 1
 
 
+def _refuse_update_options_for_ipopt(args):
+    """``--method ipopt`` with an option of the update only: refused, not ignored (the baseline is its own solver:
+    it has no acceleration or steady-state jump, and its iterates are not exact pairs to record)."""
+    if args.method != "ipopt":
+        return
+    given = [name for name, value in (("--accel", args.accel), ("--steady", getattr(args, "steady", None)),
+                                      ("--record-iterates", args.record_iterates or None)) if value is not None]
+    if given:
+        from .errors import OptionError
+        what = "an option" if len(given) == 1 else "options"
+        raise OptionError(f"{', '.join(given)}: {what} of the multiplicative update, not of --method ipopt (the "
+                          f"IPOPT baseline has no acceleration or steady-state jump, and its iterates are not exact "
+                          f"(x, w) pairs): drop {' and '.join(given)}, or use --method update")
+
+
 def cmd_solve(args, default_out=None):
     from .thrust import form_find
+    _refuse_update_options_for_ipopt(args)
     net, input_path, sss_flat = _network_from_args(args)
     outdir = args.out or default_out
     w0 = _resume_weights(args, net.mesh)
     cb, bar = _progress(args, args.max_iters)
     try:
-        result = form_find(net, method=args.method, accel=args.accel, tol=args.tol, max_iters=args.max_iters,
+        result = form_find(net, method=args.method, accel=args.accel or "auto", tol=args.tol, max_iters=args.max_iters,
                            backend=args.backend, time_limit=args.time_limit, update_loads=args.update_loads,
                            rise=args.rise, fixed_plan=args.fixed_plan, callback=cb, w0=w0,
-                           record_iterates=args.record_iterates, steady=getattr(args, "steady", "auto"))
+                           record_iterates=args.record_iterates, steady=getattr(args, "steady", None) or "auto")
     finally:
         if bar is not None:
             bar.close()
@@ -313,7 +331,7 @@ def cmd_perfect(args):
     cb, bar = _progress(args, args.max_iters)
     try:
         result = perfect_laplacian(mesh, fixed=fixed, w0=w0, tol=args.tol, max_iters=args.max_iters,
-                                   accel=args.accel, backend=args.backend, time_limit=args.time_limit, callback=cb,
+                                   accel=args.accel or "auto", backend=args.backend, time_limit=args.time_limit, callback=cb,
                                    record_iterates=args.record_iterates, steady=args.steady)
     finally:
         if bar is not None:

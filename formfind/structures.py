@@ -1010,11 +1010,39 @@ def names_a_mesh_file(source) -> bool:
     return source.suffix.lower() != ".toml" and bool(source.suffix or source.is_file())
 
 
-def input_mesh(source, size: int | None = None, units: str | None = "m") -> PolygonMesh:
+def check_input_options(source, size: int | None = None, units: str | None = None) -> bool:
+    """Refuse a command's ``--size`` or ``--units`` where its input gives them no meaning; True for a mesh file.
+
+    ``--size`` sets the vertex count of a catalogue structure or spec ``.toml`` (its generated mesh): a mesh file
+    is used as it is. ``--units`` is the unit of a mesh file's lengths (``None``: the unit the file declares, 3dm
+    and DXF, else metres): a catalogue structure or spec is generated in metres from numbers in its own ``units``
+    field. Ignoring either would solve another structure than the one asked for.
+
+    Raises
+    ------
+    OptionError
+        Naming the option, the input and the fix.
+    """
+    from .errors import OptionError
+    is_file = names_a_mesh_file(source)
+    if is_file and size is not None:
+        raise OptionError(f"--size {size} sets the vertex count of a catalogue structure or spec .toml, but "
+                          f"{source} is a mesh file, used as it is: drop --size (remesh the file to change its "
+                          f"vertex count)")
+    if not is_file and units is not None:
+        raise OptionError(f"--units {units} is the unit of a mesh file's lengths, but {source} is a catalogue "
+                          f"structure or spec, generated in metres (a spec's numbers are in its own `units` field): "
+                          f"drop --units")
+    return is_file
+
+
+def input_mesh(source, size: int | None = None, units: str | None = None) -> PolygonMesh:
     """The mesh of a command's input (``formfind perfect`` / ``param``): a mesh file in any format
-    :mod:`formfind.formats` reads (its lengths in ``units``), or a catalogue name or spec ``.toml`` (its
-    generated mesh at ``size``; positions and faces, not its supports or loads)."""
-    if names_a_mesh_file(source):
+    :mod:`formfind.formats` reads (its lengths in ``units``; ``None``: the unit the file declares, else metres),
+    or a catalogue name or spec ``.toml`` (its generated mesh at ``size``; positions and faces, not its supports
+    or loads). A ``size`` with a mesh file or ``units`` with a catalogue name raise :class:`OptionError`
+    (:func:`check_input_options`)."""
+    if check_input_options(source, size, units):
         from .formats import read_mesh_file
         return read_mesh_file(source, units=units).mesh
     return load_structure(source, size=size).mesh

@@ -144,8 +144,9 @@ class ThrustOptions:
     method : "update" (the multiplicative update) or "ipopt" (the CasADi/IPOPT baseline of
         :mod:`formfind.baseline`: all coordinates free, or heights only with ``fixed_plan``; ``tol``,
         ``max_iters`` (IPOPT's iteration cap) and ``time_limit`` apply, the update's own options are not used,
-        and ``rise``, ``update_loads`` or a flat input raise :class:`OptionError`: the baseline's program, the
-        closest network under the input's loads, has no rise and no load update).
+        and ``rise``, ``update_loads``, ``record_iterates`` or a flat input raise :class:`OptionError`: the
+        baseline's program, the closest network under the input's loads, has no rise and no load update, and its
+        iterates are not exact pairs).
     accel : "auto" (default: "newton" up to 5000 active edges, "anderson" above), "newton" (damped
         Newton-Krylov steps through the factor, Anderson steps where they fail), "anderson" (safeguarded
         Anderson acceleration on log-weights) or "none" (plain eq. 8); see :func:`formfind.accel.resolve_accel`.
@@ -1378,6 +1379,9 @@ def _form_find_ipopt(network, opts, w0=None):
     if opts.update_loads:
         raise OptionError("update_loads is not an option of method ipopt: the IPOPT baseline carries the loads of "
                           "the input geometry; drop --update-loads, or use --method update")
+    if opts.record_iterates:
+        raise OptionError("record_iterates is not an option of method ipopt: IPOPT's iterates are not exact (x, w) "
+                          "pairs; drop --record-iterates, or use --method update")
     mesh = network.mesh
     supp = _prepare(network)
     loads = network.vertex_loads()

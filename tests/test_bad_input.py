@@ -575,6 +575,9 @@ def test_ipopt_refuses_what_its_program_does_not_model(tmp_path, capsys):
     with pytest.raises(OptionError, match=r"update_loads is not an option of method ipopt: .* drop "
                                           r"--update-loads"):
         form_find(network(), method="ipopt", update_loads=True)
+    # recording iterates gave no iterates.npz and no word why (IPOPT's iterates are not exact pairs)
+    with pytest.raises(OptionError, match=r"record_iterates is not an option of method ipopt: .* not exact"):
+        form_find(network(), method="ipopt", record_iterates=True)
     p = write(tmp_path, "flat.obj", obj_text(flat, F))
     cli_refuses(tmp_path, capsys, ["solve", str(p), "--method", "ipopt", "--rise", "0.3"], "not an option of method ipopt")
     cli_refuses(tmp_path, capsys, ["solve", str(p), "--method", "ipopt"], "the input is flat", "--method update")

@@ -74,6 +74,14 @@ def test_not_converged_is_exit_1_with_state_saved(tmp_path):
     (["solve", "pavilion-vault", "--size", "100", "--thickness", "-1"], "thickness"),
     (["solve", "pavilion-vault", "--size", "100", "--unit-weight", "0"], "total load"),
     (["perfect", "missing.obj"], "missing.obj"),
+    # options that would be ignored are refused: the run would answer another question than the one asked
+    (["solve", "pavilion-vault", "--size", "100", "--units", "mm"], "--units mm is the unit of a mesh file"),
+    (["perfect", "dome-tri", "--size", "100", "--units", "cm"], "drop --units"),
+    (["param", "dome-tri", "--size", "100", "--units", "mm"], "drop --units"),
+    (["demo", "--units", "mm"], "drop --units"),
+    (["solve", "pavilion-vault", "--size", "100", "--method", "ipopt", "--accel", "none"], "drop --accel"),
+    (["solve", "pavilion-vault", "--size", "100", "--method", "ipopt", "--steady", "off", "--record-iterates"],
+     "drop --steady and --record-iterates"),
 ])
 def test_bad_input_is_exit_2_one_line_no_folder(tmp_path, capsys, args, needle):
     out = tmp_path / "never"
@@ -83,6 +91,48 @@ def test_bad_input_is_exit_2_one_line_no_folder(tmp_path, capsys, args, needle):
     assert needle in err and err.count("\n") == 1 and "Traceback" not in err
     assert not out.exists()
     assert not any(p.name.startswith(".never") for p in tmp_path.iterdir())
+
+
+def test_size_with_a_mesh_file_is_refused(tmp_path, capsys):
+    """``--size`` was silently ignored for a mesh file (it sets a generated structure's vertex count)."""
+    from formfind.io import write_obj
+    from formfind.structures import load_structure
+    mesh_path = tmp_path / "vault.obj"
+    write_obj(mesh_path, load_structure("pavilion-vault", size=100).mesh)
+    for command in ("solve", "perfect", "param"):
+        out = tmp_path / f"never-{command}"
+        assert main([command, str(mesh_path), "--size", "300", "-o", str(out)]) == 2
+        err = capsys.readouterr().err
+        assert "--size 300" in err and "vault.obj is a mesh file" in err and err.count("\n") == 1
+        assert not out.exists()
+
+
+def test_a_files_declared_unit_is_used_without_units(tmp_path, capsys):
+    """A DXF drawn in millimetres: without --units its lengths were read as metres (the CLI passed --units m, and
+    the warning told the user to omit the --units they had not given), a 10 km vault; it is the 10 m one."""
+    ezdxf = pytest.importorskip("ezdxf")
+    from formfind.structures import load_structure
+    mesh = load_structure("pavilion-vault", size=100).mesh
+    doc = ezdxf.new("R2010")
+    doc.units = 4  # millimetres
+    msp = doc.modelspace()
+    for face in mesh.faces:
+        corners = [tuple(float(c) for c in mesh.vertices[i] * 1000.0) for i in face]
+        msp.add_3dface(corners + corners[-1:] * (4 - len(corners)))
+    path = tmp_path / "vault_mm.dxf"
+    doc.saveas(path)
+    extent = np.ptp(mesh.vertices[:, :2], axis=0)
+    for command in ("solve", "perfect"):
+        out = tmp_path / command
+        assert main([command, str(path), "-o", str(out), "--no-pictures", "--quiet"]) == 0
+        assert "declares" not in capsys.readouterr().err
+        saved = np.load(out / "state.npz")["vertices"]
+        assert np.allclose(np.ptp(saved[:, :2], axis=0), extent, rtol=0.05)
+    # an explicit --units still overrides the file's declaration, with the warning
+    out = tmp_path / "override"
+    assert main(["perfect", str(path), "--units", "m", "-o", str(out), "--no-pictures"]) == 0
+    assert "declares its lengths in mm but units='m' was given" in capsys.readouterr().err
+    assert np.allclose(np.ptp(np.load(out / "state.npz")["vertices"][:, :2], axis=0), 1000.0 * extent, rtol=0.05)
 
 
 def test_size_takes_the_benchmark_notation(tmp_path):
