@@ -229,7 +229,8 @@ def _pictures(result, tmp: Path, summary: dict) -> list[str]:
             de = fd.edges
             force[fd.form_edge] = np.stack([dv[de[:, 0]], dv[de[:, 1]]], axis=1)
             viz.plot_form_and_force(tmp / "force_diagram.png", form, force, result.forces["horizontal_force"],
-                                    title="form diagram | force diagram (horizontal force, kN)")
+                                    title="form diagram | force diagram (horizontal force, kN)",
+                                    force_label="horizontal force (kN), compression +")
             out.append("force_diagram.png")
     except Exception as exc:
         log.warning("pictures incomplete: %s", exc)

@@ -126,12 +126,13 @@ def _save_figure(fig, path) -> Path:
     return Path(path)
 
 
-def _new_figure(width: float, height: float):
-    """A matplotlib Figure on the Agg canvas, without pyplot (no global state, no display needed)."""
+def _new_figure(width: float, height: float, layout: str | None = None):
+    """A matplotlib Figure on the Agg canvas, without pyplot (no global state, no display needed); ``layout``
+    as matplotlib's (``"constrained"``: axes, labels and colour bars kept apart)."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=(width, height), dpi=_DPI, facecolor="white")
+    fig = Figure(figsize=(width, height), dpi=_DPI, facecolor="white", layout=layout)
     FigureCanvasAgg(fig)
     return fig
 
@@ -725,7 +726,8 @@ def plot_convergence(path, histories: Mapping[str, Mapping[str, Sequence[float]]
 
 
 # ---------------------------------------------------------------------------------------------- form and force
-def plot_form_and_force(path, form_segments, force_segments, forces, title: str | None = None) -> Path:
+def plot_form_and_force(path, form_segments, force_segments, forces, title: str | None = None,
+                        force_label: str = _FORCE_LABEL) -> Path:
     """The form diagram beside the force diagram, both coloured and width-scaled by force.
 
     Parameters
@@ -740,6 +742,9 @@ def plot_form_and_force(path, form_segments, force_segments, forces, title: str 
     forces : (m,) float64
         Axial force per edge (kN, compression positive), for colour and line width.
     title : str, optional
+    force_label : str
+        The colour bar's label: what ``forces`` are (default axial force; the result folder's picture colours by
+        the horizontal force, the force diagram's edge lengths).
 
     Returns
     -------
@@ -758,7 +763,7 @@ def plot_form_and_force(path, form_segments, force_segments, forces, title: str 
                                      f"got {seg.shape}")
     norm, cmap = _force_norm_cmap(f)
     widths = _force_widths(f, thin=0.5, thick=3.5)
-    fig = _new_figure(11.0, 5.2)
+    fig = _new_figure(11.0, 5.2, layout="constrained")   # the force diagram's y label overlapped the form diagram
     axes = fig.subplots(1, 2)
     for ax, seg, name, unit in ((axes[0], a, "form diagram", "m"), (axes[1], b, "force diagram", "kN")):
         ok = np.isfinite(seg).all(axis=(1, 2)) & np.isfinite(f)
@@ -775,7 +780,7 @@ def plot_form_and_force(path, form_segments, force_segments, forces, title: str 
         ax.set_title(name)
         ax.set_xlabel(f"x ({unit})")
         ax.set_ylabel(f"y ({unit})")
-    fig.colorbar(ScalarMappable(norm=norm, cmap=cmap), ax=list(axes), shrink=0.8, label=_FORCE_LABEL)
+    fig.colorbar(ScalarMappable(norm=norm, cmap=cmap), ax=list(axes), shrink=0.8, label=force_label)
     if title:
         fig.suptitle(title)
     return _save_figure(fig, path)

@@ -255,6 +255,34 @@ def test_plot_form_and_force(tmp_path, meshes):
         viz.plot_form_and_force(tmp_path / "x.png", form, force[:-1], f)
 
 
+def test_result_folder_force_diagram_is_labelled_and_laid_out(tmp_path, monkeypatch):
+    """The result folder's force_diagram.png colours by the horizontal force but its colour bar said axial force;
+    and a force diagram with five-digit tick labels (kN) had its y label drawn over the form diagram (corpus
+    twocirc.sss with --rise 2, 2026-12-21)."""
+    from formfind.output import write_result_folder
+    from formfind.structures import load_structure
+    from formfind.thrust import form_find
+    figures = {}
+    save = viz._save_figure
+
+    def keep(fig, path):
+        figures[Path(path).name] = fig
+        return save(fig, path)
+    monkeypatch.setattr(viz, "_save_figure", keep)
+    write_result_folder(form_find(load_structure("dome-tri", size=120)), tmp_path / "dome")
+    assert figures["force_diagram.png"].axes[2].get_ylabel() == "horizontal force (kN), compression +"
+
+    rng = np.random.default_rng(0)
+    form = rng.random((60, 2, 2)) * [100.0, 50.0] - [20.0, 0.0]          # m
+    force = rng.random((60, 2, 2)) * [20000.0, 12000.0] - [10000.0, 6000.0]   # kN: tick labels like -10000
+    viz.plot_form_and_force(tmp_path / "wide.png", form, force, rng.random(60) * 2000.0)
+    fig = figures["wide.png"]
+    form_ax, force_ax = fig.axes[:2]
+    renderer = fig.canvas.get_renderer()
+    gap = force_ax.yaxis.label.get_window_extent(renderer).x0 - form_ax.get_tightbbox(renderer).x1
+    assert gap > 0, f"the force diagram's y label overlaps the form diagram by {-gap:.1f} px"
+
+
 # ---------------------------------------------------------------------------------------------- planar iterations
 def _red_fraction(img: np.ndarray) -> float:
     r, g, b = img[..., 0], img[..., 1], img[..., 2]
