@@ -216,6 +216,15 @@ def _network_from_args(args):
         if args.supports:
             from .supports import resolve_supports
             supports = resolve_supports(net_in.mesh, args.supports)
+        used = net_in.mesh.referenced
+        n_given, n_used = int((np.isfinite(net_in.loads) & used).sum()), int(used.sum())
+        options = [name for name, value in (("--thickness", args.thickness), ("--unit-weight", args.unit_weight),
+                                            ("--live-load", args.live_load)) if value is not None]
+        if n_given and options:   # the file's loads replace every computed load where it gives them
+            warnings.warn(f"{path}: the file gives the loads of {n_given} of {n_used} vertices, which replace the "
+                          f"self-weight and live load there: {', '.join(options)} apply only to the "
+                          f"{n_used - n_given} others (write 0 as a vertex's load in the file to have it computed)",
+                          FormfindWarning, stacklevel=2)
         case = LoadCase(thickness=0.1 if args.thickness is None else args.thickness,
                         unit_weight=20.0 if args.unit_weight is None else args.unit_weight,
                         live_load=args.live_load or 0.0, given=net_in.loads)
@@ -247,9 +256,21 @@ def _network_from_args(args):
     return net, input_path, None
 
 
+def _keep_command_warnings(result):
+    """The FormfindWarnings the command raised outside the solver (reading the input: a declared unit overridden,
+    a .sss file's loads replacing the load options, ...) join ``result.warnings`` ahead of the solver's own, so
+    that result.json and report.html keep them as stderr showed them. A solver warning shown with the file's
+    name (``path: 2 unreferenced vertices ...``) is its result copy, not added twice."""
+    if _WARNING_LINES is None:
+        return
+    own = [" ".join(str(w).split()) for w in result.warnings]
+    result.warnings[:0] = [shown for shown in _WARNING_LINES.shown if not any(text in shown for text in own)]
+
+
 def _finish(args, result, outdir, input_path):
     from .output import write_result_folder
     command = "formfind " + " ".join(shlex.quote(a) for a in getattr(args, "argv", sys.argv[1:]))
+    _keep_command_warnings(result)
     summary = result.summary()
     if outdir:
         summary = write_result_folder(result, outdir, command=command, input_path=input_path,

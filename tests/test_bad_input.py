@@ -588,6 +588,24 @@ def unreferenced_vault():
     return np.vstack([V, [[3.0, 3.0, 3.0]]]), F
 
 
+def test_sss_loads_with_load_options_warn(tmp_path, capsys):
+    """A .sss file's stored loads replace the computed ones where given: --live-load (or --thickness) then changed
+    nothing there, without a word. The run goes on and says so (stderr and result.json)."""
+    loads = np.where(np.isin(np.arange(len(V)), BOUNDARY), 0.0, 2.5)
+    loads[np.setdiff1d(np.arange(len(V)), BOUNDARY)[0]] = 0.0       # one free vertex left to compute
+    pinned = np.isin(np.arange(len(V)), BOUNDARY).astype(int)
+    p = write(tmp_path, "loaded.sss", sss_text(V, F, loads=loads, pinned=pinned))
+    out = tmp_path / "run"
+    assert main(["solve", str(p), "--live-load", "2", "-o", str(out), "--no-pictures"]) == 0
+    message = f"the file gives the loads of {int((loads > 0).sum())} of {len(V)} vertices"
+    assert message in capsys.readouterr().err
+    assert any(message in w and "--live-load apply only to the" in w
+               for w in json.loads((out / "result.json").read_text())["warnings"])
+    # without a load option nothing is said
+    assert main(["solve", str(p), "-o", str(tmp_path / "plain"), "--no-pictures"]) == 0
+    assert "the file gives the loads" not in capsys.readouterr().err
+
+
 def test_unreferenced_vertex_warns_and_stays_inert():
     Vu, Fu = unreferenced_vault()
     with pytest.warns(FormfindWarning, match=r"1 unreferenced vertices \(first: 16\) are kept as inert vertices"):

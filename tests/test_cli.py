@@ -132,6 +132,8 @@ def test_a_files_declared_unit_is_used_without_units(tmp_path, capsys):
     out = tmp_path / "override"
     assert main(["perfect", str(path), "--units", "m", "-o", str(out), "--no-pictures"]) == 0
     assert "declares its lengths in mm but units='m' was given" in capsys.readouterr().err
+    kept = json.loads((out / "result.json").read_text())["warnings"]    # not on stderr alone (README)
+    assert sum("declares its lengths in mm" in w for w in kept) == 1
     assert np.allclose(np.ptp(np.load(out / "state.npz")["vertices"][:, :2], axis=0), 1000.0 * extent, rtol=0.05)
 
 
