@@ -40,7 +40,8 @@ class FormFindingResult:
     fixed : (n,) bool, held vertices (boundary / supports; unreferenced vertices are inert and also held).
     target : (n, 3) right-hand side ``g`` of ``sum_j w_ij (x_j - x_i) = g_i`` at free vertices.
     converged, status, message, iterations : the outcome; ``status`` is one of ``converged``, ``max_iters``,
-        ``time_limit``, ``breakdown``, ``stopped``, ``infeasible``.
+        ``time_limit``, ``breakdown``, ``stopped``, ``infeasible``, ``diverged`` (forces growing without bound:
+        no compression-only equilibrium near the shape) and ``stalled`` (the rate left cannot reach tol).
     history : dict of per-iteration arrays (change, distance, residual, min_weight, max_weight, deviation, time).
     residual_max_rel : CONTRACT.md residual of the returned pair.
     """

@@ -93,6 +93,21 @@ def test_bad_input_is_exit_2_one_line_no_folder(tmp_path, capsys, args, needle):
     assert not any(p.name.startswith(".never") for p in tmp_path.iterdir())
 
 
+def test_out_of_memory_is_one_line_exit_1(tmp_path, capsys, monkeypatch):
+    """``--size 1e12`` ended in numpy's _ArrayMemoryError traceback (7.28 TiB for the generator's grid)."""
+    import formfind.structures as S
+
+    def too_large(*args, **kwargs):
+        raise MemoryError("Unable to allocate 7.28 TiB for an array with shape (1000000, 1000000) and data type "
+                          "float64")
+    monkeypatch.setattr(S, "load_structure", too_large)
+    out = tmp_path / "never"
+    assert main(["solve", "pavilion-vault", "--size", "1e12", "-o", str(out)]) == 1
+    err = capsys.readouterr().err
+    assert err.startswith("formfind: out of memory: Unable to allocate 7.28 TiB") and "smaller --size" in err
+    assert err.count("\n") == 1 and "Traceback" not in err and not out.exists()
+
+
 def test_size_with_a_mesh_file_is_refused(tmp_path, capsys):
     """``--size`` was silently ignored for a mesh file (it sets a generated structure's vertex count)."""
     from formfind.io import write_obj
