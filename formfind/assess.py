@@ -75,6 +75,7 @@ __all__ = [
     "semicircular_arch",
     "arch_min_thickness",
     "vault_from_structure",
+    "vault_from_mesh",
     "load_case_loads",
     "assess",
     "plot_section",
@@ -1110,6 +1111,35 @@ def vault_from_structure(name_or_structure, size: int | None = None, thickness: 
                              support_heights=support_heights, name=st.name)
 
 
+def vault_from_mesh(mesh, supports="outer", thickness: float = 0.1, unit_weight: float = 20.0,
+                    offset: str = "vertical", support_heights: str = "free", name: str = "mesh") -> Vault:
+    """A :class:`Vault` from a designer's own mesh (say, read by :func:`formfind.formats.read_mesh_file`): the
+    mesh is the middle surface, loaded by its self-weight at the input geometry (CONTRACT.md).
+
+    Parameters
+    ----------
+    mesh : PolygonMesh
+        Vertices (n, 3) in m, z up.
+    supports : str or array-like
+        A support rule of :mod:`formfind.supports` (default ``"outer"``: the outer boundary loop), indices or an
+        (n,) bool mask.
+    thickness : float
+        Uniform thickness (m), > 0.
+    unit_weight : float
+        kN/m³, > 0.
+    offset, support_heights : as :meth:`Vault.from_middle` and :func:`assess`.
+    """
+    from .loads import LoadCase
+    from .thrust import ThrustNetwork
+    t = float(thickness)
+    if not (t > 0 and np.isfinite(t)):
+        raise LoadError(f"thickness must be > 0 (m), got {thickness}")
+    net = ThrustNetwork(mesh, supports, LoadCase(thickness=t, unit_weight=unit_weight), name=name)
+    return Vault.from_middle(mesh, net.supports, net.vertex_loads(), t,
+                             offset=offset if mesh.n_faces else "vertical", support_heights=support_heights,
+                             name=name)
+
+
 LOAD_CASES = ("self", "asym:Q", "point:X,Y:P", "snow:Q")
 
 
@@ -1316,10 +1346,17 @@ def _json_default(o):
 # ================================================================================================ command line
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Arguments of ``formfind assess STRUCTURE --thickness T [--load-case ...] -o OUTDIR``."""
-    parser.add_argument("structure", help="catalogue structure name or .toml spec (its mesh is the middle "
-                                          "surface), or 'semicircular-arch'")
-    parser.add_argument("--size", type=vertex_count, default=None, help="target vertex count (arch: voussoirs)")
+    parser.add_argument("structure", help="catalogue structure name or .toml spec, a mesh file (.obj .off .ply "
+                                          "...; its mesh is the middle surface), or 'semicircular-arch'")
+    parser.add_argument("--size", type=vertex_count, default=None,
+                        help="target vertex count of a catalogue structure or spec (arch: voussoirs)")
     parser.add_argument("--thickness", type=float, required=True, help="thickness (m) of the vault")
+    parser.add_argument("--supports", default=None,
+                        help="support rule (mesh files: default outer; catalogue: replaces the spec's); see README")
+    parser.add_argument("--unit-weight", type=float, default=None,
+                        help="kN/m3 (default 20, or the spec's)")
+    parser.add_argument("--units", choices=["mm", "cm", "m"], default=None,
+                        help="unit of a mesh file's lengths (default: the unit the file declares, else m)")
     parser.add_argument("--offset", choices=["vertical", "normal"], default="vertical",
                         help="intrados/extrados at z -+ t/2 (vertical) or along the normal, projected")
     parser.add_argument("--load-case", action="append", default=[], metavar="CASE",
@@ -1338,6 +1375,29 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--verbose", action="store_true", help="more detail on stderr")
 
 
+def _vault_of_input(args) -> Vault:
+    """The vault of ``formfind assess``'s STRUCTURE: a mesh file (supports by --supports, default outer; self-weight
+    of --thickness and --unit-weight) or a catalogue name / spec (--supports and --unit-weight replace its own)."""
+    from pathlib import Path
+    from .structures import check_input_options, load_structure
+    from .supports import resolve_supports
+    if args.unit_weight is not None and not (args.unit_weight > 0 and np.isfinite(args.unit_weight)):
+        raise OptionError(f"--unit-weight must be a positive number of kN/m3, got {args.unit_weight}")
+    if check_input_options(args.structure, args.size, args.units):
+        from .formats import read_mesh_file
+        mesh = read_mesh_file(args.structure, units=args.units).mesh
+        return vault_from_mesh(mesh, resolve_supports(mesh, args.supports or "outer"), args.thickness,
+                               20.0 if args.unit_weight is None else args.unit_weight, offset=args.offset,
+                               support_heights=args.support_heights, name=Path(args.structure).stem)
+    st = load_structure(args.structure, size=args.size)
+    if args.supports:
+        st = replace(st, supports=resolve_supports(st.mesh, args.supports), supports_rule=args.supports)
+    if args.unit_weight is not None:
+        st = replace(st, unit_weight=float(args.unit_weight))
+    return vault_from_structure(st, thickness=args.thickness, offset=args.offset,
+                                support_heights=args.support_heights)
+
+
 def main(args) -> int:
     """Run ``formfind assess``; exit 0 when every state is an exact certificate (residual <= 1e-9, bounds to
     1e-9, or a solved infeasibility verdict), 1 when a solve failed; bad input raises FormfindInputError (2)."""
@@ -1352,8 +1412,7 @@ def main(args) -> int:
         vault = semicircular_arch(args.size or 200, 1.0, args.thickness)
         opts = replace(opts, pattern="fixed")
     else:
-        vault = vault_from_structure(args.structure, size=args.size, thickness=args.thickness,
-                                     offset=args.offset, support_heights=args.support_heights)
+        vault = _vault_of_input(args)
     for spec in args.load_case:
         load_case_loads(vault, spec)  # validate before any work
     states = assess(vault, args.load_case, opts)

@@ -149,6 +149,38 @@ def test_cli_main_writes_states_and_table(tmp_path):
         A.main(p.parse_args(["semicircular-arch", "--thickness", "-1"]))
 
 
+def test_assess_takes_a_mesh_file(tmp_path, capsys):
+    """`formfind assess` took catalogue names and specs only ("unknown structure 'shell.obj'"): a designer's mesh
+    file is the middle surface, supported by --supports (default outer), loaded by --thickness x --unit-weight.
+    The catalogue vault written to OBJ gives the catalogue's own loads and, assessed, the same thrusts."""
+    from formfind.cli import main
+    from formfind.io import write_obj
+    from formfind.structures import load_structure
+    st = load_structure("pavilion-vault", size=80)
+    mine = A.vault_from_mesh(st.mesh, st.supports, 0.3, st.unit_weight)
+    theirs = A.vault_from_structure(st, thickness=0.3)
+    assert np.array_equal(mine.supports, theirs.supports) and np.allclose(mine.loads, theirs.loads, rtol=1e-14)
+    assert np.allclose(A.vault_from_mesh(st.mesh, "outer", 0.3, 2 * st.unit_weight).loads, 2 * theirs.loads)
+    path = tmp_path / "vault.obj"
+    write_obj(path, st.mesh)
+    docs = {}
+    for label, source in (("catalogue", ["pavilion-vault", "--size", "80"]), ("file", [str(path)])):
+        out = tmp_path / label
+        assert main(["assess", *source, "--thickness", "0.3", "--pattern", "fixed", "-o", str(out),
+                     "--no-pictures", "--quiet"]) == 0
+        docs[label] = {r["key"]: r for r in json.loads((out / "assess.json").read_text())["states"]}
+    for key, figure in (("feasible", "thrust"), ("feasible", "excursion_max"), ("min_thickness", "beta"),
+                        ("min_thickness", "thrust")):
+        assert docs["file"][key][figure] == pytest.approx(docs["catalogue"][key][figure], rel=1e-9)
+    # options that would be ignored or make no sense are refused (exit 2, one line)
+    for args, needle in (([str(path), "--size", "300"], "--size 300"), (["pavilion-vault", "--units", "mm"],
+                         "drop --units"), ([str(path), "--unit-weight", "-2"], "--unit-weight"),
+                         ([str(path), "--supports", "near:0,0,0:-1"], "radius")):
+        assert main(["assess", *args, "--thickness", "0.3", "-o", str(tmp_path / "never")]) == 2
+        err = capsys.readouterr().err
+        assert needle in err and err.count("\n") == 1 and not (tmp_path / "never").exists()
+
+
 def test_parabolic_catalogue_arch_is_funicular_at_zero_thickness(monkeypatch):
     """The catalogue arch (a parabola under a uniform load per plan length) is its own funicular: its minimum
     thickness is exactly 0, found in a few dozen LPs (the relative bisection used to halve its upper end into
