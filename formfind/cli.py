@@ -205,40 +205,15 @@ def _network_from_args(args):
     from .thrust import ThrustNetwork
     src = args.structure
     path = Path(src)
-    suffix = path.suffix.lower()
     input_path = None
     from .structures import check_input_options
-    is_file = check_input_options(src, args.size, args.units)
-    if suffix == ".sss":
-        from .io import read_sss
-        net_in = read_sss(path, units=args.units or "m")
-        import numpy as np
-        supports = np.flatnonzero(net_in.pinned)
-        if args.supports:
-            from .supports import resolve_supports
-            supports = resolve_supports(net_in.mesh, args.supports)
-        used = net_in.mesh.referenced
-        n_given, n_used = int((np.isfinite(net_in.loads) & used).sum()), int(used.sum())
-        options = [name for name, value in (("--thickness", args.thickness), ("--unit-weight", args.unit_weight),
-                                            ("--live-load", args.live_load)) if value is not None]
-        if n_given and options:   # the file's loads replace every computed load where it gives them
-            warnings.warn(f"{path}: the file gives the loads of {n_given} of {n_used} vertices, which replace the "
-                          f"self-weight and live load there: {', '.join(options)} apply only to the "
-                          f"{n_used - n_given} others (write 0 as a vertex's load in the file to have it computed)",
-                          FormfindWarning, stacklevel=2)
-        case = LoadCase(thickness=0.1 if args.thickness is None else args.thickness,
-                        unit_weight=20.0 if args.unit_weight is None else args.unit_weight,
-                        live_load=args.live_load or 0.0, given=net_in.loads)
-        return ThrustNetwork(net_in.mesh, supports, case, name=path.stem), path, net_in.flat
-    if is_file:
-        from .formats import read_mesh_file
-        from .supports import resolve_supports
-        mesh = read_mesh_file(path, units=args.units).mesh
-        supports = resolve_supports(mesh, args.supports or "outer")
+    if check_input_options(src, args.size, args.units):
         case = LoadCase(thickness=0.1 if args.thickness is None else args.thickness,
                         unit_weight=20.0 if args.unit_weight is None else args.unit_weight,
                         live_load=args.live_load or 0.0)
-        return ThrustNetwork(mesh, supports, case, name=path.stem), path, None
+        net = ThrustNetwork.from_file(path, supports=args.supports, loads=case, units=args.units)
+        _warn_given_loads(args, path, net)
+        return net, path
     from .structures import load_structure
     st = load_structure(src, size=args.size)
     net = ThrustNetwork.from_structure(st)
@@ -254,7 +229,25 @@ def _network_from_args(args):
         net = ThrustNetwork(net.mesh, net.supports, case, name=net.name)
     if path.exists():
         input_path = path
-    return net, input_path, None
+    return net, input_path
+
+
+def _warn_given_loads(args, path, net):
+    """A ``.sss`` file's stored loads replace every computed load where it gives them: say so when load options
+    were given, which then act at the other vertices only."""
+    import numpy as np
+    given = net.loads.given
+    if given is None:
+        return
+    used = net.mesh.referenced
+    n_given, n_used = int((np.isfinite(given) & used).sum()), int(used.sum())
+    options = [name for name, value in (("--thickness", args.thickness), ("--unit-weight", args.unit_weight),
+                                        ("--live-load", args.live_load)) if value is not None]
+    if n_given and options:
+        warnings.warn(f"{path}: the file gives the loads of {n_given} of {n_used} vertices, which replace the "
+                      f"self-weight and live load there: {', '.join(options)} apply only to the "
+                      f"{n_used - n_given} others (write 0 as a vertex's load in the file to have it computed)",
+                      FormfindWarning, stacklevel=2)
 
 
 def _keep_command_warnings(result):
@@ -308,7 +301,7 @@ def _refuse_update_options_for_ipopt(args):
 def cmd_solve(args, default_out=None):
     from .thrust import form_find
     _refuse_update_options_for_ipopt(args)
-    net, input_path, sss_flat = _network_from_args(args)
+    net, input_path = _network_from_args(args)
     outdir = args.out or default_out
     w0 = _resume_weights(args, net.mesh)
     cb, bar = _progress(args, args.max_iters)

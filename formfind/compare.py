@@ -1,7 +1,9 @@
 """``formfind compare``: the same structures through several methods, with the same metrics, side by side.
 
 For every structure and size the harness runs each requested method and writes one row per
-(structure, size, method, start):
+(structure, size, method, start). A structure is a catalogue name, a spec ``.toml`` or a mesh file
+(:meth:`formfind.thrust.ThrustNetwork.from_file`: outer supports and the default load case, or a ``.sss`` file's
+own; run once at its own vertex count, ``size_requested`` None):
 
 * ``update``: the multiplicative update (:func:`formfind.thrust.form_find`, Anderson-accelerated, eq. 8/12);
 * ``ipopt`` with ``start = "input"`` (**cold**): the CasADi/IPOPT nonlinear program of
@@ -208,19 +210,22 @@ def run_variant(spec: dict) -> dict:
     that imports and first-call costs are not timed).
     """
     import numpy as np
-    from .structures import load_structure
+    from .structures import load_structure, names_a_mesh_file
     from .thrust import ThrustNetwork, form_find
 
     method, start = spec["method"], spec["start"]
     row = {"structure": spec["structure"], "size_requested": spec.get("size"), "method": method, "start": start,
            "timed_out": False}
-    st = load_structure(spec["structure"], size=spec.get("size"))
-    net = ThrustNetwork.from_structure(st)
+    if names_a_mesh_file(spec["structure"]):    # a designer's mesh: outer supports, 0.1 m x 20 kN/m3 (or .sss)
+        net, size_requested, seeds = ThrustNetwork.from_file(spec["structure"]), None, {}
+    else:
+        st = load_structure(spec["structure"], size=spec.get("size"))
+        net, size_requested = ThrustNetwork.from_structure(st), int(st.size_requested)
+        seeds = {k: v.get("seed") for k, v in st.spec.items() if isinstance(v, dict) and "seed" in v}
     mesh = net.mesh
     held = net.support_mask | ~mesh.referenced
     row.update({"n_vertices": int(mesh.n_vertices), "n_edges": int(mesh.n_edges), "n_faces": int(mesh.n_faces),
-                "n_free": int((~held).sum()), "size_requested": int(st.size_requested),
-                "seeds": {k: v.get("seed") for k, v in st.spec.items() if isinstance(v, dict) and "seed" in v}})
+                "n_free": int((~held).sum()), "size_requested": size_requested, "seeds": seeds})
     tl = spec.get("time_limit")
     if spec.get("warm_up", True):
         row["warm_up_s"] = _warm_up(method, spec.get("backend", "auto"))
@@ -361,15 +366,22 @@ def _machine() -> dict:
 
 
 def _check_structures(structures) -> list[str]:
-    from .structures import list_structures
+    """Catalogue names, spec ``.toml`` files and mesh files (any format :func:`formfind.formats.read_mesh_file`
+    reads, or ``.sss``), each once; each mesh file is read here, so that a bad one is refused before any run."""
+    from .structures import list_structures, names_a_mesh_file
+    from .thrust import ThrustNetwork
     names = list(dict.fromkeys(str(s) for s in structures))     # each once, in the order given
     if not names:
-        raise OptionError("give at least one structure (a catalogue name such as pavilion-vault, or a .toml spec)")
+        raise OptionError("give at least one structure (a catalogue name such as pavilion-vault, a .toml spec or "
+                          "a mesh file)")
     known = {i.name for i in list_structures()}
     bad = [s for s in names if s not in known and not Path(s).is_file()]
     if bad:
         raise OptionError(f"unknown structure {bad[0]!r}; choose catalogue names from {', '.join(sorted(known))} "
-                          f"or give the path of a .toml spec")
+                          f"or give the path of a .toml spec or of a mesh file")
+    for name in names:
+        if names_a_mesh_file(name):
+            ThrustNetwork.from_file(name)         # FileFormatError / MeshError / SupportError naming the file
     return names
 
 
@@ -452,6 +464,7 @@ def compare(structures, sizes=None, methods=("update", "ipopt"), time_limit=None
         ``backend`` / ``tna_options`` value the method would refuse (checked before the first variant runs).
         A structure or size given twice runs once.
     """
+    from .structures import names_a_mesh_file
     names = _check_structures(structures)
     methods = _check_methods(methods)
     if sizes is not None:
@@ -483,7 +496,7 @@ def compare(structures, sizes=None, methods=("update", "ipopt"), time_limit=None
     t_start = time.perf_counter()
     with tempfile.TemporaryDirectory(prefix="formfind-compare-") as tmp:
         for name in names:
-            for size in (sizes or [None]):
+            for size in (sizes if sizes and not names_a_mesh_file(name) else [None]):  # a mesh file: as it is
                 state = Path(tmp) / f"state-{len(rows)}.npz"
                 for method, start in plan:
                     spec = {"structure": name, "size": size, "method": method, "start": start,
@@ -641,7 +654,8 @@ def _parse_sizes(text):
 def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     """Add the ``compare`` arguments to ``parser`` (shared names: ``-o/--out``, ``--tol``, ``--max-iters``)."""
     parser.add_argument("structures", nargs="*", metavar="STRUCTURE",
-                        help="catalogue names (formfind structures) or .toml spec paths")
+                        help="catalogue names (formfind structures), .toml spec paths or mesh files (run as they "
+                             "are, once: outer supports, 0.1 m x 20 kN/m3; a .sss file its own supports)")
     parser.add_argument("--sizes", default=None,
                         help="comma list of target vertex counts, 1e3 notation accepted (default: each "
                              "structure's own size)")

@@ -103,6 +103,29 @@ class ThrustNetwork:
                         point_loads=None if pl is None or not np.any(pl) else pl)
         return cls(structure.mesh, structure.supports, case, name=structure.name)
 
+    @classmethod
+    def from_file(cls, path, supports=None, loads: LoadCase | None = None, units: str | None = None
+                  ) -> "ThrustNetwork":
+        """From a mesh file in any format :mod:`formfind.formats` reads (its lengths in ``units``; None: the
+        unit the file declares, else metres), or a ``.sss`` file of Vouga et al.
+
+        ``supports``: a rule, indices or a mask as for the constructor (default ``"outer"``; a ``.sss`` file's
+        own pinned vertices). ``loads``: default ``LoadCase()`` (0.1 m x 20 kN/m³); a ``.sss`` file's stored
+        vertex loads replace the computed ones where it gives them (``LoadCase.given``).
+        """
+        from pathlib import Path
+        path = Path(path)
+        loads = LoadCase() if loads is None else loads
+        if path.suffix.lower() == ".sss":
+            from dataclasses import replace
+            from .io import read_sss
+            sss = read_sss(path, units=units or "m")
+            return cls(sss.mesh, np.flatnonzero(sss.pinned) if supports is None else supports,
+                       replace(loads, given=sss.loads), name=path.stem)
+        from .formats import read_mesh_file
+        mesh = read_mesh_file(path, units=units).mesh
+        return cls(mesh, "outer" if supports is None else supports, loads, name=path.stem)
+
 
 STEADY_AFTER = 30      # "auto": iterations of the update without convergence before the steady-state jump,
 STEADY_VANISHING_AFTER = 20   # ... or from this iteration on as soon as an edge is vanishing (accel.VANISHING_SHARE),

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from formfind import compare as cmp
-from formfind.errors import OptionError
+from formfind.errors import MeshError, OptionError
 
 
 @pytest.fixture(scope="module")
@@ -140,6 +140,28 @@ def test_cli_bad_option_is_refused_before_any_variant(tmp_path):
 def test_a_structure_or_size_given_twice_runs_once():
     res = cmp.compare(["arch", "arch"], sizes=[25, 25], methods=("update",), warm_up=False)
     assert [(r["structure"], r["size_requested"], r["method"]) for r in res["rows"]] == [("arch", 25, "update")]
+
+
+def test_mesh_files_are_compared_as_they_are(tmp_path):
+    """A comparison study of a designer's own meshes: a mesh file (outer supports, 0.1 m x 20 kN/m3) and a .sss
+    file (its own supports) run once each, at their own vertex count, whatever --sizes; before, each variant was
+    an error row ("unknown structure") with exit 0. A bad file is refused before any variant runs."""
+    from formfind.errors import FileFormatError
+    from formfind.io import write_obj
+    from formfind.structures import load_structure
+    from formfind.thrust import ThrustNetwork, form_find
+    mesh = load_structure("pavilion-vault", size=60).mesh
+    path = tmp_path / "shell.obj"
+    write_obj(path, mesh)
+    res = cmp.compare([str(path), "arch"], sizes=[25, 30], methods=("update",), warm_up=False)
+    rows = [(r["structure"], r["size_requested"], r["n_vertices"], r["status"]) for r in res["rows"]]
+    assert rows[0] == (str(path), None, mesh.n_vertices, "converged") and len(rows) == 3   # the file once
+    direct = form_find(ThrustNetwork.from_file(path))
+    assert res["rows"][0]["deviation_rms"] == pytest.approx(direct.summary()["deviation_rms"], rel=1e-12)
+    bad = tmp_path / "broken.obj"
+    bad.write_text("v 0 0 0\nv 1 0 0\nf 1 2 7\n")
+    with pytest.raises((FileFormatError, MeshError), match="broken.obj"):
+        cmp.compare([str(bad)], methods=("update",), warm_up=False)
 
 
 def test_csv_floats_round_trip(small):
