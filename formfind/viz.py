@@ -99,8 +99,9 @@ class RenderBackendError(RuntimeError):
     """The requested rendering backend cannot run here (the message says what to install)."""
 
 
-class NoDisplayError(RuntimeError):
-    """An interactive viewer was asked for but there is no display and no notebook."""
+class NoDisplayError(OptionError, RuntimeError):
+    """An interactive viewer was asked for but there is no display and no notebook (an option this machine cannot
+    honour: ``formfind render --show`` exits 2 with one line, not a traceback)."""
 
 
 # ---------------------------------------------------------------------------------------------- small helpers

@@ -108,6 +108,21 @@ def test_out_of_memory_is_one_line_exit_1(tmp_path, capsys, monkeypatch):
     assert err.count("\n") == 1 and "Traceback" not in err and not out.exists()
 
 
+def test_render_show_without_a_display_is_one_line_exit_2(tmp_path, capsys, monkeypatch):
+    """``formfind render OUTDIR --show`` on a machine without a display ended in a NoDisplayError traceback."""
+    import sys as _sys
+    out = tmp_path / "vault"
+    assert main(["solve", "pavilion-vault", "--size", "100", "-o", str(out), "--no-pictures", "--quiet"]) == 0
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    monkeypatch.delitem(_sys.modules, "IPython", raising=False)
+    capsys.readouterr()
+    assert main(["render", str(out), "--show"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("formfind: error: show_iterations needs a display") and "Drop --show" in err
+    assert err.count("\n") == 1 and "Traceback" not in err
+
+
 def test_size_with_a_mesh_file_is_refused(tmp_path, capsys):
     """``--size`` was silently ignored for a mesh file (it sets a generated structure's vertex count)."""
     from formfind.io import write_obj
