@@ -36,8 +36,10 @@ Spec fields (TOML shown; JSON has the same structure)::
     metrics       list   extra columns from the result summary (see EXTRA_METRICS); the core columns are always
                          written (CORE_COLUMNS)
     [base]        table  structure = catalogue name or path of a structure spec (.toml, relative to the sweep
-                         spec), or an inline structure spec: generator = NAME with the fields of a catalogue spec
-                         (parameters, supports, loads, units, noise, plan_noise); size = target vertex count
+                         spec) or of a mesh file (.obj .off .ply .sss ..., used as it is: outer supports or the
+                         .sss file's, no size or generator parameters), or an inline structure spec: generator =
+                         NAME with the fields of a catalogue spec (parameters, supports, loads, units, noise,
+                         plan_noise); size = target vertex count
     [parameters]  table  the swept parameters, each a list of values, a single value, or a range table:
                          {start, stop, num} (inclusive linspace), {start, stop, step} (inclusive arange) or,
                          for random sampling only, {min, max} (uniform; log = true for log-uniform). Names:
@@ -390,6 +392,8 @@ def _structure_entry(value, base_dir: Path, where: str, fieldname: str) -> dict:
         raise _err(where, fieldname, f"must be a catalogue name or the path of a structure spec, got "
                                      f"{_describe(value)}")
     from .structures import CATALOGUE_PACKAGE
+    if Path(value).suffix and Path(value).suffix.lower() != ".toml":
+        return _mesh_file_entry(value, base_dir, where, fieldname)
     if value.lower().endswith(".toml") or "/" in value or os.sep in value:
         path = Path(value).expanduser()
         if not path.is_absolute():
@@ -414,6 +418,32 @@ def _structure_entry(value, base_dir: Path, where: str, fieldname: str) -> dict:
         spec_dir = base_dir
     spec["supports"] = _inline_support_files(spec["supports"], spec_dir, where, f"{fieldname} (its supports)")
     return {"spec": spec, "where": value, "catalogue": catalogue}
+
+
+def _mesh_file_entry(value: str, base_dir: Path, where: str, fieldname: str) -> dict:
+    """A mesh file (any format :func:`formfind.formats.read_mesh_file` reads, or ``.sss``) as a sweep structure,
+    read once on the client: ``{"spec": None, "mesh": {...}, "where", "catalogue": None}``; the mesh travels in
+    each variant's payload (vertices in m, faces, lines, supports: outer or the .sss file's, its stored loads),
+    so workers of a cluster need no shared files."""
+    from .thrust import ThrustNetwork
+    path = Path(value).expanduser()
+    if not path.is_absolute():
+        path = base_dir / path
+    if not path.is_file():
+        raise _err(where, fieldname, f"= {value!r}: no mesh file at {path}; give an existing mesh file, a "
+                                     f"structure spec or a catalogue name")
+    try:
+        net = ThrustNetwork.from_file(path)
+    except FormfindInputError as exc:
+        raise _err(where, fieldname, f"= {value!r}: {exc}") from None
+    mesh = net.mesh
+    given = net.loads.given
+    data = {"vertices": mesh.vertices.tolist(), "faces": [list(map(int, f)) for f in mesh.faces],
+            "lines": np.asarray(mesh.lines, dtype=np.int64).tolist() if len(mesh.lines) else [],
+            "supports": net.supports.tolist(),
+            "given": None if given is None else [None if not np.isfinite(g) else float(g) for g in given],
+            "name": path.stem}
+    return {"spec": None, "mesh": data, "where": value, "catalogue": None}
 
 
 def _inline_structure(base: dict, name: str, base_dir: Path, where: str) -> dict:
@@ -676,6 +706,9 @@ def read_sweep_spec(source, base_dir=None) -> SweepSpec:
         for label, entry in structures.items():
             if label != base_structure and "structure" not in params_raw:
                 continue
+            if entry["spec"] is None:
+                raise _err(where, f"parameters.{gen_params[0].name}", f"applies to generated structures; {label} "
+                                                                      f"is a mesh file, used as it is")
             gen = entry["spec"]["generator"]
             accepted = [k for k, p in inspect.signature(GENERATORS[gen]).parameters.items()
                         if p.kind is inspect.Parameter.KEYWORD_ONLY]
@@ -684,6 +717,11 @@ def read_sweep_spec(source, base_dir=None) -> SweepSpec:
                 if key not in accepted:
                     raise _err(where, f"parameters.{d.name}", f"is not a parameter of generator '{gen}' (structure "
                                                               f"{label}); it accepts {', '.join(accepted)}")
+    meshes = [label for label, entry in structures.items() if entry["spec"] is None]
+    if meshes and (base_size is not None or any(d.name == "size" for d in domains)):
+        raise _err(where, "base.size" if base_size is not None else "parameters.size",
+                   f"sets the vertex count of generated structures; {meshes[0]} is a mesh file, used as it is: "
+                   f"drop the size")
     # ---- metrics, output, plot
     metrics = raw.get("metrics", [])
     if not isinstance(metrics, list) or not all(isinstance(m, str) for m in metrics):
@@ -788,7 +826,8 @@ def expand_variants(spec: SweepSpec) -> list[Variant]:
         params = dict(zip(spec.parameter_names, combo))
         label_s = params.get("structure", spec.base_structure)
         entry = spec.structures[label_s]
-        payload = {"formfind": __version__, "structure": {"spec": entry["spec"], "where": entry["where"]},
+        payload = {"formfind": __version__, "structure": {"spec": entry["spec"], "where": entry["where"],
+                                                           **({"mesh": entry["mesh"]} if "mesh" in entry else {})},
                    "size": spec.base_size, "generator": {}, "supports": None, "loads": {},
                    "options": dict(spec.method), "thumbnail": thumb}
         for name, value in params.items():
@@ -823,11 +862,39 @@ def _worker_address() -> str:
 
 
 def _build_network(payload: dict):
-    """ThrustNetwork of a variant (the structure spec written to a private temporary file and generated)."""
-    from .structures import load_structure
+    """ThrustNetwork of a variant: a mesh file's mesh from the payload, or the structure spec generated; then the
+    variant's supports and loads."""
     from .supports import resolve_supports
     from .thrust import ThrustNetwork
 
+    if payload["structure"].get("mesh") is not None:
+        net = _mesh_network(payload["structure"]["mesh"])
+    else:
+        net = _generated_network(payload)
+    if payload["supports"] is not None:
+        net = ThrustNetwork(net.mesh, resolve_supports(net.mesh, payload["supports"]), net.loads, name=net.name)
+    if payload["loads"]:
+        net = ThrustNetwork(net.mesh, net.supports, dataclasses.replace(net.loads, **payload["loads"]),
+                            name=net.name)
+    return net
+
+
+def _mesh_network(data: dict):
+    """The ThrustNetwork of a mesh-file structure's payload (:func:`_mesh_file_entry`)."""
+    from .loads import LoadCase
+    from .mesh import PolygonMesh
+    from .thrust import ThrustNetwork
+    mesh = PolygonMesh.from_faces(np.asarray(data["vertices"], dtype=np.float64), data["faces"],
+                                  np.asarray(data["lines"], dtype=np.int64).reshape(-1, 2))
+    given = None if data["given"] is None else np.array([np.nan if g is None else g for g in data["given"]])
+    return ThrustNetwork(mesh, np.asarray(data["supports"], dtype=np.int64), LoadCase(given=given),
+                         name=data["name"])
+
+
+def _generated_network(payload: dict):
+    """The ThrustNetwork of a generated structure's payload (its spec written to a private temporary file)."""
+    from .structures import load_structure
+    from .thrust import ThrustNetwork
     spec = copy.deepcopy(payload["structure"]["spec"])
     if payload["generator"]:
         spec.setdefault("parameters", {}).update(payload["generator"])
@@ -839,13 +906,7 @@ def _build_network(payload: dict):
         except FormfindInputError as exc:
             # name the structure as the user wrote it, not the private temporary file
             raise type(exc)(str(exc).replace(str(path), f"structure {payload['structure']['where']}")) from None
-    net = ThrustNetwork.from_structure(st)
-    if payload["supports"] is not None:
-        net = ThrustNetwork(net.mesh, resolve_supports(net.mesh, payload["supports"]), net.loads, name=net.name)
-    if payload["loads"]:
-        net = ThrustNetwork(net.mesh, net.supports, dataclasses.replace(net.loads, **payload["loads"]),
-                            name=net.name)
-    return net
+    return ThrustNetwork.from_structure(st)
 
 
 def _thumbnail_png(result, thumb: dict) -> bytes:

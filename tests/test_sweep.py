@@ -205,6 +205,36 @@ def test_failing_variants_are_rows_and_leave_the_others_intact(serial):
         assert thick["total_thrust"] > thin["total_thrust"]
 
 
+def test_a_mesh_file_is_swept_as_it_is(tmp_path):
+    """A designer's own mesh as the sweep's structure ('is not in the catalogue' before): read once on the client,
+    carried to the workers in the payload (outer supports, or a .sss file's), swept over loads and supports; each
+    variant is the network `formfind solve FILE --thickness T` finds. A size or a generator parameter is refused
+    (the mesh is used as it is), and so is a missing file, naming the field."""
+    from formfind.io import write_obj
+    from formfind.loads import LoadCase
+    from formfind.structures import load_structure
+    from formfind.thrust import ThrustNetwork, form_find
+    path = tmp_path / "designs" / "shell.obj"
+    path.parent.mkdir()
+    write_obj(path, load_structure("pavilion-vault", size=60).mesh)
+    spec = {"base": {"structure": "designs/shell.obj"}, "parameters": {"thickness": [0.1, 0.2],
+            "supports": ["outer", "corners+near:5,5,0:1"]}, "output": {"vtp": False, "thumbnail": False}}
+    (tmp_path / "sweep.toml").write_text(toml_dumps(spec))
+    res = run_sweep(tmp_path / "sweep.toml", tmp_path / "out", workers=0, plots=False)   # relative to the spec
+    assert [r["status"] for r in res.rows if r["supports"] == "outer"] == ["converged", "converged"]
+    thin, thick = (next(r for r in res.rows if r["supports"] == "outer" and r["thickness"] == t) for t in (0.1, 0.2))
+    assert thick["total_load"] == pytest.approx(2 * thin["total_load"], rel=1e-12)
+    direct = form_find(ThrustNetwork.from_file(path, loads=LoadCase(thickness=0.2)))
+    reactions = direct.reactions
+    assert thick["total_thrust"] == pytest.approx(np.hypot(reactions[:, 0], reactions[:, 1]).sum(), rel=1e-12)
+    assert thick["deviation_max"] == pytest.approx(direct.summary()["deviation_max"], rel=1e-12)
+    for patch, field in (({"base": {"structure": "designs/shell.obj", "size": 80}}, "base.size"),
+                         ({"parameters": {"generator.rise": [1.0, 2.0]}}, "parameters.generator.rise"),
+                         ({"base": {"structure": "designs/none.obj"}}, "base.structure")):
+        with pytest.raises(SpecError, match=field.replace(".", r"\.")):
+            read_sweep_spec({**spec, **patch}, base_dir=tmp_path)
+
+
 def test_table_files(serial):
     out = serial.outdir
     with open(out / "sweep.csv", newline="") as fh:
