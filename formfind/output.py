@@ -115,9 +115,55 @@ def _write_vtp(path: Path, result: FormFindingResult) -> None:
     tmp.replace(path)
 
 
+def _key_figures(summary: dict) -> list[tuple[str, str]]:
+    """The report's first table: the figures a designer reads first, with their units (deviations also in m)."""
+    def num(key, fmt="{:.4g}", unit=""):
+        v = summary.get(key)
+        return None if not isinstance(v, (int, float)) or isinstance(v, bool) else fmt.format(v) + unit
+
+    diag = summary.get("bbox_diagonal")
+    def dev(key):
+        v = summary.get(key)
+        if not isinstance(v, (int, float)):
+            return None
+        return f"{v:.3g} of the diagonal" + (f" = {v * diag:.4g} m" if isinstance(diag, (int, float)) else "")
+
+    rows = [("outcome", f"{summary.get('status')} in {summary.get('iterations')} iterations, "
+                        f"{summary.get('time_s', float('nan')):.3g} s"),
+            ("residual (CONTRACT.md)", num("residual_max_rel", "{:.2e}", " (target <= 1e-9)")),
+            ("largest move from the input", dev("deviation_max")),
+            ("largest height change", dev("height_deviation_max")),
+            ("largest plan change", dev("plan_deviation_max")),
+            ("bounding-box diagonal", num("bbox_diagonal", unit=" m"))]
+    if summary.get("kind") == "thrust":
+        rs = summary.get("reaction_sum")
+        rows += [("rise", num("rise", unit=" m")),
+                 ("total load", num("total_load", unit=" kN")),
+                 ("sum of the reactions (x, y, z)",
+                  None if not rs else "(" + ", ".join(f"{v:.4g}" for v in rs) + ") kN"),
+                 ("total horizontal thrust", num("total_thrust", unit=" kN")),
+                 ("largest horizontal reaction", num("max_horizontal_reaction", unit=" kN")),
+                 ("axial force (compression)", None if summary.get("max_force") is None else
+                  f"{summary.get('min_force'):.4g} to {summary.get('max_force'):.4g} kN"),
+                 ("supports", num("n_supports", "{:d}"))]
+    else:
+        rows += [("perfect Laplacian (Section 4)", summary.get("perfect_laplacian_exists")),
+                 ("flipped faces", None if "flipped_faces" not in summary else str(len(summary["flipped_faces"])))]
+    thrust = summary.get("kind") == "thrust"     # a perfect Laplacian's weights carry no load: no unit
+    rows += [("force densities" if thrust else "weights", None if summary.get("max_force_density") is None else
+              f"{summary.get('min_force_density'):.4g} to {summary.get('max_force_density'):.4g}"
+              + (" kN/m" if thrust else "")),
+             ("vanishing edges", num("n_vanishing_edges", "{:d}")),
+             ("mesh", f"{summary.get('n_vertices')} vertices, {summary.get('n_edges')} edges, "
+                      f"{summary.get('n_faces')} faces, {summary.get('n_fixed')} held")]
+    return [(label, value) for label, value in rows if value is not None]
+
+
 def _report_html(summary: dict, pictures: list[str]) -> str:
     rows = "".join(f"<tr><th>{html.escape(str(k))}</th><td>{html.escape(json.dumps(v, default=_json_default))}"
                    f"</td></tr>" for k, v in summary.items() if k not in ("options", "files", "versions"))
+    key = "".join(f"<tr><th>{html.escape(label)}</th><td>{html.escape(value)}</td></tr>"
+                  for label, value in _key_figures(summary))
     warns = "".join(f"<li>{html.escape(w)}</li>" for w in summary.get("warnings", [])) or "<li>none</li>"
     imgs = "".join(f'<figure><img src="{p}" style="max-width:48%"><figcaption>{p}</figcaption></figure>'
                    for p in pictures)
@@ -126,8 +172,9 @@ def _report_html(summary: dict, pictures: list[str]) -> str:
             f"<style>body{{font-family:sans-serif;margin:2em}}th{{text-align:left;padding-right:1em}}"
             f"figure{{display:inline-block;width:48%;margin:0}}</style></head><body>"
             f"<h1>formfind {html.escape(str(summary.get('kind')))}: {html.escape(status)}</h1>"
-            f"<p>{html.escape(str(summary.get('message')))}</p><h2>Warnings</h2><ul>{warns}</ul>"
-            f"<h2>Pictures</h2>{imgs}<h2>Figures</h2><table>{rows}</table>"
+            f"<p>{html.escape(str(summary.get('message')))}</p><h2>Key figures</h2><table>{key}</table>"
+            f"<h2>Warnings</h2><ul>{warns}</ul>"
+            f"<h2>Pictures</h2>{imgs}<h2>All figures (result.json)</h2><table>{rows}</table>"
             f"<h2>Provenance</h2><pre>{html.escape(json.dumps({k: summary.get(k) for k in ('command', 'input_sha256', 'versions', 'options')}, indent=1, default=_json_default))}</pre>"
             f"</body></html>")
 

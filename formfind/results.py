@@ -114,6 +114,7 @@ class FormFindingResult:
             "deviation_rms": dev["deviation_rms"],
             "height_deviation_max": dev["height_deviation_max"],
             "plan_deviation_max": dev["plan_deviation_max"],
+            "bbox_diagonal": float(self.mesh.bbox_diagonal),
             "min_force_density": _f(w_act.min()) if w_act.size else None,
             "max_force_density": _f(w_act.max()) if w_act.size else None,
             "n_vertices": self.mesh.n_vertices,
@@ -198,6 +199,9 @@ class ThrustResult(FormFindingResult):
         out["total_load"] = float(self.loads.sum())
         rs = self.reactions.sum(axis=0) if len(self.supports) else np.zeros(3)
         out["reaction_sum"] = [float(v) for v in rs]
+        horizontal = np.hypot(*self.reactions[:, :2].T) if len(self.supports) else np.zeros(0)
+        out["total_thrust"] = float(horizontal.sum())          # sum over supports of |(rx, ry)| (kN)
+        out["max_horizontal_reaction"] = float(horizontal.max()) if horizontal.size else 0.0
         out["rise"] = self.rise
         out["max_face_nonplanarity"] = float(metrics.face_nonplanarity(
             self.vertices, self.mesh.face_offsets, self.mesh.face_indices).max()) if self.mesh.n_faces else 0.0

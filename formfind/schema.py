@@ -235,6 +235,8 @@ def _result_schema() -> dict:
             "reaction_sum": {"type": "array", "items": {"type": "number"}, "minItems": 3, "maxItems": 3,
                              "x-unit": "kN"},
             "rise": _num(None, "m"),
+            "bbox_diagonal": _num(0, "m"),
+            "total_thrust": _num(0, "kN"), "max_horizontal_reaction": _num(0, "kN"),
             "dual_closure_max": nn(),
             "max_face_nonplanarity": nn(),
             "perfect_laplacian_exists": {"enum": ["strict", "nonnegative", "none", None]},

@@ -931,8 +931,8 @@ def run_variant(payload: dict) -> dict:
     -------
     dict
         ``ok`` (bool); when ok: ``result`` (the :class:`~formfind.results.ThrustResult`), ``summary`` (its
-        ``result.json`` dict plus ``total_thrust`` = sum over supports of the horizontal reaction magnitude
-        ``|(rx, ry)|`` in kN, and ``max_horizontal_reaction``), ``png`` (thumbnail bytes or None); else
+        ``result.json`` dict, whose ``total_thrust`` is the sum over supports of the horizontal reaction
+        magnitude ``|(rx, ry)|`` in kN, and ``max_horizontal_reaction``), ``png`` (thumbnail bytes or None); else
         ``error`` (one line: the exception type and message) and ``traceback``. Always ``host``, ``worker``,
         ``pid``, ``wall_s``, ``formfind`` (the worker's version).
     """
@@ -949,11 +949,7 @@ def run_variant(payload: dict) -> dict:
         result = form_find(net, **options)
         if result.iterates is not None:
             result.iterates = None
-        summary = result.summary()
-        r = result.reactions
-        h = np.hypot(r[:, 0], r[:, 1]) if len(r) else np.zeros(0)
-        summary["total_thrust"] = float(h.sum())
-        summary["max_horizontal_reaction"] = float(h.max()) if h.size else 0.0
+        summary = result.summary()      # with total_thrust and max_horizontal_reaction (kN)
         png = None
         if payload.get("thumbnail"):
             try:
@@ -1133,9 +1129,7 @@ def _commit(outdir: Path, spec: SweepSpec, variant: Variant, ret: dict, command:
     if ret.get("ok"):
         summary = dict(ret["summary"])
         rel_dir = f"variants/{variant.key}"
-        extra = {"total_thrust": summary["total_thrust"],
-                 "max_horizontal_reaction": summary["max_horizontal_reaction"],
-                 "sweep": {"name": spec.name, "key": variant.key, "label": variant.label,
+        extra = {"sweep": {"name": spec.name, "key": variant.key, "label": variant.label,
                            "params": record["params"], "host": record["host"], "worker": record["worker"]}}
         written = write_result_folder(ret["result"], outdir / rel_dir, command=command, pictures=False,
                                       diagrams=spec.output["diagrams"], vtp=spec.output["vtp"], extra_summary=extra)

@@ -125,6 +125,26 @@ def test_doubling_loads_doubles_forces_same_shape():
     np.testing.assert_allclose(r2.forces["force"], 2 * r1.forces["force"], rtol=1e-7, atol=1e-9)
 
 
+def test_total_thrust_of_a_two_bar_arch_is_the_closed_form(tmp_path):
+    """result.json's total_thrust = sum over supports of |R_h| (kN) and max_horizontal_reaction: a symmetric two-bar
+    arch of half-span L and rise h under P at its apex pushes P L / (2 h) on each support; bbox_diagonal (m) turns
+    the relative deviations into metres. The report's first table shows them with their units."""
+    from formfind.output import write_result_folder
+    half_span, h, load = 3.0, 1.2, 10.0
+    V = np.array([[-half_span, 0.0, 0.0], [0.0, 0.0, h], [half_span, 0.0, 0.0]])
+    mesh = PolygonMesh.from_faces(V, [], lines=[[0, 1], [1, 2]])
+    net = ThrustNetwork(mesh, [0, 2], LoadCase(self_weight=False, point_loads=np.array([0.0, load, 0.0])))
+    s = form_find(net).summary()
+    assert s["total_thrust"] == pytest.approx(load * half_span / h, rel=1e-12)
+    assert s["max_horizontal_reaction"] == pytest.approx(load * half_span / (2 * h), rel=1e-12)
+    assert s["bbox_diagonal"] == pytest.approx(np.hypot(2 * half_span, h), rel=1e-15)
+    write_result_folder(form_find(net), tmp_path / "arch", pictures=False)
+    report = (tmp_path / "arch" / "report.html").read_text()
+    key = report[report.index("Key figures"):report.index("Warnings")]
+    assert "total horizontal thrust</th><td>25 kN" in key and "rise</th><td>1.2 m" in key
+    assert "bounding-box diagonal</th><td>6.119 m" in key and "of the diagonal = " in key
+
+
 def test_rise_option_sets_the_rise():
     net = grid_vault(n=7)
     r = form_find(net, rise=4.0, tol=1e-8)
