@@ -34,8 +34,9 @@ PNG_SIZE = (900, 650)
 _ROWS = (
     ("kind", None), ("method", None), ("status", None), ("iterations", None), ("time_s", "s"),
     ("residual_max_rel", None), ("deviation_max", "of diagonal"), ("deviation_rms", "of diagonal"),
-    ("height_deviation_max", "of diagonal"), ("min_force_density", "kN/m"), ("max_force_density", "kN/m"),
-    ("min_force", "kN"), ("max_force", "kN"), ("total_load", "kN"), ("reaction_sum", "kN"), ("rise", "m"),
+    ("height_deviation_max", "of diagonal"), ("bbox_diagonal", "m"), ("min_force_density", "kN/m"),
+    ("max_force_density", "kN/m"), ("min_force", "kN"), ("max_force", "kN"), ("total_load", "kN"),
+    ("reaction_sum", "kN"), ("total_thrust", "kN"), ("max_horizontal_reaction", "kN"), ("rise", "m"),
     ("perfect_laplacian_exists", None), ("n_vertices", None), ("n_edges", None), ("n_faces", None),
     ("n_fixed", None), ("n_inactive_edges", None), ("n_vanishing_edges", None),
 )
