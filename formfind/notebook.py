@@ -58,6 +58,8 @@ def summary_rows(result) -> list[tuple[str, str]]:
     s = result.summary()
     rows = []
     for key, unit in _ROWS:
+        if unit == "kN/m" and s.get("kind") != "thrust":   # a perfect Laplacian's weights carry no load
+            unit = None
         if key in s:
             rows.append((key, _fmt(s[key]) + (f" {unit}" if unit and s[key] is not None else "")))
     return rows

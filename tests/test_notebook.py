@@ -69,6 +69,7 @@ def test_perfect_result_displays():
     assert decode(png)[..., :3].std() > 0.02
     rows = dict(NB.summary_rows(r))
     assert rows["kind"] == "perfect" and "perfect_laplacian_exists" in rows
+    assert not rows["max_force_density"].endswith("kN/m")     # weights of a mesh, not force densities
 
 
 def test_wrong_inputs_are_option_errors(results, tmp_path):
