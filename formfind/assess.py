@@ -1112,7 +1112,8 @@ def vault_from_structure(name_or_structure, size: int | None = None, thickness: 
 
 
 def vault_from_mesh(mesh, supports="outer", thickness: float = 0.1, unit_weight: float = 20.0,
-                    offset: str = "vertical", support_heights: str = "free", name: str = "mesh") -> Vault:
+                    offset: str = "vertical", support_heights: str = "free", name: str = "mesh",
+                    loads=None) -> Vault:
     """A :class:`Vault` from a designer's own mesh (say, read by :func:`formfind.formats.read_mesh_file`): the
     mesh is the middle surface, loaded by its self-weight at the input geometry (CONTRACT.md).
 
@@ -1128,6 +1129,8 @@ def vault_from_mesh(mesh, supports="outer", thickness: float = 0.1, unit_weight:
     unit_weight : float
         kN/m³, > 0.
     offset, support_heights : as :meth:`Vault.from_middle` and :func:`assess`.
+    loads : (n,) float64, optional
+        Vertex loads (kN, downward) instead of the self-weight (a ``.sss`` file's stored loads, say).
     """
     from .loads import LoadCase
     from .thrust import ThrustNetwork
@@ -1135,7 +1138,7 @@ def vault_from_mesh(mesh, supports="outer", thickness: float = 0.1, unit_weight:
     if not (t > 0 and np.isfinite(t)):
         raise LoadError(f"thickness must be > 0 (m), got {thickness}")
     net = ThrustNetwork(mesh, supports, LoadCase(thickness=t, unit_weight=unit_weight), name=name)
-    return Vault.from_middle(mesh, net.supports, net.vertex_loads(), t,
+    return Vault.from_middle(mesh, net.supports, net.vertex_loads() if loads is None else loads, t,
                              offset=offset if mesh.n_faces else "vertical", support_heights=support_heights,
                              name=name)
 
@@ -1376,19 +1379,21 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _vault_of_input(args) -> Vault:
-    """The vault of ``formfind assess``'s STRUCTURE: a mesh file (supports by --supports, default outer; self-weight
-    of --thickness and --unit-weight) or a catalogue name / spec (--supports and --unit-weight replace its own)."""
-    from pathlib import Path
+    """The vault of ``formfind assess``'s STRUCTURE: a mesh file (supports by --supports, default outer or a .sss
+    file's pins; self-weight of --thickness and --unit-weight, or a .sss file's stored loads) or a catalogue name /
+    spec (--supports and --unit-weight replace its own)."""
     from .structures import check_input_options, load_structure
     from .supports import resolve_supports
     if args.unit_weight is not None and not (args.unit_weight > 0 and np.isfinite(args.unit_weight)):
         raise OptionError(f"--unit-weight must be a positive number of kN/m3, got {args.unit_weight}")
-    if check_input_options(args.structure, args.size, args.units):
-        from .formats import read_mesh_file
-        mesh = read_mesh_file(args.structure, units=args.units).mesh
-        return vault_from_mesh(mesh, resolve_supports(mesh, args.supports or "outer"), args.thickness,
-                               20.0 if args.unit_weight is None else args.unit_weight, offset=args.offset,
-                               support_heights=args.support_heights, name=Path(args.structure).stem)
+    if check_input_options(args.structure, args.size, args.units):   # as formfind solve reads it (.sss: pins)
+        from .loads import LoadCase
+        from .thrust import ThrustNetwork
+        unit_weight = 20.0 if args.unit_weight is None else args.unit_weight
+        net = ThrustNetwork.from_file(args.structure, supports=args.supports, units=args.units,
+                                      loads=LoadCase(thickness=args.thickness, unit_weight=unit_weight))
+        return vault_from_mesh(net.mesh, net.supports, args.thickness, unit_weight, offset=args.offset,
+                               support_heights=args.support_heights, name=net.name, loads=net.vertex_loads())
     st = load_structure(args.structure, size=args.size)
     if args.supports:
         st = replace(st, supports=resolve_supports(st.mesh, args.supports), supports_rule=args.supports)

@@ -306,8 +306,9 @@ def cmd_solve(args, default_out=None):
     w0 = _resume_weights(args, net.mesh)
     cb, bar = _progress(args, args.max_iters)
     try:
-        result = form_find(net, method=args.method, accel=args.accel or "auto", tol=args.tol, max_iters=args.max_iters,
-                           backend=args.backend, time_limit=args.time_limit, update_loads=args.update_loads,
+        result = form_find(net, method=args.method, accel=args.accel or "auto", tol=args.tol,
+                           max_iters=args.max_iters, backend=args.backend, time_limit=args.time_limit,
+                           update_loads=args.update_loads,
                            rise=args.rise, fixed_plan=args.fixed_plan, callback=cb, w0=w0,
                            record_iterates=args.record_iterates, steady=getattr(args, "steady", None) or "auto")
     finally:
@@ -346,8 +347,8 @@ def cmd_perfect(args):
     cb, bar = _progress(args, args.max_iters)
     try:
         result = perfect_laplacian(mesh, fixed=fixed, w0=w0, tol=args.tol, max_iters=args.max_iters,
-                                   accel=args.accel or "auto", backend=args.backend, time_limit=args.time_limit, callback=cb,
-                                   record_iterates=args.record_iterates, steady=args.steady)
+                                   accel=args.accel or "auto", backend=args.backend, time_limit=args.time_limit,
+                                   callback=cb, record_iterates=args.record_iterates, steady=args.steady)
     finally:
         if bar is not None:
             bar.close()

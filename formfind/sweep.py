@@ -438,11 +438,12 @@ def _mesh_file_entry(value: str, base_dir: Path, where: str, fieldname: str) -> 
         raise _err(where, fieldname, f"= {value!r}: {exc}") from None
     mesh = net.mesh
     given = net.loads.given
-    data = {"vertices": mesh.vertices.tolist(), "faces": [list(map(int, f)) for f in mesh.faces],
-            "lines": np.asarray(mesh.lines, dtype=np.int64).tolist() if len(mesh.lines) else [],
-            "supports": net.supports.tolist(),
-            "given": None if given is None else [None if not np.isfinite(g) else float(g) for g in given],
-            "name": path.stem}
+    if given is not None:               # JSON has no NaN: a load not given (computed) travels as null
+        given = np.where(np.isfinite(given), given, None).tolist()
+    data = {"vertices": mesh.vertices.tolist(), "face_indices": mesh.face_indices.tolist(),
+            "face_offsets": mesh.face_offsets.tolist(),
+            "lines": np.asarray(mesh.lines, dtype=np.int64).reshape(-1, 2).tolist(),
+            "supports": net.supports.tolist(), "given": given, "name": path.stem}
     return {"spec": None, "mesh": data, "where": value, "catalogue": None}
 
 
@@ -884,9 +885,11 @@ def _mesh_network(data: dict):
     from .loads import LoadCase
     from .mesh import PolygonMesh
     from .thrust import ThrustNetwork
-    mesh = PolygonMesh.from_faces(np.asarray(data["vertices"], dtype=np.float64), data["faces"],
+    offsets = np.asarray(data["face_offsets"], dtype=np.int64)
+    faces = np.split(np.asarray(data["face_indices"], dtype=np.int64), offsets[1:-1])
+    mesh = PolygonMesh.from_faces(np.asarray(data["vertices"], dtype=np.float64), faces,
                                   np.asarray(data["lines"], dtype=np.int64).reshape(-1, 2))
-    given = None if data["given"] is None else np.array([np.nan if g is None else g for g in data["given"]])
+    given = None if data["given"] is None else np.array(data["given"], dtype=np.float64)   # null -> NaN
     return ThrustNetwork(mesh, np.asarray(data["supports"], dtype=np.int64), LoadCase(given=given),
                          name=data["name"])
 

@@ -228,6 +228,21 @@ def test_a_mesh_file_is_swept_as_it_is(tmp_path):
     reactions = direct.reactions
     assert thick["total_thrust"] == pytest.approx(np.hypot(reactions[:, 0], reactions[:, 1]).sum(), rel=1e-12)
     assert thick["deviation_max"] == pytest.approx(direct.summary()["deviation_max"], rel=1e-12)
+    # a .sss file: its own pins and its stored loads (null in the payload where it stores 0: computed)
+    mesh = load_structure("pavilion-vault", size=60).mesh
+    pinned = mesh.boundary_vertex_mask
+    stored = np.where(np.arange(mesh.n_vertices) % 2 == 0, 0.0, 1.5)
+    lines = [f"v {x!r} {-z!r} {y!r} {load!r} {int(pin)} 0" for (x, y, z), load, pin in
+             zip(mesh.vertices.tolist(), stored.tolist(), pinned.tolist())]
+    lines += [f"f {len(f)} " + " ".join(map(str, f)) for f in mesh.faces]
+    (tmp_path / "designs" / "net.sss").write_text("\n".join(lines) + "\n")
+    sss = run_sweep({"base": {"structure": str(tmp_path / "designs" / "net.sss")},
+                     "parameters": {"thickness": [0.1]}, "output": {"vtp": False, "thumbnail": False}},
+                    tmp_path / "sss", workers=0, plots=False)
+    direct = form_find(ThrustNetwork.from_file(tmp_path / "designs" / "net.sss"))
+    assert sss.rows[0]["status"] == "converged" and direct.summary()["n_supports"] == int(pinned.sum())
+    assert sss.rows[0]["total_load"] == pytest.approx(float(direct.loads.sum()), rel=1e-12)
+    assert sss.rows[0]["total_thrust"] == pytest.approx(direct.summary()["total_thrust"], rel=1e-12)
     for patch, field in (({"base": {"structure": "designs/shell.obj", "size": 80}}, "base.size"),
                          ({"parameters": {"generator.rise": [1.0, 2.0]}}, "parameters.generator.rise"),
                          ({"base": {"structure": "designs/none.obj"}}, "base.structure")):
