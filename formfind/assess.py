@@ -1355,7 +1355,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="target vertex count of a catalogue structure or spec (arch: voussoirs)")
     parser.add_argument("--thickness", type=float, required=True, help="thickness (m) of the vault")
     parser.add_argument("--supports", default=None,
-                        help="support rule (mesh files: default outer; catalogue: replaces the spec's); see README")
+                        help="support rule (mesh files: default the supports the file marks, else outer; catalogue: "
+                             "replaces the spec's); see README")
     parser.add_argument("--unit-weight", type=float, default=None,
                         help="kN/m3 (default 20, or the spec's)")
     parser.add_argument("--units", choices=["mm", "cm", "m"], default=None,
@@ -1379,9 +1380,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _vault_of_input(args) -> Vault:
-    """The vault of ``formfind assess``'s STRUCTURE: a mesh file (supports by --supports, default outer or a .sss
-    file's pins; self-weight of --thickness and --unit-weight, or a .sss file's stored loads) or a catalogue name /
-    spec (--supports and --unit-weight replace its own)."""
+    """The vault of ``formfind assess``'s STRUCTURE: a mesh file (supports by --supports, default the file's marked
+    ones, else outer; self-weight of --thickness and --unit-weight where the file stores no loads) or a catalogue
+    name / spec (--supports and --unit-weight replace its own)."""
     from .structures import check_input_options, load_structure
     from .supports import resolve_supports
     if args.unit_weight is not None and not (args.unit_weight > 0 and np.isfinite(args.unit_weight)):

@@ -109,7 +109,7 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
     p.add_argument("--method", choices=["update", "ipopt"], default="update",
                    help="multiplicative update (main) or the CasADi/IPOPT baseline")
     p.add_argument("--supports", default=None,
-                   help="support rule (default: the outer boundary loop; a .sss file's pinned vertices)")
+                   help="support rule (default: the supports a file marks, else the outer boundary loop)")
     p.add_argument("--thickness", type=float, default=None, help="m (default 0.1 or the spec's)")
     p.add_argument("--unit-weight", type=float, default=None, help="kN/m3 (default 20 or the spec's)")
     p.add_argument("--live-load", type=float, default=None, help="kN/m2 per plan area")

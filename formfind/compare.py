@@ -2,8 +2,8 @@
 
 For every structure and size the harness runs each requested method and writes one row per
 (structure, size, method, start). A structure is a catalogue name, a spec ``.toml`` or a mesh file
-(:meth:`formfind.thrust.ThrustNetwork.from_file`: outer supports and the default load case, or a ``.sss`` file's
-own; run once at its own vertex count, ``size_requested`` None):
+(:meth:`formfind.thrust.ThrustNetwork.from_file`: the supports the file marks, else outer, and the default load
+case with the file's stored loads; run once at its own vertex count, ``size_requested`` None):
 
 * ``update``: the multiplicative update (:func:`formfind.thrust.form_find`, Anderson-accelerated, eq. 8/12);
 * ``ipopt`` with ``start = "input"`` (**cold**): the CasADi/IPOPT nonlinear program of
@@ -216,7 +216,7 @@ def run_variant(spec: dict) -> dict:
     method, start = spec["method"], spec["start"]
     row = {"structure": spec["structure"], "size_requested": spec.get("size"), "method": method, "start": start,
            "timed_out": False}
-    if names_a_mesh_file(spec["structure"]):    # a designer's mesh: outer supports, 0.1 m x 20 kN/m3 (or .sss)
+    if names_a_mesh_file(spec["structure"]):    # a designer's mesh: its marked supports (else outer), 0.1 x 20
         net, size_requested, seeds = ThrustNetwork.from_file(spec["structure"]), None, {}
     else:
         st = load_structure(spec["structure"], size=spec.get("size"))
@@ -655,7 +655,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     """Add the ``compare`` arguments to ``parser`` (shared names: ``-o/--out``, ``--tol``, ``--max-iters``)."""
     parser.add_argument("structures", nargs="*", metavar="STRUCTURE",
                         help="catalogue names (formfind structures), .toml spec paths or mesh files (run as they "
-                             "are, once: outer supports, 0.1 m x 20 kN/m3; a .sss file its own supports)")
+                             "are, once: the supports they mark, else outer; 0.1 m x 20 kN/m3)")
     parser.add_argument("--sizes", default=None,
                         help="comma list of target vertex counts, 1e3 notation accepted (default: each "
                              "structure's own size)")

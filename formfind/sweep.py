@@ -36,8 +36,8 @@ Spec fields (TOML shown; JSON has the same structure)::
     metrics       list   extra columns from the result summary (see EXTRA_METRICS); the core columns are always
                          written (CORE_COLUMNS)
     [base]        table  structure = catalogue name or path of a structure spec (.toml, relative to the sweep
-                         spec) or of a mesh file (.obj .off .ply .sss ..., used as it is: outer supports or the
-                         .sss file's, no size or generator parameters), or an inline structure spec: generator =
+                         spec) or of a mesh file (.obj .off .ply .sss ..., used as it is: the supports it marks,
+                         else outer; no size or generator parameters), or an inline structure spec: generator =
                          NAME with the fields of a catalogue spec (parameters, supports, loads, units, noise,
                          plan_noise); size = target vertex count
     [parameters]  table  the swept parameters, each a list of values, a single value, or a range table:
@@ -423,7 +423,7 @@ def _structure_entry(value, base_dir: Path, where: str, fieldname: str) -> dict:
 def _mesh_file_entry(value: str, base_dir: Path, where: str, fieldname: str) -> dict:
     """A mesh file (any format :func:`formfind.formats.read_mesh_file` reads, or ``.sss``) as a sweep structure,
     read once on the client: ``{"spec": None, "mesh": {...}, "where", "catalogue": None}``; the mesh travels in
-    each variant's payload (vertices in m, faces, lines, supports: outer or the .sss file's, its stored loads),
+    each variant's payload (vertices in m, faces, lines, supports: the file's marked ones or outer, its loads),
     so workers of a cluster need no shared files."""
     from .thrust import ThrustNetwork
     path = Path(value).expanduser()

@@ -107,24 +107,26 @@ class ThrustNetwork:
     def from_file(cls, path, supports=None, loads: LoadCase | None = None, units: str | None = None
                   ) -> "ThrustNetwork":
         """From a mesh file in any format :mod:`formfind.formats` reads (its lengths in ``units``; None: the
-        unit the file declares, else metres), or a ``.sss`` file of Vouga et al.
+        unit the file declares, else metres), ``.sss`` included.
 
-        ``supports``: a rule, indices or a mask as for the constructor (default ``"outer"``; a ``.sss`` file's
-        own pinned vertices). ``loads``: default ``LoadCase()`` (0.1 m x 20 kN/m³); a ``.sss`` file's stored
-        vertex loads replace the computed ones where it gives them (``LoadCase.given``).
+        ``supports``: a rule, indices or a mask as for the constructor; default: the vertices the file marks as
+        supported (``.sss`` pinned, COMPAS ``is_support``/``is_fixed``, a formfind ``.vtp``'s ``fixed``), else
+        ``"outer"``. ``loads``: default ``LoadCase()`` (0.1 m x 20 kN/m³); vertex loads the file stores (``.sss``,
+        COMPAS ``pz``, ``.vtp`` ``load``; kN) replace the computed ones where they are non-zero
+        (``LoadCase.given``: a stored 0 is computed).
         """
+        from dataclasses import replace
         from pathlib import Path
+        from .formats import read_mesh_file
         path = Path(path)
         loads = LoadCase() if loads is None else loads
-        if path.suffix.lower() == ".sss":
-            from dataclasses import replace
-            from .io import read_sss
-            sss = read_sss(path, units=units or "m")
-            return cls(sss.mesh, np.flatnonzero(sss.pinned) if supports is None else supports,
-                       replace(loads, given=sss.loads), name=path.stem)
-        from .formats import read_mesh_file
-        mesh = read_mesh_file(path, units=units).mesh
-        return cls(mesh, "outer" if supports is None else supports, loads, name=path.stem)
+        mf = read_mesh_file(path, units=units)
+        if supports is None:
+            supports = "outer" if mf.supports is None else mf.supports   # a .sss file without pins: none
+        if mf.loads is not None:
+            stored = np.asarray(mf.loads, dtype=np.float64)
+            loads = replace(loads, given=np.where(stored == 0.0, np.nan, stored))
+        return cls(mf.mesh, supports, loads, name=path.stem)
 
 
 STEADY_AFTER = 30      # "auto": iterations of the update without convergence before the steady-state jump,

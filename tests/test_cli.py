@@ -123,6 +123,24 @@ def test_render_show_without_a_display_is_one_line_exit_2(tmp_path, capsys, monk
     assert err.count("\n") == 1 and "Traceback" not in err
 
 
+def test_a_results_own_files_carry_its_supports_and_loads(tmp_path):
+    """formfind's form diagram (COMPAS JSON) and network.vtp mark the supports and carry the loads; solving one
+    of them took the outer boundary instead (a corner-supported cross vault came back supported all round, other
+    loads). Now a file's marked supports and stored loads are used, and a converged result is its own funicular:
+    solved again it stays put."""
+    first = tmp_path / "corners"
+    assert main(["solve", "cross-vault", "--size", "100", "--supports", "corners", "-o", str(first),
+                 "--no-pictures", "--quiet"]) == 0
+    before = json.loads((first / "result.json").read_text())
+    for name in ("form_diagram.compas.json", "network.vtp"):
+        out = tmp_path / name.split(".")[0]
+        assert main(["solve", str(first / name), "-o", str(out), "--no-pictures", "--quiet"]) == 0
+        again = json.loads((out / "result.json").read_text())
+        assert again["n_supports"] == before["n_supports"] == 4
+        assert again["total_load"] == pytest.approx(before["total_load"], rel=1e-12)
+        assert again["deviation_max"] < 1e-6
+
+
 def test_size_with_a_mesh_file_is_refused(tmp_path, capsys):
     """``--size`` was silently ignored for a mesh file (it sets a generated structure's vertex count)."""
     from formfind.io import write_obj
