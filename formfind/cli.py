@@ -275,7 +275,9 @@ def _finish(args, result, outdir, input_path):
     else:
         _say(args, f"{summary['kind']} [{summary['method']}]: {summary['status']} in {summary['iterations']} "
                    f"iterations, {summary['time_s']:.2f} s; residual_max_rel {summary['residual_max_rel']:.2e}, "
-                   f"deviation_max {summary['deviation_max']:.3g}" + (f" -> {outdir}" if outdir else ""))
+                   f"deviation_max {summary['deviation_max']:.3g} of the diagonal"
+                   + (f" ({summary['deviation_max'] * summary['bbox_diagonal']:.3g} m)" if "bbox_diagonal" in summary
+                      else "") + (f" -> {outdir}" if outdir else ""))
         for w in summary.get("warnings", []):
             if _WARNING_LINES is None or not _WARNING_LINES.covers(" ".join(str(w).split())):
                 _say(args, f"warning: {w}")

@@ -141,6 +141,16 @@ def test_a_results_own_files_carry_its_supports_and_loads(tmp_path):
         assert again["deviation_max"] < 1e-6
 
 
+def test_summary_line_gives_the_move_in_metres(tmp_path, capsys):
+    """The one-line summary said "deviation_max 0.0161" (a fraction of the diagonal, easily read as metres)."""
+    out = tmp_path / "vault"
+    assert main(["solve", "pavilion-vault", "--size", "100", "-o", str(out), "--no-pictures"]) == 0
+    line = capsys.readouterr().err.strip().splitlines()[-1]
+    res = json.loads((out / "result.json").read_text())
+    metres = res["deviation_max"] * res["bbox_diagonal"]
+    assert f"deviation_max {res['deviation_max']:.3g} of the diagonal ({metres:.3g} m)" in line
+
+
 def test_size_with_a_mesh_file_is_refused(tmp_path, capsys):
     """``--size`` was silently ignored for a mesh file (it sets a generated structure's vertex count)."""
     from formfind.io import write_obj
