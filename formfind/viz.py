@@ -701,7 +701,13 @@ def plot_convergence(path, histories: Mapping[str, Mapping[str, Sequence[float]]
             y = np.where(np.isfinite(y) & (y > 0), y, np.nan)
             if np.all(np.isnan(y)):
                 continue
-            ax.plot(xs, y, marker="o" if y.size <= 30 else None, markersize=3, linewidth=1.4, label=str(label))
+            line, = ax.plot(xs, y, marker="o" if y.size <= 30 else None, markersize=3, linewidth=1.4,
+                            label=str(label))
+            finite = ~np.isnan(y)
+            lone = finite & ~np.r_[False, finite[:-1]] & ~np.r_[finite[1:], False]
+            if y.size > 30 and lone.any():   # a value between gaps draws no line: the final distance estimate
+                ax.plot(np.asarray(xs)[lone], y[lone], linestyle="none", marker="o", markersize=4,
+                        color=line.get_color())
             drawn += 1
         ax.set_xlabel("iteration")
         ax.set_ylabel(_KEY_LABELS.get(key, key))

@@ -241,6 +241,22 @@ def test_plot_convergence(tmp_path):
         viz.plot_convergence(tmp_path / "f.png", {})
 
 
+def test_convergence_plot_shows_a_lone_value(tmp_path, monkeypatch):
+    """Past 30 iterations the lines have no markers, so a value between gaps (the distance estimate at the claim,
+    after a jump's steps without one: dome-tri at 300 vertices, 4.4e-14 at iteration 34) was not drawn at all."""
+    figures = {}
+    save = viz._save_figure
+    monkeypatch.setattr(viz, "_save_figure", lambda fig, path: (figures.setdefault("fig", fig), save(fig, path))[1])
+    distance = np.full(40, np.inf)
+    distance[[20, 21]] = [1e-3, 5e-4]
+    distance[38] = 4.4e-14
+    viz.plot_convergence(tmp_path / "c.png", {"update": {"distance": distance}}, keys=("distance",))
+    ax = figures["fig"].axes[0]
+    drawn = [(x, y) for line in ax.get_lines() if line.get_marker() not in (None, "None", "")
+             for x, y in zip(line.get_xdata(), line.get_ydata())]
+    assert (39, 4.4e-14) in drawn and not any(x in (21, 22) for x, _ in drawn)   # joined values: a line
+
+
 # ---------------------------------------------------------------------------------------------- form and force
 def test_plot_form_and_force(tmp_path, meshes):
     a, _ = meshes
