@@ -1369,7 +1369,8 @@ def plot_sweep(path, rows: list[dict], parameters: list[str], metrics: list[str]
     Notes
     -----
     Filled markers are converged variants, hollow ones ran out of iterations or time; failed variants have no
-    point. Each line joins the variants that differ only in the panel's parameter.
+    point. Along a numeric parameter each line joins the variants that differ only in it; along a categorical
+    one (structures, support rules) the points stand alone, in the same colour.
     """
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
@@ -1398,7 +1399,9 @@ def plot_sweep(path, rows: list[dict], parameters: list[str], metrics: list[str]
                 if not ok:
                     continue
                 color = f"C{g % 10}"
-                ax.plot([xpos[k] for k in ok], [rows[k][m] for k in ok], "-", color=color, lw=1, alpha=0.7,
+                # categories (structures, support rules) have no order between them: no line joins them
+                ax.plot([xpos[k] for k in ok], [rows[k][m] for k in ok], linestyle="-" if numeric else "none",
+                        marker=None if numeric else "o", ms=4, color=color, lw=1, alpha=0.7,
                         label=", ".join(f"{q}={_fmt(v)}" for q, v in zip(others, gkey)) if others else None)
                 conv = [k for k in ok if rows[k]["converged"]]
                 notc = [k for k in ok if not rows[k]["converged"]]

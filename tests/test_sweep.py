@@ -250,6 +250,22 @@ def test_a_mesh_file_is_swept_as_it_is(tmp_path):
             read_sweep_spec({**spec, **patch}, base_dir=tmp_path)
 
 
+def test_summary_plot_joins_numeric_values_only(tmp_path, monkeypatch):
+    """Variants along a categorical parameter (two structures) were joined by a line as if ordered."""
+    from matplotlib.figure import Figure
+    figures = []
+    savefig = Figure.savefig
+    monkeypatch.setattr(Figure, "savefig", lambda self, *a, **k: (figures.append(self), savefig(self, *a, **k))[1])
+    rows = [{"structure": s, "thickness": t, "total_thrust": v, "converged": True}
+            for s, t, v in (("a.obj", 0.1, 1.0), ("pavilion-vault", 0.1, 2.0), ("a.obj", 0.2, 2.0),
+                            ("pavilion-vault", 0.2, 4.0))]
+    sweep.plot_sweep(tmp_path / "s.png", rows, ["structure", "thickness"], ["total_thrust"])
+    by_structure, by_thickness = figures[0].axes[:2]
+    joined = lambda ax: [ln for ln in ax.get_lines() if ln.get_linestyle() not in ("None", "none", "") and
+                         len(ln.get_xdata()) > 1]
+    assert not joined(by_structure) and len(joined(by_thickness)) == 2
+
+
 def test_table_files(serial):
     out = serial.outdir
     with open(out / "sweep.csv", newline="") as fh:
