@@ -217,17 +217,9 @@ def _network_from_args(args):
         return net, path
     from .structures import load_structure
     st = load_structure(src, size=args.size)
-    net = ThrustNetwork.from_structure(st)
-    if args.supports:
-        from .supports import resolve_supports
-        net = ThrustNetwork(net.mesh, resolve_supports(net.mesh, args.supports), net.loads, name=net.name)
-    if args.thickness is not None or args.unit_weight is not None or args.live_load is not None:
-        from dataclasses import replace
-        case = replace(net.loads,
-                       thickness=net.loads.thickness if args.thickness is None else args.thickness,
-                       unit_weight=net.loads.unit_weight if args.unit_weight is None else args.unit_weight,
-                       live_load=net.loads.live_load if args.live_load is None else args.live_load)
-        net = ThrustNetwork(net.mesh, net.supports, case, name=net.name)
+    given = {name: value for name, value in (("thickness", args.thickness), ("unit_weight", args.unit_weight),
+                                             ("live_load", args.live_load)) if value is not None}
+    net = ThrustNetwork.from_structure(st).replaced(supports=args.supports or None, **given)
     if path.exists():
         input_path = path
     return net, input_path

@@ -122,6 +122,8 @@ def _key_figures(summary: dict) -> list[tuple[str, str]]:
         return None if not isinstance(v, (int, float)) or isinstance(v, bool) else fmt.format(v) + unit
 
     diag = summary.get("bbox_diagonal")
+    thrust = summary.get("kind") == "thrust"     # a perfect Laplacian's weights carry no load: no unit for them
+
     def dev(key):
         v = summary.get(key)
         if not isinstance(v, (int, float)):
@@ -135,7 +137,7 @@ def _key_figures(summary: dict) -> list[tuple[str, str]]:
             ("largest height change", dev("height_deviation_max")),
             ("largest plan change", dev("plan_deviation_max")),
             ("bounding-box diagonal", num("bbox_diagonal", unit=" m"))]
-    if summary.get("kind") == "thrust":
+    if thrust:
         rs = summary.get("reaction_sum")
         rows += [("rise", num("rise", unit=" m")),
                  ("total load", num("total_load", unit=" kN")),
@@ -149,7 +151,6 @@ def _key_figures(summary: dict) -> list[tuple[str, str]]:
     else:
         rows += [("perfect Laplacian (Section 4)", summary.get("perfect_laplacian_exists")),
                  ("flipped faces", None if "flipped_faces" not in summary else str(len(summary["flipped_faces"])))]
-    thrust = summary.get("kind") == "thrust"     # a perfect Laplacian's weights carry no load: no unit
     rows += [("force densities" if thrust else "weights", None if summary.get("max_force_density") is None else
               f"{summary.get('min_force_density'):.4g} to {summary.get('max_force_density'):.4g}"
               + (" kN/m" if thrust else "")),

@@ -197,9 +197,9 @@ class ThrustResult(FormFindingResult):
         out["min_force"] = _f(f_act.min()) if f_act.size else None
         out["max_force"] = _f(f_act.max()) if f_act.size else None
         out["total_load"] = float(self.loads.sum())
-        rs = self.reactions.sum(axis=0) if len(self.supports) else np.zeros(3)
-        out["reaction_sum"] = [float(v) for v in rs]
-        horizontal = np.hypot(*self.reactions[:, :2].T) if len(self.supports) else np.zeros(0)
+        reactions = self.reactions if len(self.supports) else np.zeros((0, 3))     # computed once: a property
+        out["reaction_sum"] = [float(v) for v in reactions.sum(axis=0)]
+        horizontal = np.hypot(reactions[:, 0], reactions[:, 1])
         out["total_thrust"] = float(horizontal.sum())          # sum over supports of |(rx, ry)| (kN)
         out["max_horizontal_reaction"] = float(horizontal.max()) if horizontal.size else 0.0
         out["rise"] = self.rise

@@ -391,8 +391,8 @@ def _structure_entry(value, base_dir: Path, where: str, fieldname: str) -> dict:
     if not isinstance(value, str) or not value.strip():
         raise _err(where, fieldname, f"must be a catalogue name or the path of a structure spec, got "
                                      f"{_describe(value)}")
-    from .structures import CATALOGUE_PACKAGE
-    if Path(value).suffix and Path(value).suffix.lower() != ".toml":
+    from .structures import CATALOGUE_PACKAGE, names_a_mesh_file
+    if names_a_mesh_file(base_dir / Path(value).expanduser()):
         return _mesh_file_entry(value, base_dir, where, fieldname)
     if value.lower().endswith(".toml") or "/" in value or os.sep in value:
         path = Path(value).expanduser()
@@ -865,19 +865,11 @@ def _worker_address() -> str:
 def _build_network(payload: dict):
     """ThrustNetwork of a variant: a mesh file's mesh from the payload, or the structure spec generated; then the
     variant's supports and loads."""
-    from .supports import resolve_supports
-    from .thrust import ThrustNetwork
-
     if payload["structure"].get("mesh") is not None:
         net = _mesh_network(payload["structure"]["mesh"])
     else:
         net = _generated_network(payload)
-    if payload["supports"] is not None:
-        net = ThrustNetwork(net.mesh, resolve_supports(net.mesh, payload["supports"]), net.loads, name=net.name)
-    if payload["loads"]:
-        net = ThrustNetwork(net.mesh, net.supports, dataclasses.replace(net.loads, **payload["loads"]),
-                            name=net.name)
-    return net
+    return net.replaced(supports=payload["supports"], **payload["loads"])
 
 
 def _mesh_network(data: dict):

@@ -26,7 +26,7 @@ so free edges curve inward in plan; faces that flip in plan are reported.
 from __future__ import annotations
 
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 
@@ -115,7 +115,6 @@ class ThrustNetwork:
         COMPAS ``pz``, ``.vtp`` ``load``; kN) replace the computed ones where they are non-zero
         (``LoadCase.given``: a stored 0 is computed).
         """
-        from dataclasses import replace
         from pathlib import Path
         from .formats import read_mesh_file
         path = Path(path)
@@ -127,6 +126,15 @@ class ThrustNetwork:
             stored = np.asarray(mf.loads, dtype=np.float64)
             loads = replace(loads, given=np.where(stored == 0.0, np.nan, stored))
         return cls(mf.mesh, supports, loads, name=path.stem)
+
+    def replaced(self, supports=None, **load_fields) -> "ThrustNetwork":
+        """This network with other ``supports`` (a rule, indices or a mask, as for the constructor; None: the
+        same) and other :class:`LoadCase` fields (``thickness=0.2``, ``live_load=2.0``, ...): one new network,
+        or this one where nothing changes (``formfind solve --supports/--thickness``, a sweep's variants)."""
+        if supports is None and not load_fields:
+            return self
+        return type(self)(self.mesh, self.supports if supports is None else supports,
+                          replace(self.loads, **load_fields) if load_fields else self.loads, name=self.name)
 
 
 STEADY_AFTER = 30      # "auto": iterations of the update without convergence before the steady-state jump,
