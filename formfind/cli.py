@@ -1,7 +1,7 @@
 """The ``formfind`` command line: it parses arguments and calls the API, nothing more.
 
-Exit codes (CONTRACT.md): 0 done and converged; 1 ran but did not converge or broke down (best state saved), or
-ran out of memory (one line on stderr, nothing saved); 2 bad input or usage (one line on stderr, no traceback, no
+Exit codes (CONTRACT.md): 0 done and converged; 1 ran but did not converge or broke down (best state saved);
+2 bad input or usage, an input too large for this machine's memory included (one line on stderr, no traceback, no
 output folder); 130 interrupted.
 """
 from __future__ import annotations
@@ -433,10 +433,11 @@ def main(argv=None) -> int:
         sys.stderr.write(f"formfind: numerical breakdown: {exc}\n")
         return 1
     except MemoryError as exc:   # e.g. --size 1e12: numpy's "Unable to allocate 7.28 TiB", not a traceback
+        # CONTRACT.md: exit 1 promises a saved state, which there is not; the fix is the input's (exit 2)
         detail = " ".join(str(exc).split()) or "an allocation failed"
-        sys.stderr.write(f"formfind: out of memory: {detail}; the input is too large for this machine's memory: "
-                         f"give a smaller --size or a coarser mesh\n")
-        return 1
+        sys.stderr.write(f"formfind: error: out of memory: {detail}; the input is too large for this machine's "
+                         f"memory: give a smaller --size or a coarser mesh\n")
+        return 2
     except KeyboardInterrupt:
         sys.stderr.write("formfind: interrupted\n")
         return 130

@@ -93,8 +93,9 @@ def test_bad_input_is_exit_2_one_line_no_folder(tmp_path, capsys, args, needle):
     assert not any(p.name.startswith(".never") for p in tmp_path.iterdir())
 
 
-def test_out_of_memory_is_one_line_exit_1(tmp_path, capsys, monkeypatch):
-    """``--size 1e12`` ended in numpy's _ArrayMemoryError traceback (7.28 TiB for the generator's grid)."""
+def test_out_of_memory_is_one_line_exit_2(tmp_path, capsys, monkeypatch):
+    """``--size 1e12`` ended in numpy's _ArrayMemoryError traceback (7.28 TiB for the generator's grid). Exit 2,
+    as CONTRACT.md has it for an input to change (exit 1 promises a saved state, and there is none)."""
     import formfind.structures as S
 
     def too_large(*args, **kwargs):
@@ -102,9 +103,9 @@ def test_out_of_memory_is_one_line_exit_1(tmp_path, capsys, monkeypatch):
                           "float64")
     monkeypatch.setattr(S, "load_structure", too_large)
     out = tmp_path / "never"
-    assert main(["solve", "pavilion-vault", "--size", "1e12", "-o", str(out)]) == 1
+    assert main(["solve", "pavilion-vault", "--size", "1e12", "-o", str(out)]) == 2
     err = capsys.readouterr().err
-    assert err.startswith("formfind: out of memory: Unable to allocate 7.28 TiB") and "smaller --size" in err
+    assert err.startswith("formfind: error: out of memory: Unable to allocate 7.28 TiB") and "smaller --size" in err
     assert err.count("\n") == 1 and "Traceback" not in err and not out.exists()
 
 
