@@ -1360,7 +1360,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--unit-weight", type=float, default=None,
                         help="kN/m3 (default 20, or the spec's)")
     parser.add_argument("--units", choices=["mm", "cm", "m"], default=None,
-                        help="unit of a mesh file's lengths (default: the unit the file declares, else m)")
+                        help="unit of a mesh file's lengths (default m; a file declaring another unit is warned "
+                             "about)")
     parser.add_argument("--offset", choices=["vertical", "normal"], default="vertical",
                         help="intrados/extrados at z -+ t/2 (vertical) or along the normal, projected")
     parser.add_argument("--load-case", action="append", default=[], metavar="CASE",
@@ -1391,7 +1392,7 @@ def _vault_of_input(args) -> Vault:
         from .loads import LoadCase
         from .thrust import ThrustNetwork
         unit_weight = 20.0 if args.unit_weight is None else args.unit_weight
-        net = ThrustNetwork.from_file(args.structure, supports=args.supports, units=args.units,
+        net = ThrustNetwork.from_file(args.structure, supports=args.supports, units=args.units or "m",
                                       loads=LoadCase(thickness=args.thickness, unit_weight=unit_weight))
         return vault_from_mesh(net.mesh, net.supports, args.thickness, unit_weight, offset=args.offset,
                                support_heights=args.support_heights, name=net.name, loads=net.vertex_loads())

@@ -67,7 +67,8 @@ def _common(p, solver=True):
                             "damped Newton-Krylov, safeguarded Anderson on log-weights, or the plain update (eq. 8)")
         p.add_argument("--backend", default="auto", help="sparse factorisation: auto, pardiso, cholmod, qdldl, splu")
         p.add_argument("--units", choices=["mm", "cm", "m"], default=None,
-                       help="unit of a mesh file's lengths (default: the unit the file declares, 3dm and DXF, else m)")
+                       help="unit of a mesh file's lengths (default m, CONTRACT.md; a file declaring another unit, "
+                            "3dm or DXF, is warned about)")
         p.add_argument("--time-limit", type=float, default=None, help="seconds")
         p.add_argument("--no-pictures", action="store_true", help="skip the PNG pictures")
         p.add_argument("--resume", metavar="OUTDIR", help="start from the force densities saved in OUTDIR")
@@ -212,7 +213,7 @@ def _network_from_args(args):
         case = LoadCase(thickness=0.1 if args.thickness is None else args.thickness,
                         unit_weight=20.0 if args.unit_weight is None else args.unit_weight,
                         live_load=args.live_load or 0.0)
-        net = ThrustNetwork.from_file(path, supports=args.supports, loads=case, units=args.units)
+        net = ThrustNetwork.from_file(path, supports=args.supports, loads=case, units=args.units or "m")
         _warn_given_loads(args, path, net)
         return net, path
     from .structures import load_structure

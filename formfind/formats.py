@@ -160,8 +160,10 @@ def _resolve_units(path, units: str | None, declared: str | None) -> str:
     if units is None:
         return declared or "m"
     if declared is not None and declared != units:
-        warnings.warn(f"{path}: the file declares its lengths in {declared} but units={units!r} was given; the "
-                      f"given unit is used (omit --units to use the file's)", FormfindWarning, stacklevel=4)
+        # the command line reads in m where --units is not given (CONTRACT.md), so this is said either way
+        warnings.warn(f"{path}: the file declares its lengths in {declared}, but they are read in {units} "
+                      f"(--units {units}; m where --units is not given); give --units {declared} to read them as "
+                      f"the file declares", FormfindWarning, stacklevel=4)
     return units
 
 

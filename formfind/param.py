@@ -827,7 +827,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     parser.add_argument("--max-iters", type=int, default=2000, help="iteration cap of the perfect-Laplacian run")
     parser.add_argument("--backend", default="auto", help="sparse factorisation backend")
     parser.add_argument("--units", choices=["mm", "cm", "m"], default=None,
-                        help="unit of a mesh file's lengths (default: the unit the file declares, 3dm and DXF, else m)")
+                        help="unit of a mesh file's lengths (default m; a file declaring another unit is warned "
+                             "about)")
     parser.add_argument("--no-pictures", action="store_true", help="skip uv_layouts.png")
     parser.add_argument("--json", action="store_true", help="print param.json on stdout")
     g = parser.add_mutually_exclusive_group()

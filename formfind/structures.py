@@ -1014,9 +1014,8 @@ def check_input_options(source, size: int | None = None, units: str | None = Non
     """Refuse a command's ``--size`` or ``--units`` where its input gives them no meaning; True for a mesh file.
 
     ``--size`` sets the vertex count of a catalogue structure or spec ``.toml`` (its generated mesh): a mesh file
-    is used as it is. ``--units`` is the unit of a mesh file's lengths (``None``: the unit the file declares, 3dm
-    and DXF, else metres): a catalogue structure or spec is generated in metres from numbers in its own ``units``
-    field. Ignoring either would solve another structure than the one asked for.
+    is used as it is. ``--units`` is the unit of a mesh file's lengths (``None``: not given, metres): a catalogue
+    structure or spec is generated in metres from numbers in its own ``units`` field. Ignoring either would solve another structure than the one asked for.
 
     Raises
     ------
@@ -1038,11 +1037,12 @@ def check_input_options(source, size: int | None = None, units: str | None = Non
 
 def input_mesh(source, size: int | None = None, units: str | None = None) -> PolygonMesh:
     """The mesh of a command's input (``formfind perfect`` / ``param``): a mesh file in any format
-    :mod:`formfind.formats` reads (its lengths in ``units``; ``None``: the unit the file declares, else metres),
+    :mod:`formfind.formats` reads (its lengths in ``units``; ``None``: metres, ``--units``' default in
+    CONTRACT.md, with a warning where the file declares another unit),
     or a catalogue name or spec ``.toml`` (its generated mesh at ``size``; positions and faces, not its supports
     or loads). A ``size`` with a mesh file or ``units`` with a catalogue name raise :class:`OptionError`
     (:func:`check_input_options`)."""
     if check_input_options(source, size, units):
         from .formats import read_mesh_file
-        return read_mesh_file(source, units=units).mesh
+        return read_mesh_file(source, units=units or "m").mesh
     return load_structure(source, size=size).mesh

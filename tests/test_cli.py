@@ -166,9 +166,10 @@ def test_size_with_a_mesh_file_is_refused(tmp_path, capsys):
         assert not out.exists()
 
 
-def test_a_files_declared_unit_is_used_without_units(tmp_path, capsys):
-    """A DXF drawn in millimetres: without --units its lengths were read as metres (the CLI passed --units m, and
-    the warning told the user to omit the --units they had not given), a 10 km vault; it is the 10 m one."""
+def test_a_files_declared_unit_is_named_and_units_reads_it(tmp_path, capsys):
+    """A DXF drawn in millimetres. Without --units it is read in metres, --units' default in CONTRACT.md (a 10 km
+    vault), and the warning told the user to omit the --units they had not given; it now names the declared unit
+    and the option that reads it, on stderr and in result.json. With --units mm it is the 10 m vault."""
     ezdxf = pytest.importorskip("ezdxf")
     from formfind.structures import load_structure
     mesh = load_structure("pavilion-vault", size=100).mesh
@@ -183,17 +184,20 @@ def test_a_files_declared_unit_is_used_without_units(tmp_path, capsys):
     extent = np.ptp(mesh.vertices[:, :2], axis=0)
     for command in ("solve", "perfect"):
         out = tmp_path / command
-        assert main([command, str(path), "-o", str(out), "--no-pictures", "--quiet"]) == 0
+        assert main([command, str(path), "--units", "mm", "-o", str(out), "--no-pictures", "--quiet"]) == 0
         assert "declares" not in capsys.readouterr().err
         saved = np.load(out / "state.npz")["vertices"]
         assert np.allclose(np.ptp(saved[:, :2], axis=0), extent, rtol=0.05)
-    # an explicit --units still overrides the file's declaration, with the warning
-    out = tmp_path / "override"
-    assert main(["perfect", str(path), "--units", "m", "-o", str(out), "--no-pictures"]) == 0
-    assert "declares its lengths in mm but units='m' was given" in capsys.readouterr().err
-    kept = json.loads((out / "result.json").read_text())["warnings"]    # not on stderr alone (README)
-    assert sum("declares its lengths in mm" in w for w in kept) == 1
-    assert np.allclose(np.ptp(np.load(out / "state.npz")["vertices"][:, :2], axis=0), 1000.0 * extent, rtol=0.05)
+    for args in ([], ["--units", "m"]):           # the default and the same unit given: read in m, said so
+        out = tmp_path / f"in-metres{len(args)}"
+        assert main(["perfect", str(path), *args, "-o", str(out), "--no-pictures"]) == 0
+        said = "declares its lengths in mm, but they are read in m (--units m; m where --units is not given); " \
+               "give --units mm to read them as the file declares"
+        assert said in capsys.readouterr().err
+        kept = json.loads((out / "result.json").read_text())["warnings"]    # not on stderr alone (README)
+        assert sum(said in w for w in kept) == 1
+        saved = np.load(out / "state.npz")["vertices"]
+        assert np.allclose(np.ptp(saved[:, :2], axis=0), 1000.0 * extent, rtol=0.05)
 
 
 def test_size_takes_the_benchmark_notation(tmp_path):
