@@ -257,6 +257,8 @@ def _keep_command_warnings(result):
 
 def _finish(args, result, outdir, input_path):
     from .output import write_result_folder
+    # the unit the input was read in (a catalogue structure or spec is generated in metres), CONTRACT.md
+    result.extra.setdefault("input_units", getattr(args, "units", None) or "m")
     command = "formfind " + " ".join(shlex.quote(a) for a in getattr(args, "argv", sys.argv[1:]))
     _keep_command_warnings(result)
     summary = result.summary()

@@ -9,7 +9,7 @@ from . import metrics
 from .errors import OptionError
 from .mesh import PolygonMesh
 
-__all__ = ["FormFindingResult", "PerfectResult", "ThrustResult", "SCHEMA_VERSION", "check_result"]
+__all__ = ["FormFindingResult", "PerfectResult", "ThrustResult", "SCHEMA_VERSION", "OUTPUT_UNITS", "check_result"]
 
 SCHEMA_VERSION = 1
 
@@ -27,6 +27,9 @@ def check_result(result, what: str = "result") -> None:
         raise OptionError(f"{what} must be a formfind result (what form_find or perfect_laplacian returns), not "
                           f"{type(result).__name__}")
 
+
+#: The units of every figure a result reports (result.json's ``units``; inputs are converted on reading).
+OUTPUT_UNITS = {"length": "m", "force": "kN", "load": "kN", "force_density": "kN/m", "time": "s"}
 
 @dataclass
 class FormFindingResult:
@@ -126,6 +129,7 @@ class FormFindingResult:
             "distance_estimate": _f(self.history["distance"][-1]) if len(self.history.get("distance", [])) else None,
             "warnings": list(self.warnings),
             "options": self.options,
+            "units": dict(OUTPUT_UNITS),     # CONTRACT.md: every output is in metres and records the units
         }
         for key, val in self.extra.items():
             out[key] = val

@@ -188,14 +188,17 @@ def test_a_files_declared_unit_is_named_and_units_reads_it(tmp_path, capsys):
         assert "declares" not in capsys.readouterr().err
         saved = np.load(out / "state.npz")["vertices"]
         assert np.allclose(np.ptp(saved[:, :2], axis=0), extent, rtol=0.05)
+        written = json.loads((out / "result.json").read_text())       # CONTRACT.md: outputs record the units
+        assert written["input_units"] == "mm" and written["units"]["length"] == "m"
     for args in ([], ["--units", "m"]):           # the default and the same unit given: read in m, said so
         out = tmp_path / f"in-metres{len(args)}"
         assert main(["perfect", str(path), *args, "-o", str(out), "--no-pictures"]) == 0
         said = "declares its lengths in mm, but they are read in m (--units m; m where --units is not given); " \
                "give --units mm to read them as the file declares"
         assert said in capsys.readouterr().err
-        kept = json.loads((out / "result.json").read_text())["warnings"]    # not on stderr alone (README)
-        assert sum(said in w for w in kept) == 1
+        written = json.loads((out / "result.json").read_text())
+        assert sum(said in w for w in written["warnings"]) == 1             # not on stderr alone (README)
+        assert written["input_units"] == "m"
         saved = np.load(out / "state.npz")["vertices"]
         assert np.allclose(np.ptp(saved[:, :2], axis=0), 1000.0 * extent, rtol=0.05)
 
