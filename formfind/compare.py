@@ -3,7 +3,9 @@
 For every structure and size the harness runs each requested method and writes one row per
 (structure, size, method, start). A structure is a catalogue name, a spec ``.toml`` or a mesh file
 (:meth:`formfind.thrust.ThrustNetwork.from_file`: the supports the file marks, else outer, and the default load
-case with the file's stored loads; run once at its own vertex count, ``size_requested`` None):
+case with the file's stored loads; run once at its own vertex count, ``size_requested`` None). ``supports``,
+``thickness``, ``unit_weight``, ``live_load`` (and ``units`` for mesh files) replace those of every structure
+(:func:`variant_network`), checked on each structure before the first run:
 
 * ``update``: the multiplicative update (:func:`formfind.thrust.form_find`, Anderson-accelerated, eq. 8/12);
 * ``ipopt`` with ``start = "input"`` (**cold**): the CasADi/IPOPT nonlinear program of
@@ -200,6 +202,33 @@ def _warm_up(method: str, backend: str = "auto") -> float:
     return time.perf_counter() - t0
 
 
+LOAD_FIELDS = ("thickness", "unit_weight", "live_load")   # the load options a comparison may set for every structure
+
+
+def variant_network(spec: dict):
+    """``(ThrustNetwork, size_requested, seeds)`` of a variant's structure, as every method of it sees it.
+
+    ``spec`` keys: ``structure`` (catalogue name, spec ``.toml`` or mesh file), ``size``, and the comparison's
+    options for every structure: ``supports`` (a rule of :mod:`formfind.supports`, None: the structure's own, a
+    mesh file's marked supports else outer), ``units`` (a mesh file's length unit, None: the unit it declares,
+    else m) and ``loads`` (a dict of :data:`LOAD_FIELDS`: thickness m, unit_weight kN/m³, live_load kN/m²;
+    missing fields: the structure's own, for a mesh file 0.1 m x 20 kN/m³ and no live load). A mesh file is used
+    as it is (``size`` ignored, ``size_requested`` None, no seeds)."""
+    from dataclasses import replace
+
+    from .loads import LoadCase
+    from .structures import load_structure, names_a_mesh_file
+    from .thrust import ThrustNetwork
+    supports, loads = spec.get("supports"), dict(spec.get("loads") or {})
+    if names_a_mesh_file(spec["structure"]):
+        net = ThrustNetwork.from_file(spec["structure"], supports=supports, loads=replace(LoadCase(), **loads),
+                                      units=spec.get("units"))
+        return net, None, {}
+    st = load_structure(spec["structure"], size=spec.get("size"))
+    seeds = {k: v.get("seed") for k, v in st.spec.items() if isinstance(v, dict) and "seed" in v}
+    return ThrustNetwork.from_structure(st).replaced(supports=supports, **loads), int(st.size_requested), seeds
+
+
 def run_variant(spec: dict) -> dict:
     """Run one (structure, size, method, start) in this process and return its row.
 
@@ -207,21 +236,16 @@ def run_variant(spec: dict) -> dict:
     ``time_limit`` (s or None), ``tol``, ``max_iters``, ``tna`` (options of :func:`formfind.tna.tna_form_find`),
     ``state_out`` (where the update saves its ``(x, w)`` pair, ``.npz``), ``state_in`` (the update's state for a
     warm start and for the tna rise), ``warm_up`` (default True: run the method once on a 25-vertex vault first, so
-    that imports and first-call costs are not timed).
+    that imports and first-call costs are not timed), and ``supports``, ``units``, ``loads`` as for
+    :func:`variant_network`.
     """
     import numpy as np
-    from .structures import load_structure, names_a_mesh_file
-    from .thrust import ThrustNetwork, form_find
+    from .thrust import form_find
 
     method, start = spec["method"], spec["start"]
     row = {"structure": spec["structure"], "size_requested": spec.get("size"), "method": method, "start": start,
            "timed_out": False}
-    if names_a_mesh_file(spec["structure"]):    # a designer's mesh: its marked supports (else outer), 0.1 x 20
-        net, size_requested, seeds = ThrustNetwork.from_file(spec["structure"]), None, {}
-    else:
-        st = load_structure(spec["structure"], size=spec.get("size"))
-        net, size_requested = ThrustNetwork.from_structure(st), int(st.size_requested)
-        seeds = {k: v.get("seed") for k, v in st.spec.items() if isinstance(v, dict) and "seed" in v}
+    net, size_requested, seeds = variant_network(spec)
     mesh = net.mesh
     held = net.support_mask | ~mesh.referenced
     row.update({"n_vertices": int(mesh.n_vertices), "n_edges": int(mesh.n_edges), "n_faces": int(mesh.n_faces),
@@ -367,9 +391,8 @@ def _machine() -> dict:
 
 def _check_structures(structures) -> list[str]:
     """Catalogue names, spec ``.toml`` files and mesh files (any format :func:`formfind.formats.read_mesh_file`
-    reads, or ``.sss``), each once; each mesh file is read here, so that a bad one is refused before any run."""
-    from .structures import list_structures, names_a_mesh_file
-    from .thrust import ThrustNetwork
+    reads, or ``.sss``), each once (:func:`_check_network_options` then reads the mesh files)."""
+    from .structures import list_structures
     names = list(dict.fromkeys(str(s) for s in structures))     # each once, in the order given
     if not names:
         raise OptionError("give at least one structure (a catalogue name such as pavilion-vault, a .toml spec or "
@@ -379,10 +402,29 @@ def _check_structures(structures) -> list[str]:
     if bad:
         raise OptionError(f"unknown structure {bad[0]!r}; choose catalogue names from {', '.join(sorted(known))} "
                           f"or give the path of a .toml spec or of a mesh file")
-    for name in names:
-        if names_a_mesh_file(name):
-            ThrustNetwork.from_file(name)         # FileFormatError / MeshError / SupportError naming the file
     return names
+
+
+def _check_network_options(names, sizes, supports, units, loads) -> None:
+    """Refuse a bad mesh file, ``supports``, ``units`` or ``loads`` (the options every structure gets) before the
+    first run, where every variant would fail on them: each mesh file is read and built with them (a file that
+    cannot be read names the file and line), and with such options each catalogue structure too, once per size
+    (a support rule that selects no vertex, or an index file of another vertex count, names the rule; a negative
+    thickness names the field)."""
+    from .structures import names_a_mesh_file
+    files = [n for n in names if names_a_mesh_file(n)]
+    if units is not None and not files:
+        raise OptionError(f"units={units!r} is the unit of a mesh file's lengths, but no structure compared is a "
+                          f"mesh file (catalogue structures and specs are generated in metres): drop it")
+    bad = sorted(set(loads) - set(LOAD_FIELDS))
+    if bad:
+        raise OptionError(f"unknown load option {bad[0]!r}; use {', '.join(LOAD_FIELDS)}")
+    check_all = supports is not None or bool(loads)
+    for name in (names if check_all else files):
+        for size in (sizes if sizes and name not in files else [None]):
+            net, _, _ = variant_network({"structure": name, "size": size, "supports": supports, "units": units,
+                                         "loads": loads})
+            net.vertex_loads()        # LoadError naming the field: negative, non-finite, or no load at all
 
 
 def _check_methods(methods) -> list[str]:
@@ -415,7 +457,7 @@ def _add_ratios(rows) -> None:
 
 def compare(structures, sizes=None, methods=("update", "ipopt"), time_limit=None, outdir=None, warm_start=True,
             *, tol=1e-6, max_iters=5000, backend="auto", tna_options=None, warm_up=True, command=None,
-            progress=None) -> dict:
+            progress=None, supports=None, units=None, thickness=None, unit_weight=None, live_load=None) -> dict:
     """Run every structure and size through every method; return (and with ``outdir`` write) the comparison.
 
     Parameters
@@ -449,6 +491,16 @@ def compare(structures, sizes=None, methods=("update", "ipopt"), time_limit=None
         The command line recorded in the output (default: this process's ``sys.argv``).
     progress : callable, optional
         ``progress(line)`` after each row.
+    supports : str, optional
+        A support rule of :mod:`formfind.supports` (``corners``, ``below:0.1``, ...) for every structure; default
+        each structure's own (a mesh file: the supports it marks, else ``outer``).
+    units : {"mm", "cm", "m"}, optional
+        The unit of the mesh files' lengths; default the unit a file declares (3dm, DXF), else m. Refused where no
+        structure is a mesh file.
+    thickness, unit_weight, live_load : float, optional
+        m, kN/m³, kN/m² per plan area, for every structure; default each structure's own (a mesh file: 0.1 m x
+        20 kN/m³, no live load). Loads a file stores (``.sss``, COMPAS ``pz``) still replace the computed ones
+        where they are given.
 
     Returns
     -------
@@ -461,8 +513,11 @@ def compare(structures, sizes=None, methods=("update", "ipopt"), time_limit=None
     ------
     OptionError
         Unknown structure or method, a size below 10, a non-positive time limit, a ``tol`` / ``max_iters`` /
-        ``backend`` / ``tna_options`` value the method would refuse (checked before the first variant runs).
-        A structure or size given twice runs once.
+        ``backend`` / ``tna_options`` value the method would refuse, ``units`` without a mesh file (checked
+        before the first variant runs). A structure or size given twice runs once.
+    FormfindInputError
+        A ``supports`` rule or a load a structure refuses (:class:`formfind.errors.SupportError`,
+        :class:`formfind.errors.LoadError`), also before the first variant runs.
     """
     from .structures import names_a_mesh_file
     names = _check_structures(structures)
@@ -487,6 +542,11 @@ def compare(structures, sizes=None, methods=("update", "ipopt"), time_limit=None
     positive_number("tol", tol)
     whole_number("max_iters", max_iters)
     check_backend(backend)
+    loads = {name: value for name, value in (("thickness", thickness), ("unit_weight", unit_weight),
+                                             ("live_load", live_load)) if value is not None}
+    if units is not None and units not in ("mm", "cm", "m"):
+        raise OptionError(f"unknown units {units!r}; choose mm, cm or m")
+    _check_network_options(names, sizes, supports, units, loads)
     if command is None:
         command = " ".join(shlex.quote(a) for a in [Path(sys.argv[0]).name] + sys.argv[1:])
     env = _case_env()
@@ -502,7 +562,7 @@ def compare(structures, sizes=None, methods=("update", "ipopt"), time_limit=None
                     spec = {"structure": name, "size": size, "method": method, "start": start,
                             "time_limit": None if time_limit is None else float(time_limit), "tol": float(tol),
                             "max_iters": int(max_iters), "backend": str(backend), "tna": tna_options,
-                            "warm_up": bool(warm_up),
+                            "warm_up": bool(warm_up), "supports": supports, "units": units, "loads": loads,
                             "state_out": str(state) if method == "update" else None,
                             "state_in": str(state) if method != "update" else None}
                     row = _run_isolated(spec, hard, env)
@@ -515,7 +575,8 @@ def compare(structures, sizes=None, methods=("update", "ipopt"), time_limit=None
         "machine": _machine(),
         "options": {"structures": names, "sizes": sizes, "methods": methods, "variants": [list(v) for v in plan],
                     "time_limit": time_limit, "hard_timeout": hard, "warm_start": bool(warm_start), "tol": tol,
-                    "max_iters": max_iters, "backend": backend, "tna_options": tna_options},
+                    "max_iters": max_iters, "backend": backend, "tna_options": tna_options,
+                    "supports": supports, "units": units, "loads": loads},
         "reproducibility": "catalogue meshes are generated deterministically (noise seeds per row under 'seeds'); "
                            "no other randomness; each variant runs in its own process",
         "total_s": time.perf_counter() - t_start,
@@ -652,10 +713,23 @@ def _parse_sizes(text):
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
-    """Add the ``compare`` arguments to ``parser`` (shared names: ``-o/--out``, ``--tol``, ``--max-iters``)."""
+    """Add the ``compare`` arguments to ``parser`` (shared names: ``-o/--out``, ``--tol``, ``--max-iters``,
+    ``--supports``, ``--units``)."""
     parser.add_argument("structures", nargs="*", metavar="STRUCTURE",
                         help="catalogue names (formfind structures), .toml spec paths or mesh files (run as they "
                              "are, once: the supports they mark, else outer; 0.1 m x 20 kN/m3)")
+    parser.add_argument("--supports", default=None,
+                        help="support rule for every structure (as formfind solve; default each structure's own, a "
+                             "mesh file's marked supports else outer)")
+    parser.add_argument("--units", choices=["mm", "cm", "m"], default=None,
+                        help="unit of the mesh files' lengths (default m, CONTRACT.md); only with mesh files")
+    parser.add_argument("--thickness", type=float, default=None,
+                        help="m, for every structure (default each structure's own, 0.1 for mesh files)")
+    parser.add_argument("--unit-weight", type=float, default=None,
+                        help="kN/m3, for every structure (default each structure's own, 20 for mesh files)")
+    parser.add_argument("--live-load", type=float, default=None,
+                        help="kN/m2 per plan area, for every structure (default each structure's own, 0 for mesh "
+                             "files)")
     parser.add_argument("--sizes", default=None,
                         help="comma list of target vertex counts, 1e3 notation accepted (default: each "
                              "structure's own size)")
@@ -706,9 +780,16 @@ def main(args) -> int:
     argv = getattr(args, "argv", None)
     command = ("formfind " + " ".join(shlex.quote(a) for a in argv)) if argv else None
     quiet = bool(args.quiet)
+    from .structures import names_a_mesh_file
+    if args.units is not None and not any(names_a_mesh_file(s) for s in args.structures):
+        raise OptionError(f"--units {args.units} is the unit of a mesh file's lengths, but no STRUCTURE is a mesh "
+                          f"file (catalogue structures and specs are generated in metres): drop --units")
+    # the commands read a mesh file in m unless --units says otherwise (CONTRACT.md), as formfind solve does
+    units = args.units or ("m" if any(names_a_mesh_file(s) for s in args.structures) else None)
     result = compare(args.structures, sizes=_parse_sizes(args.sizes), methods=methods, time_limit=args.time_limit,
                      outdir=args.out, warm_start=not args.no_warm_start, tol=args.tol, max_iters=args.max_iters,
-                     backend=args.backend, tna_options=tna, command=command,
+                     backend=args.backend, tna_options=tna, command=command, supports=args.supports or None,
+                     units=units, thickness=args.thickness, unit_weight=args.unit_weight, live_load=args.live_load,
                      progress=None if quiet else (lambda line: print(line, file=sys.stderr, flush=True)))
     if args.json:
         print(json.dumps(result, default=str))

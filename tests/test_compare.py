@@ -171,3 +171,74 @@ def test_csv_floats_round_trip(small):
     for a, b in zip(rows, res["rows"]):
         assert float(a["deviation_rms"]) == b["deviation_rms"]
         assert np.isfinite(float(a["time_s"]))
+
+
+def test_supports_and_loads_reach_every_method():
+    """`formfind compare --supports/--thickness/...` (CONTRACT.md: subcommands share option names): before, a
+    comparison could only run each structure's own supports and loads. Every method's row is the network the
+    options give; the update's row equals form_find on that network."""
+    from formfind.structures import load_structure
+    from formfind.thrust import ThrustNetwork, form_find
+    res = cmp.compare(["pavilion-vault"], sizes=[64], methods=("update", "ipopt"), warm_start=False,
+                      warm_up=False, supports="corners", thickness=0.25, live_load=1.5)
+    net = ThrustNetwork.from_structure(load_structure("pavilion-vault", size=64)).replaced(
+        supports="corners", thickness=0.25, live_load=1.5)
+    assert net.support_mask.sum() == 4
+    n_free = int((~(net.support_mask | ~net.mesh.referenced)).sum())
+    update, ipopt = res["rows"]
+    assert update["n_free"] == ipopt["n_free"] == n_free
+    assert update["converged"], update["message"]
+    # on 4 corners IPOPT ends Infeasible_Problem_Detected (status "infeasible"): an honest row, same network
+    assert ipopt["converged"] == (ipopt["status"] == "converged") and "error" not in ipopt["status"]
+    direct = form_find(net).summary()
+    assert update["deviation_rms"] == pytest.approx(direct["deviation_rms"], rel=1e-12)
+    assert update["max_force"] == pytest.approx(direct["max_force"], rel=1e-9)
+    assert res["options"]["supports"] == "corners"
+    assert res["options"]["loads"] == {"thickness": 0.25, "live_load": 1.5}
+
+
+def test_units_of_mesh_files(tmp_path):
+    """A mesh drawn in mm, compared with units="mm", is the same structure as the one drawn in m (its rise in
+    metres the same); read in m it is 1000 times larger. units without a mesh file is refused."""
+    from formfind.io import write_obj
+    from formfind.structures import load_structure
+    mesh = load_structure("pavilion-vault", size=49).mesh
+    in_m, in_mm = tmp_path / "vault_m.obj", tmp_path / "vault_mm.obj"
+    write_obj(in_m, mesh)
+    write_obj(in_mm, mesh.with_vertices(mesh.vertices * 1000.0))
+    kw = dict(methods=("update",), warm_up=False)
+    metres = cmp.compare([str(in_m)], **kw)["rows"][0]
+    mm = cmp.compare([str(in_mm)], units="mm", **kw)["rows"][0]
+    as_m = cmp.compare([str(in_mm)], units="m", **kw)["rows"][0]
+    assert metres["converged"] and mm["converged"] and as_m["converged"]
+    assert mm["rise"] == pytest.approx(metres["rise"], rel=1e-9)
+    assert as_m["rise"] == pytest.approx(1000.0 * metres["rise"], rel=1e-6)
+    with pytest.raises(OptionError, match="no structure compared is a mesh file"):
+        cmp.compare(["arch"], units="mm", **kw)
+
+
+@pytest.mark.parametrize("kwargs, error, match", [
+    ({"supports": "below:-100"}, "SupportError", "below:-100"),
+    ({"thickness": -0.1}, "LoadError", "thickness"),
+    ({"unit_weight": float("nan")}, "LoadError", "unit weight|unit_weight"),
+])
+def test_bad_network_options_are_refused_before_any_variant(kwargs, error, match, monkeypatch):
+    from formfind import errors
+    monkeypatch.setattr(cmp, "_run_isolated", lambda *a, **k: pytest.fail("a variant ran"))
+    with pytest.raises(getattr(errors, error), match=match):
+        cmp.compare(["pavilion-vault"], sizes=[25], methods=("update",), warm_up=False, **kwargs)
+
+
+def test_cli_network_options(tmp_path):
+    out = tmp_path / "x"
+    p = subprocess.run([sys.executable, "-m", "formfind", "compare", "arch", "--units", "mm", "-o", str(out)],
+                       capture_output=True, text=True, timeout=120)
+    assert p.returncode == 2 and p.stderr.count("\n") == 1 and "drop --units" in p.stderr, p.stderr
+    assert not out.exists()
+    p = subprocess.run([sys.executable, "-m", "formfind", "compare", "pavilion-vault", "--sizes", "25",
+                        "--methods", "update", "--supports", "corners", "--thickness", "0.2", "--quiet", "-o",
+                        str(out)], capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr
+    saved = json.loads((out / "comparison.json").read_text())
+    assert saved["options"]["supports"] == "corners" and saved["options"]["loads"] == {"thickness": 0.2}
+    assert saved["rows"][0]["n_free"] == saved["rows"][0]["n_vertices"] - 4
