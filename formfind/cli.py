@@ -123,15 +123,20 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
     _common(p)
 
     p = sub.add_parser("dual", help="rebuild the force diagram and Airy lift of a saved result",
-                       description=f"Rebuild duals. Example: {EXAMPLES['dual']}")
-    p.add_argument("outdir")
-    p.add_argument("--json", action="store_true")
+                       description=f"Rebuild the force diagram, the Airy lift and their COMPAS documents of a "
+                                   f"result folder (updates its result.json). Example: {EXAMPLES['dual']}")
+    p.add_argument("outdir", help="a result folder of formfind solve (or of perfect on a planar mesh)")
+    p.add_argument("--json", action="store_true", help="print dual_closure_max as JSON on stdout")
+    p.add_argument("--quiet", action="store_true", help="nothing on stderr")
 
     p = sub.add_parser("render", help="render the pictures of a saved result",
-                       description=f"Render pictures. Example: {EXAMPLES['render']}")
-    p.add_argument("outdir")
-    p.add_argument("--view", choices=["iso", "top", "front"], default="iso")
+                       description=f"Render network_VIEW.png into a result folder (added to its result.json's "
+                                   f"files). Example: {EXAMPLES['render']}")
+    p.add_argument("outdir", help="a result folder of formfind solve or perfect")
+    p.add_argument("--view", choices=["iso", "top", "front"], default="iso", help="camera (default iso)")
     p.add_argument("--show", action="store_true", help="interactive viewer (needs a display)")
+    p.add_argument("--json", action="store_true", help="print the picture's path and renderer as JSON on stdout")
+    p.add_argument("--quiet", action="store_true", help="nothing on stderr")
 
     import importlib.util
     for name, (module, help_text, example) in PLUGINS.items():
@@ -356,8 +361,7 @@ def cmd_perfect(args):
 def cmd_dual(args):
     import numpy as np
     from .dual import write_diagrams
-    from .io import atomic_write_text
-    from .output import read_result_folder
+    from .output import read_result_folder, rewrite_result_json
     saved = read_result_folder(args.outdir)
     if saved["result"].get("kind") == "perfect" and not saved["result"].get("planar", False):
         from .errors import OptionError
@@ -366,17 +370,37 @@ def cmd_dual(args):
                           f"and has no force diagram; "
                           f"give a thrust result or a planar perfect Laplacian")
     state = np.load(Path(args.outdir) / "state.npz")
+    # the vertex loads the run balanced (kN), for the COMPAS form diagram's pz and reactions: rebuilt without them
+    # it said pz = 0 at every vertex. Folders written before state.npz kept them: the loads network.vtp carries
+    loads = state["loads"] if "loads" in state.files else _saved_vertex_loads(args.outdir, saved)
     closure = write_diagrams(args.outdir, saved["mesh"], state["vertices"], state["weights"], state["fixed"],
-                             compas=True)
-    summary = saved["result"]
-    summary["dual_closure_max"] = float(closure)
-    atomic_write_text(Path(args.outdir) / "result.json", json.dumps(summary, indent=2, default=str) + "\n")
+                             compas=loads is not None or saved["result"].get("kind") != "thrust", loads=loads)
+    rewrite_result_json(args.outdir, saved["result"], dual_closure_max=float(closure))
     if args.json:
         print(json.dumps({"dual_closure_max": float(closure)}))
-    else:
-        print(f"force diagram and Airy lift rebuilt in {args.outdir}; dual_closure_max {closure:.2e}",
+    elif not args.quiet:
+        kept = "" if loads is not None or saved["result"].get("kind") != "thrust" else (
+            " (the COMPAS documents left as they were: this folder keeps no vertex loads)")
+        print(f"force diagram and Airy lift rebuilt in {args.outdir}; dual_closure_max {closure:.2e}{kept}",
               file=sys.stderr)
     return 0
+
+
+def _saved_vertex_loads(outdir, saved):
+    """(n,) kN, the ``load`` point data of a result folder's network.vtp, or None (no file, no pyvista, no such
+    array, or not one value per vertex)."""
+    import numpy as np
+    path = Path(outdir) / "network.vtp"
+    if not path.is_file():
+        return None
+    try:
+        import pyvista as pv
+        loads = pv.read(str(path)).point_data.get("load")
+    except Exception:        # an optional source: without it the COMPAS documents are left as they are
+        return None
+    if loads is None or len(loads) != saved["mesh"].n_vertices:
+        return None
+    return np.asarray(loads, dtype=np.float64)
 
 
 def cmd_render(args):
@@ -397,7 +421,12 @@ def cmd_render(args):
         return 0
     out = Path(args.outdir) / f"network_{args.view}.png"
     r = viz.render_network(out, mesh, x, f, supports, view=args.view)
-    print(f"wrote {r.path} ({r.backend})", file=sys.stderr)
+    from .output import rewrite_result_json
+    rewrite_result_json(args.outdir, saved["result"])     # the new picture joins the manifest
+    if args.json:
+        print(json.dumps({"picture": str(r.path), "backend": r.backend}))
+    elif not args.quiet:
+        print(f"wrote {r.path} ({r.backend})", file=sys.stderr)
     return 0
 
 

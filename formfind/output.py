@@ -202,29 +202,25 @@ def write_result_folder(result: FormFindingResult, outdir, command: str | None =
     summary["command"] = command if command is not None else " ".join(sys.argv)
     summary["input_sha256"] = file_sha256(input_path) if input_path is not None else None
     summary["versions"] = versions()
-    files = []
     pics = []
     with atomic_output_dir(outdir) as tmp:
         tmp = Path(tmp)
         write_obj(tmp / "network.obj", result.mesh, vertices=result.vertices)
-        files.append("network.obj")
         atomic_write_text(tmp / "forces.csv", forces_csv(result))
-        files.append("forces.csv")
         atomic_write_text(tmp / "vanishing_edges.csv", _vanishing_csv(result))
-        files.append("vanishing_edges.csv")
         if isinstance(result, ThrustResult):
             atomic_write_text(tmp / "reactions.csv", _reactions_csv(result))
-            files.append("reactions.csv")
-        np.savez(tmp / "state.npz", vertices=result.vertices, weights=result.weights, fixed=result.fixed)
-        files.append("state.npz")
+        # the exact (x, w) pair, the held vertices and, for a thrust network, the vertex loads (kN) it balances:
+        # what formfind dual needs to rebuild every dual file as this run wrote it (the COMPAS pz included)
+        loads = getattr(result, "loads", None)
+        np.savez(tmp / "state.npz", vertices=result.vertices, weights=result.weights, fixed=result.fixed,
+                 **({} if loads is None else {"loads": np.asarray(loads, dtype=np.float64)}))
         if result.iterates:
             # positions of every accepted iterate, for the viewer's slider (formfind render OUTDIR --show)
             np.savez(tmp / "iterates.npz", iterates=np.stack([result.mesh.vertices] + list(result.iterates)))
-            files.append("iterates.npz")
         if vtp:
             try:
                 _write_vtp(tmp / "network.vtp", result)
-                files.append("network.vtp")
             except Exception as exc:  # optional output: never lose the result for it
                 summary["warnings"].append(f"network.vtp not written: {exc}")
         planar_perfect = getattr(result, "planar", False) and result.kind == "perfect"
@@ -234,17 +230,30 @@ def write_result_folder(result: FormFindingResult, outdir, command: str | None =
                 closure = write_diagrams(tmp, result.mesh, result.vertices, result.weights, result.fixed,
                                          compas=True, loads=getattr(result, "loads", None))
                 summary["dual_closure_max"] = None if closure is None else float(closure)
-                files += [f for f in ("force_diagram.obj", "force_diagram.svg", "diagrams.json", "airy.obj",
-                                      "force_diagram.vtp") if (tmp / f).exists()]
             except Exception as exc:
                 summary["dual_closure_max"] = None
                 summary["warnings"].append(f"force diagram not written: {exc}")
         if pictures:
             pics = _pictures(result, tmp, summary)
-            files += pics
-        summary["files"] = sorted(set(files + ["result.json", "report.html"]))
+        # the manifest is what the folder holds (the two COMPAS documents were missing from a list kept by hand)
+        summary["files"] = folder_manifest(tmp)
         atomic_write_text(tmp / "report.html", _report_html(summary, pics))
         atomic_write_text(tmp / "result.json", json.dumps(summary, indent=2, default=_json_default) + "\n")
+    return summary
+
+
+def folder_manifest(outdir) -> list[str]:
+    """The ``files`` of result.json: the names of the files ``outdir`` holds, sorted, ``result.json`` and
+    ``report.html`` included (temporary ``.name...`` files of an atomic write are not part of it)."""
+    held = {f.name for f in Path(outdir).iterdir() if f.is_file() and not f.name.startswith(".")}
+    return sorted(held | {"result.json", "report.html"})
+
+
+def rewrite_result_json(outdir, summary: dict, **changes) -> dict:
+    """``summary`` (a folder's result.json, as read) with ``changes`` and a fresh manifest, written back atomically:
+    for the commands that add files to a result folder afterwards (``formfind dual``, ``render``)."""
+    summary = {**summary, **changes, "files": folder_manifest(outdir)}
+    atomic_write_text(Path(outdir) / "result.json", json.dumps(summary, indent=2, default=_json_default) + "\n")
     return summary
 
 

@@ -330,3 +330,41 @@ def test_solve_reads_what_perfect_reads(tmp_path, capsys):
     assert main(["solve", str(bare), "-o", str(tmp_path / "never"), "--quiet"]) == 2
     err = capsys.readouterr().err
     assert "unknown mesh file suffix '(none)'" in err and str(bare) in err and "unknown structure" not in err
+
+
+def test_dual_and_render_keep_the_folder_whole(tmp_path, capsys):
+    """`formfind dual` rebuilt form_diagram.compas.json with pz = 0 and zero reactions at every vertex (it did
+    not pass the run's loads), and result.json's manifest missed the two COMPAS documents solve writes and the
+    picture render adds. Now the loads are kept in state.npz (for folders without them: network.vtp's), the
+    rebuilt documents are byte-identical, and the manifest is what the folder holds."""
+    out = tmp_path / "vault"
+    assert main(["solve", "pavilion-vault", "--size", "100", "-o", str(out), "--no-pictures", "--quiet"]) == 0
+
+    def manifest():
+        listed = json.loads((out / "result.json").read_text())["files"]
+        assert listed == sorted(f.name for f in out.iterdir()), listed
+        return listed
+
+    assert {"form_diagram.compas.json", "force_diagram.compas.json"} <= set(manifest())
+    before = {f: (out / f).read_bytes() for f in ("form_diagram.compas.json", "force_diagram.compas.json",
+                                                  "force_diagram.obj", "diagrams.json")}
+    doc = json.loads(before["form_diagram.compas.json"])
+    assert sum(v["pz"] for v in doc["data"]["vertex"].values()) > 0
+    assert main(["dual", str(out), "--quiet"]) == 0
+    assert capsys.readouterr().err == ""
+    assert {f: (out / f).read_bytes() for f in before} == before
+    # a folder written before state.npz kept the loads: network.vtp's point data gives the same documents
+    state = dict(np.load(out / "state.npz"))
+    np.savez(out / "state.npz", **{k: v for k, v in state.items() if k != "loads"})
+    (out / "form_diagram.compas.json").write_text("{}")
+    assert main(["dual", str(out), "--quiet"]) == 0
+    assert (out / "form_diagram.compas.json").read_bytes() == before["form_diagram.compas.json"]
+    # ... and without it the COMPAS documents are left as they are, and the message says so
+    (out / "network.vtp").unlink()
+    (out / "form_diagram.compas.json").write_text("{}")
+    assert main(["dual", str(out)]) == 0
+    assert "left as they were" in capsys.readouterr().err
+    assert (out / "form_diagram.compas.json").read_text() == "{}"
+    assert main(["render", str(out), "--view", "top", "--json"]) == 0
+    picture = json.loads(capsys.readouterr().out)["picture"]
+    assert picture.endswith("network_top.png") and "network_top.png" in manifest()
