@@ -1317,7 +1317,7 @@ def write_assessment(states: dict, outdir, command: str | None = None, pictures:
     """
     from pathlib import Path
     from .io import atomic_output_dir, atomic_write_text
-    from .output import versions, write_result_folder
+    from .output import rewrite_result_json, versions, write_result_folder
     rows = []
     with atomic_output_dir(outdir) as tmp:
         tmp = Path(tmp)
@@ -1334,6 +1334,11 @@ def write_assessment(states: dict, outdir, command: str | None = None, pictures:
                     plot_section(tmp / key / "section.png", v, st, title=f"{label}: {st.status}")
                 except Exception as exc:  # pictures are optional; never lose the result for them
                     summ.setdefault("warnings", []).append(f"section.png not written: {exc}")
+                # the state's result.json: section.png in its manifest (or the warning why it is not)
+                folder = tmp / key
+                saved = json.loads((folder / "result.json").read_text(encoding="utf-8"))
+                saved["assess"] = summ
+                rewrite_result_json(folder, saved)
         doc = {"schema_version": 1, "kind": "assess", "command": command, "versions": versions(),
                "states": rows}
         atomic_write_text(tmp / "assess.json", json.dumps(doc, indent=2, default=_json_default) + "\n")

@@ -143,6 +143,10 @@ def test_cli_main_writes_states_and_table(tmp_path):
     assert "| self-weight: minimum thrust | ok |" in (out / "assess.md").read_text()
     for k in keys:
         assert (out / k / "result.json").exists() and (out / k / "section.png").exists()
+        # the manifest is what the state's folder holds (section.png, drawn after the folder, was missing)
+        saved = json.loads((out / k / "result.json").read_text())
+        assert saved["files"] == sorted(f.name for f in (out / k).iterdir()), saved["files"]
+        assert saved["assess"]["key"] == k
     r = json.loads((out / "min_thrust" / "result.json").read_text())
     assert r["residual_max_rel"] <= 1e-9
     with pytest.raises(OptionError, match="thickness"):
