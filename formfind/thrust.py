@@ -396,7 +396,8 @@ def form_find(network: ThrustNetwork, options: ThrustOptions | None = None, call
     z_hat = x_hat[:, 2]
     flat = _is_flat(mesh)
     if flat and opts.rise is None:
-        raise OptionError("the input is flat (a form diagram in plan): give the target rise with --rise H (m)")
+        raise OptionError("the input is flat (a form diagram in plan): give the target rise with --rise H (m; "
+                          "rise=H in Python, rise = H under [method] in a sweep spec)")
     warnings_ = list(mesh.validation_warnings)
     if opts.fixed_plan:
         return _fixed_plan(network, opts, t0, loads0, flat)

@@ -551,7 +551,8 @@ def test_flat_input_without_rise(tmp_path, capsys):
     flat = V.copy()
     flat[:, 2] = 0.0
     with pytest.raises(OptionError, match=r"the input is flat \(a form diagram in plan\): give the target rise "
-                                          r"with --rise H"):
+                                          r"with --rise H \(m; rise=H in Python, rise = H under \[method\] in a "
+                                          r"sweep spec\)"):
         form_find(network(flat))
     with pytest.raises(OptionError, match=r"rise must be a positive number of metres, got -1"):
         form_find(network(flat), rise=-1.0)
