@@ -96,7 +96,9 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
                        description=f"Perfect Laplacian (planar or in space). Example: {EXAMPLES['perfect']}")
     p.add_argument("input", help="mesh file (.obj, .off, .ply, .sss, ...) or a catalogue name (its mesh)")
     p.add_argument("--size", type=vertex_count, default=None, help="target vertex count of a catalogue structure")
-    p.add_argument("--fixed", default=None, help="fixed-vertex rule (default boundary-all); see README")
+    p.add_argument("--fixed", "--supports", dest="fixed", default=None,
+                   help="fixed-vertex rule, the support rules of solve (default boundary-all); --supports is the "
+                        "same option under the name the other commands use")
     p.add_argument("--steady", choices=["auto", "start", "off"], default="auto",
                    help="planar meshes: try positive weights with linear precision (the input is then its own "
                         "Tutte embedding) before the first step (auto, start) or never (off)")

@@ -368,3 +368,19 @@ def test_dual_and_render_keep_the_folder_whole(tmp_path, capsys):
     assert main(["render", str(out), "--view", "top", "--json"]) == 0
     picture = json.loads(capsys.readouterr().out)["picture"]
     assert picture.endswith("network_top.png") and "network_top.png" in manifest()
+
+
+def test_perfect_fixed_rule_also_named_supports(tmp_path, capsys):
+    """`formfind perfect --fixed RULE` (default boundary-all, CONTRACT.md) is also `--supports RULE`, the name the
+    other commands share; both give the same run."""
+    runs = {}
+    half = "box:-5,-5,-1,5,0,10"        # the vertices with y <= 0: 28 of the 7 x 7 grid
+    for name, extra in (("default", []), ("fixed", ["--fixed", half]), ("supports", ["--supports", half])):
+        out = tmp_path / name
+        assert main(["perfect", "pavilion-vault", "--size", "49", *extra, "-o", str(out), "--no-pictures",
+                     "--quiet"]) == 0
+        runs[name] = json.loads((out / "result.json").read_text())
+    assert runs["default"]["n_fixed"] == 24                    # the 7 x 7 grid's boundary
+    assert runs["fixed"]["n_fixed"] == runs["supports"]["n_fixed"] == 28
+    a, b = (np.genfromtxt(tmp_path / n / "forces.csv", delimiter=",", names=True) for n in ("fixed", "supports"))
+    assert np.array_equal(a["force_density"], b["force_density"])
