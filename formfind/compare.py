@@ -463,7 +463,8 @@ def compare(structures, sizes=None, methods=("update", "ipopt"), time_limit=None
     Parameters
     ----------
     structures : sequence of str
-        Catalogue names (:func:`formfind.structures.list_structures`) or paths of ``.toml`` specs.
+        Catalogue names (:func:`formfind.structures.list_structures`), paths of ``.toml`` specs or of mesh files
+        (run once, as they are; see :func:`variant_network`).
     sizes : sequence of int, optional
         Target vertex counts, each run for every structure; default: each structure's own default size.
     methods : sequence of {"update", "ipopt", "tna"}
