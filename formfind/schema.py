@@ -499,6 +499,37 @@ def read_result_json(path) -> dict:
     return validate_result(doc, str(path))
 
 
+def result_files_of(path) -> list[Path]:
+    """What a path stands for when results are validated: itself (a file, or a result folder with its
+    ``result.json``), or the ``result.json`` files of the result folders a folder of ``formfind assess`` (one per
+    state) or ``formfind sweep`` (``variants/<key>/``) holds.
+
+    Raises
+    ------
+    SpecError
+        A folder with none of these (a comparison, parameterization or benchmark folder has no result.json: its
+        own JSON is named), or an assess or sweep folder without any result folder yet.
+    """
+    from .output import OTHER_FOLDERS
+    path = Path(path)
+    if not path.is_dir() or (path / "result.json").exists():
+        return [path]
+    nested = []
+    if (path / "assess.json").is_file():
+        nested = sorted(path.glob("*/result.json"))
+    elif (path / "sweep.json").is_file():
+        nested = sorted(path.glob("variants/*/result.json"))
+    if nested:
+        return nested
+    for name, command in OTHER_FOLDERS:
+        if (path / name).is_file():
+            what = "holds no result folder yet" if command in ("assess", "sweep") else (
+                f"holds {name}, which has no schema here (its fields are documented with formfind {command})")
+            raise SpecError(f"{path}: the folder of formfind {command} {what}; give a result folder of solve, "
+                            f"perfect, assess (its states) or sweep (its variants), or a spec")
+    raise SpecError(f"{path}: no result.json in this folder; give a result folder or result.json")
+
+
 def _read_spec_document(path: Path) -> dict:
     try:
         text = path.read_text(encoding="utf-8")
@@ -544,8 +575,17 @@ def main(args) -> int:
     if args.write:
         report["written"] = [str(p) for p in write_schemas(args.write)]
     status = 0
+    paths = []
     for name in args.files:
-        p = Path(name)
+        try:
+            # an assess or sweep folder stands for the result folders it holds, each validated on its own
+            paths += result_files_of(name) if Path(name).is_dir() else [Path(name)]
+        except SpecError as exc:
+            status = 2
+            report["files"].append({"file": str(name), "valid": False, "errors": [str(exc)]})
+            if not args.json:
+                print(f"{exc}", file=sys.stderr)
+    for p in paths:
         try:
             if p.is_dir() or p.name == "result.json":
                 read_result_json(p)

@@ -195,3 +195,35 @@ def test_schema_command_checks_a_sweep_spec(tmp_path, capsys):
     bad.write_text(good.read_text() + '[method]\ntol = 0.0\n')
     assert main(["schema", str(bad)]) == 2
     assert "field 'method.tol' is refused: tol must be a positive number" in capsys.readouterr().err
+
+
+def test_schema_command_validates_the_result_folders_of_assess_and_sweep(tmp_path, capsys, thrust_result):
+    """`formfind schema OUTDIR` on a folder of assess (one result folder per state) or sweep (variants/<key>/)
+    said "cannot read it (No such file or directory)": it validates each result folder they hold now, and a
+    damaged one is named. A folder of another command is named as such."""
+    import shutil
+
+    from formfind.cli import main
+    assess = tmp_path / "assess"
+    (assess / "feasible").mkdir(parents=True)
+    (assess / "assess.json").write_text("{}")
+    for name in ("feasible", "min_thrust"):
+        shutil.copytree(thrust_result, assess / name, dirs_exist_ok=True)
+    sweep = tmp_path / "sweep"
+    (sweep / "variants").mkdir(parents=True)
+    (sweep / "sweep.json").write_text("{}")
+    shutil.copytree(thrust_result, sweep / "variants" / "0123abcd")
+    assert main(["schema", str(assess), str(sweep)]) == 0
+    out = capsys.readouterr().out
+    assert out.count("valid result") == 3 and "min_thrust" in out and "0123abcd" in out, out
+    doc = json.loads((assess / "min_thrust" / "result.json").read_text())
+    del doc["residual_max_rel"]
+    (assess / "min_thrust" / "result.json").write_text(json.dumps(doc))
+    assert main(["schema", str(assess)]) == 2
+    err = capsys.readouterr().err
+    assert "min_thrust" in err and "residual_max_rel" in err, err
+    compare = tmp_path / "compare"
+    compare.mkdir()
+    (compare / "comparison.json").write_text("{}")
+    assert main(["schema", str(compare)]) == 2
+    assert "the folder of formfind compare holds comparison.json" in capsys.readouterr().err
