@@ -37,7 +37,8 @@ Spec fields (TOML shown; JSON has the same structure)::
                          written (CORE_COLUMNS)
     [base]        table  structure = catalogue name or path of a structure spec (.toml, relative to the sweep
                          spec) or of a mesh file (.obj .off .ply .sss ..., used as it is: the supports it marks,
-                         else outer; no size or generator parameters), or an inline structure spec: generator =
+                         else outer; a size or generator parameters apply to the generated structures swept with
+                         it, and the file's variants along them are one), or an inline structure spec: generator =
                          NAME with the fields of a catalogue spec (parameters, supports, loads, units, noise,
                          plan_noise); size = target vertex count
     [parameters]  table  the swept parameters, each a list of values, a single value, or a range table:
@@ -699,18 +700,21 @@ def read_sweep_spec(source, base_dir=None) -> SweepSpec:
     if not domains:
         raise _err(where, "parameters", "is empty: give at least one parameter to sweep, e.g. "
                                         "thickness = [0.05, 0.1]")
-    # generator parameters must exist for every structure they apply to
+    # the structures the variants use: the swept ones, else the base; a size and generator parameters apply to
+    # the generated ones (a mesh file is used as it is), so a sweep needs at least one of those to take them
+    swept = next((d.values for d in domains if d.name == "structure"), None)
+    used = {label: structures[label] for label in (swept if swept is not None else [base_structure])}
+    meshes = [label for label, entry in used.items() if entry["spec"] is None]
+    generated = [label for label in used if label not in meshes]
     gen_params = [d for d in domains if d.name.startswith("generator.")]
     if gen_params:
         import inspect
         from .structures import GENERATORS
-        for label, entry in structures.items():
-            if label != base_structure and "structure" not in params_raw:
-                continue
-            if entry["spec"] is None:
-                raise _err(where, f"parameters.{gen_params[0].name}", f"applies to generated structures; {label} "
-                                                                      f"is a mesh file, used as it is")
-            gen = entry["spec"]["generator"]
+        if not generated:
+            raise _err(where, f"parameters.{gen_params[0].name}", f"applies to generated structures; {meshes[0]} "
+                                                                  f"is a mesh file, used as it is")
+        for label in generated:
+            gen = used[label]["spec"]["generator"]
             accepted = [k for k, p in inspect.signature(GENERATORS[gen]).parameters.items()
                         if p.kind is inspect.Parameter.KEYWORD_ONLY]
             for d in gen_params:
@@ -718,8 +722,7 @@ def read_sweep_spec(source, base_dir=None) -> SweepSpec:
                 if key not in accepted:
                     raise _err(where, f"parameters.{d.name}", f"is not a parameter of generator '{gen}' (structure "
                                                               f"{label}); it accepts {', '.join(accepted)}")
-    meshes = [label for label, entry in structures.items() if entry["spec"] is None]
-    if meshes and (base_size is not None or any(d.name == "size" for d in domains)):
+    if not generated and (base_size is not None or any(d.name == "size" for d in domains)):
         raise _err(where, "base.size" if base_size is not None else "parameters.size",
                    f"sets the vertex count of generated structures; {meshes[0]} is a mesh file, used as it is: "
                    f"drop the size")
@@ -827,11 +830,18 @@ def expand_variants(spec: SweepSpec) -> list[Variant]:
         params = dict(zip(spec.parameter_names, combo))
         label_s = params.get("structure", spec.base_structure)
         entry = spec.structures[label_s]
+        if entry["spec"] is None:
+            # a mesh file is used as it is: the size and generator parameters of the generated structures swept
+            # with it do not apply (None in its rows), and its variants along them are one variant
+            params = {k: None if k == "size" or k.startswith("generator.") else v for k, v in params.items()}
         payload = {"formfind": __version__, "structure": {"spec": entry["spec"], "where": entry["where"],
                                                            **({"mesh": entry["mesh"]} if "mesh" in entry else {})},
-                   "size": spec.base_size, "generator": {}, "supports": None, "loads": {},
+                   "size": spec.base_size if entry["spec"] is not None else None, "generator": {},
+                   "supports": None, "loads": {},
                    "options": dict(spec.method), "thumbnail": thumb}
         for name, value in params.items():
+            if value is None:
+                continue
             if name == "size":
                 payload["size"] = value
             elif name in ("thickness", "unit_weight", "live_load"):
@@ -848,7 +858,7 @@ def expand_variants(spec: SweepSpec) -> list[Variant]:
         if key in seen:
             continue
         seen.add(key)
-        label = " ".join(f"{k}={_fmt(v)}" for k, v in params.items())
+        label = " ".join(f"{k}={_fmt(v)}" for k, v in params.items() if v is not None)
         out.append(Variant(index=len(out), key=key, label=label, params=params, payload=payload))
     return out
 
@@ -1375,9 +1385,12 @@ def plot_sweep(path, rows: list[dict], parameters: list[str], metrics: list[str]
     axes = fig.subplots(nr, nc, squeeze=False)
     for j, p in enumerate(parameters):
         xs_raw = [r.get(p) for r in rows]
-        numeric = all(_is_number(v) for v in xs_raw)
-        cats = [] if numeric else list(dict.fromkeys(str(v) for v in xs_raw))
-        xpos = [float(v) if numeric else float(cats.index(str(v))) for v in xs_raw]
+        # a variant without a value of this parameter (a mesh file's size, generator parameters) has no point in
+        # its panel; the others keep a numeric axis
+        has = [v is not None for v in xs_raw]
+        numeric = all(_is_number(v) for v, h in zip(xs_raw, has) if h)
+        cats = [] if numeric else list(dict.fromkeys(str(v) for v, h in zip(xs_raw, has) if h))
+        xpos = [(float(v) if numeric else float(cats.index(str(v)))) if h else math.nan for v, h in zip(xs_raw, has)]
         others = [q for q in parameters if q != p]
         groups: dict[tuple, list[int]] = {}
         for k, r in enumerate(rows):
@@ -1385,7 +1398,7 @@ def plot_sweep(path, rows: list[dict], parameters: list[str], metrics: list[str]
         for i, m in enumerate(metrics):
             ax = axes[i, j]
             for g, (gkey, idx) in enumerate(groups.items()):
-                idx = sorted(idx, key=lambda k: xpos[k])
+                idx = sorted((k for k in idx if has[k]), key=lambda k: xpos[k])
                 ys = [rows[k].get(m) for k in idx]
                 ok = [k for k, y in zip(idx, ys) if _is_number(y) and math.isfinite(y)]
                 if not ok:
@@ -1394,7 +1407,8 @@ def plot_sweep(path, rows: list[dict], parameters: list[str], metrics: list[str]
                 # categories (structures, support rules) have no order between them: no line joins them
                 ax.plot([xpos[k] for k in ok], [rows[k][m] for k in ok], linestyle="-" if numeric else "none",
                         marker=None if numeric else "o", ms=4, color=color, lw=1, alpha=0.7,
-                        label=", ".join(f"{q}={_fmt(v)}" for q, v in zip(others, gkey)) if others else None)
+                        label=", ".join(f"{q}={_fmt(v)}" for q, v in zip(others, gkey) if v != "None") if others
+                        else None)
                 conv = [k for k in ok if rows[k]["converged"]]
                 notc = [k for k in ok if not rows[k]["converged"]]
                 ax.plot([xpos[k] for k in conv], [rows[k][m] for k in conv], "o", color=color, ms=4)

@@ -250,6 +250,36 @@ def test_a_mesh_file_is_swept_as_it_is(tmp_path):
             read_sweep_spec({**spec, **patch}, base_dir=tmp_path)
 
 
+def test_a_mesh_file_swept_with_generated_structures(tmp_path):
+    """A sweep over a designer's mesh file and a catalogue structure at several sizes and rises was refused
+    ("base.size sets the vertex count of generated structures"): the size and generator parameters now apply to
+    the generated structure only, the mesh file runs once (those columns empty in its row, as formfind compare
+    runs a file once whatever --sizes), and its result is the file's own. Without a generated structure they are
+    refused as before."""
+    from formfind.io import write_obj
+    from formfind.loads import LoadCase
+    from formfind.structures import load_structure
+    from formfind.thrust import ThrustNetwork, form_find
+    path = tmp_path / "shell.obj"
+    write_obj(path, load_structure("pavilion-vault", size=64).mesh)
+    spec = {"parameters": {"structure": [str(path), "pavilion-vault"], "size": [49, 100],
+                           "generator.rise": [2.0, 3.0], "thickness": [0.1]},
+            "output": {"vtp": False, "thumbnail": False}}
+    res = run_sweep(spec, tmp_path / "out", workers=0)
+    rows = [(r["structure"] == str(path), r["size"], r["generator.rise"], r["status"]) for r in res.rows]
+    assert rows == [(True, None, None, "converged")] + [(False, n, h, "converged") for n in (49, 100)
+                                                        for h in (2.0, 3.0)], rows
+    direct = form_find(ThrustNetwork.from_file(path, loads=LoadCase(thickness=0.1)))
+    assert res.rows[0]["deviation_max"] == pytest.approx(direct.summary()["deviation_max"], rel=1e-12)
+    small, large = (json.loads((tmp_path / "out" / res.rows[k]["result_dir"] / "result.json").read_text())
+                    for k in (1, 3))
+    assert (small["n_vertices"], large["n_vertices"]) == (49, 100)
+    assert res.rows[0]["label"] == f"structure={path} thickness=0.1"
+    assert (tmp_path / "out" / "summary.png").is_file()
+    with pytest.raises(SpecError, match=r"parameters\.size"):
+        read_sweep_spec({"parameters": {"structure": [str(path)], "size": [49, 100]}})
+
+
 def test_summary_plot_joins_numeric_values_only(tmp_path, monkeypatch):
     """Variants along a categorical parameter (two structures) were joined by a line as if ordered."""
     from matplotlib.figure import Figure
