@@ -624,7 +624,7 @@ def comparison_markdown(result: dict) -> str:
              f"Time limit per variant: {_fmt(result['options']['time_limit'])} s. Residual: CONTRACT.md "
              f"`residual_max_rel` (target <= 1e-9); deviations relative to the input's bounding-box diagonal; "
              f"`rms ratio` = RMS deviation / the update's RMS deviation in the same case; `time ratio` likewise.",
-             "",
+             "", _network_options_line(result["options"]),
              "| structure | n | method | start | status | conv. | time (s) | iters | residual | min w (kN/m) | "
              "tension edges | dev. max | dev. RMS | rms ratio | time ratio |",
              "| --- | ---: | --- | --- | --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |"]
@@ -642,6 +642,18 @@ def comparison_markdown(result: dict) -> str:
         lines += [f"- {r['structure']} n={r.get('n_vertices', r.get('size_requested'))} {r['method']} "
                   f"[{r['start']}]: {r.get('status')}: {r.get('message', '')}" for r in bad]
     return "\n".join(lines) + "\n"
+
+
+def _network_options_line(options: dict) -> str:
+    """The supports, loads and units every structure was given (a line and a blank one), or each its own."""
+    loads = options.get("loads") or {}
+    units = {"thickness": "m", "unit_weight": "kN/m³", "live_load": "kN/m²"}
+    given = ([f"supports `{options['supports']}`"] if options.get("supports") else []) + \
+        [f"{k} {_fmt(v)} {units[k]}" for k, v in loads.items()] + \
+        ([f"mesh files read in {options['units']}"] if options.get("units") else [])
+    if not given:
+        return "Supports and loads: each structure's own (a mesh file: the supports it marks, else outer).\n"
+    return "Every structure with " + ", ".join(given) + ".\n"
 
 
 def _label(r) -> str:

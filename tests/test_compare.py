@@ -242,3 +242,4 @@ def test_cli_network_options(tmp_path):
     saved = json.loads((out / "comparison.json").read_text())
     assert saved["options"]["supports"] == "corners" and saved["options"]["loads"] == {"thickness": 0.2}
     assert saved["rows"][0]["n_free"] == saved["rows"][0]["n_vertices"] - 4
+    assert "Every structure with supports `corners`, thickness 0.2 m." in (out / "comparison.md").read_text()
