@@ -424,7 +424,7 @@ def _check_network_options(names, sizes, supports, units, loads) -> None:
         for size in (sizes if sizes and name not in files else [None]):
             net, _, _ = variant_network({"structure": name, "size": size, "supports": supports, "units": units,
                                          "loads": loads})
-            net.vertex_loads()        # LoadError naming the field: negative, non-finite, or no load at all
+            net.checked_loads()       # LoadError naming the field: negative, non-finite, or no load at all
 
 
 def _check_methods(methods) -> list[str]:

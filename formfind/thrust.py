@@ -94,6 +94,15 @@ class ThrustNetwork:
         """(n,) downward loads (kN) at the given geometry (default: the input)."""
         return vertex_loads(self.mesh, self.loads, vertices)
 
+    def checked_loads(self) -> np.ndarray:
+        """:meth:`vertex_loads` at the input, or :class:`LoadError` where they sum to zero (CONTRACT.md: a zero
+        total load is an error) or a load-case field is refused (negative or non-finite, naming it)."""
+        loads = self.vertex_loads()
+        if not float(loads.sum()) > 0:
+            raise LoadError("the total load is zero: a thrust network needs a load (thickness and unit weight > 0, "
+                            "or area / point loads)")
+        return loads
+
     @classmethod
     def from_structure(cls, structure) -> "ThrustNetwork":
         """From a catalogue :class:`formfind.structures.Structure` (its ``point_loads`` already hold line loads)."""
@@ -388,11 +397,7 @@ def form_find(network: ThrustNetwork, options: ThrustOptions | None = None, call
     free_idx = np.flatnonzero(free)
     x_hat = mesh.vertices
     diag = mesh.bbox_diagonal
-    loads0 = network.vertex_loads()
-    total = float(loads0.sum())
-    if not total > 0:
-        raise LoadError("the total load is zero: a thrust network needs a load (thickness and unit weight > 0, "
-                        "or area / point loads)")
+    loads0 = network.checked_loads()
     z_hat = x_hat[:, 2]
     flat = _is_flat(mesh)
     if flat and opts.rise is None:
@@ -1418,9 +1423,7 @@ def _form_find_ipopt(network, opts, w0=None):
                           "pairs; drop --record-iterates, or use --method update")
     mesh = network.mesh
     supp = _prepare(network)
-    loads = network.vertex_loads()
-    if not loads.sum() > 0:
-        raise LoadError("the total load is zero: a thrust network needs a load")
+    loads = network.checked_loads()
     held = supp | ~mesh.referenced
     if _is_flat(mesh):
         raise OptionError("the input is flat (a form diagram in plan): the network closest to it that the IPOPT "

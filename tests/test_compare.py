@@ -221,6 +221,7 @@ def test_units_of_mesh_files(tmp_path):
     ({"supports": "below:-100"}, "SupportError", "below:-100"),
     ({"thickness": -0.1}, "LoadError", "thickness"),
     ({"unit_weight": float("nan")}, "LoadError", "unit weight|unit_weight"),
+    ({"unit_weight": 0.0}, "LoadError", "the total load is zero"),    # was an error row per variant, exit 0
 ])
 def test_bad_network_options_are_refused_before_any_variant(kwargs, error, match, monkeypatch):
     from formfind import errors
