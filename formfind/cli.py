@@ -363,7 +363,7 @@ def cmd_perfect(args):
 def cmd_dual(args):
     import numpy as np
     from .dual import write_diagrams
-    from .output import read_result_folder, rewrite_result_json
+    from .output import read_result_folder, read_state, rewrite_result_json
     saved = read_result_folder(args.outdir)
     if saved["result"].get("kind") == "perfect" and not saved["result"].get("planar", False):
         from .errors import OptionError
@@ -371,10 +371,10 @@ def cmd_dual(args):
                           f"integrated mean-curvature normal (eq. 9-10), not zero, so its plan is not in equilibrium "
                           f"and has no force diagram; "
                           f"give a thrust result or a planar perfect Laplacian")
-    state = np.load(Path(args.outdir) / "state.npz")
+    state = read_state(args.outdir, saved["mesh"])
     # the vertex loads the run balanced (kN), for the COMPAS form diagram's pz and reactions: rebuilt without them
     # it said pz = 0 at every vertex. Folders written before state.npz kept them: the loads network.vtp carries
-    loads = state["loads"] if "loads" in state.files else _saved_vertex_loads(args.outdir, saved)
+    loads = state["loads"] if "loads" in state else _saved_vertex_loads(args.outdir, saved)
     closure = write_diagrams(args.outdir, saved["mesh"], state["vertices"], state["weights"], state["fixed"],
                              compas=loads is not None or saved["result"].get("kind") != "thrust", loads=loads)
     rewrite_result_json(args.outdir, saved["result"], dual_closure_max=float(closure))
@@ -409,16 +409,16 @@ def cmd_render(args):
     import numpy as np
     from . import viz
     from .metrics import axial_forces
-    from .output import read_result_folder
+    from .output import read_iterates, read_result_folder, read_state
     saved = read_result_folder(args.outdir)
-    state = np.load(Path(args.outdir) / "state.npz")
     mesh = saved["mesh"]
+    state = read_state(args.outdir, mesh)
     x, w, fixed = state["vertices"], state["weights"], state["fixed"]
     f = axial_forces(x, w, mesh.edges)["force"]
     supports = np.flatnonzero(fixed & mesh.referenced)
     if args.show:
-        recorded = Path(args.outdir) / "iterates.npz"
-        iterates = list(np.load(recorded)["iterates"]) if recorded.exists() else [mesh.vertices, x]
+        iterates = read_iterates(args.outdir, mesh)
+        iterates = [mesh.vertices, x] if iterates is None else list(iterates)
         viz.show_iterations(mesh, iterates)   # a slider from the input to the result
         return 0
     out = Path(args.outdir) / f"network_{args.view}.png"

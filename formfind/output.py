@@ -300,6 +300,60 @@ OTHER_FOLDERS = (("param.json", "param"), ("assess.json", "assess"), ("compariso
                  ("sweep.json", "sweep"), ("bench.json", "bench"))
 
 
+def read_state(outdir, mesh) -> dict:
+    """The ``state.npz`` of a result folder: ``vertices`` (n, 3) m, ``weights`` (m,) kN/m, ``fixed`` (n,) bool and,
+    where the run kept them, ``loads`` (n,) kN, checked against ``mesh`` (the folder's network.obj).
+
+    Raises
+    ------
+    FileFormatError
+        Naming the file: missing, not an archive numpy reads (truncated, overwritten), an array missing or of the
+        wrong shape (files of two different runs), or non-finite values.
+    """
+    path = Path(outdir) / "state.npz"
+    if not path.is_file():
+        raise FileFormatError(path, "no such file; a result folder holds the state.npz a formfind run writes")
+    shapes = {"vertices": (mesh.n_vertices, 3), "weights": (mesh.n_edges,), "fixed": (mesh.n_vertices,),
+              "loads": (mesh.n_vertices,)}
+    try:
+        with np.load(path, allow_pickle=False) as archive:
+            state = {k: np.array(archive[k]) for k in shapes if k in archive.files}
+    except Exception as exc:    # zipfile.BadZipFile, EOFError, a pickled array (ValueError), OSError, ...
+        raise FileFormatError(path, f"cannot be read as a numpy archive ({type(exc).__name__}); the file is "
+                                    f"damaged: run again") from None
+    for key, shape in shapes.items():
+        if key not in state:
+            if key == "loads":       # folders written before the loads were kept
+                continue
+            raise FileFormatError(path, f"has no '{key}' array; the file is damaged or not formfind's: run again")
+        if state[key].shape != shape:
+            raise FileFormatError(path, f"'{key}' has shape {state[key].shape}, the folder's network.obj needs "
+                                        f"{shape}: files of two different runs; run again")
+        if key != "fixed" and not np.isfinite(state[key]).all():
+            raise FileFormatError(path, f"'{key}' holds non-finite values; the file is damaged: run again")
+    state["fixed"] = state["fixed"].astype(bool)
+    return state
+
+
+def read_iterates(outdir, mesh) -> np.ndarray | None:
+    """(k, n, 3) m: the positions ``iterates.npz`` of a result folder recorded (``--record-iterates``: the input,
+    then every accepted iterate), or None where the run recorded none. FileFormatError naming the file where it
+    is damaged or of another mesh."""
+    path = Path(outdir) / "iterates.npz"
+    if not path.is_file():
+        return None
+    try:
+        with np.load(path, allow_pickle=False) as archive:
+            iterates = np.array(archive["iterates"], dtype=np.float64)
+    except Exception as exc:    # zipfile.BadZipFile, EOFError, KeyError, a pickled array (ValueError), OSError
+        raise FileFormatError(path, f"cannot be read as a numpy archive ({type(exc).__name__}); the file is "
+                                    f"damaged: run again with --record-iterates") from None
+    if iterates.ndim != 3 or iterates.shape[1:] != (mesh.n_vertices, 3) or not np.isfinite(iterates).all():
+        raise FileFormatError(path, f"holds positions of shape {iterates.shape}, the folder's network.obj needs "
+                                    f"(k, {mesh.n_vertices}, 3) finite values: run again with --record-iterates")
+    return iterates
+
+
 def read_result_folder(outdir) -> dict:
     """Read a result folder back: ``result`` (the JSON), ``vertices`` (n, 3), ``weights`` (m,) in edge order.
 

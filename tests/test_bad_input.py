@@ -9,6 +9,7 @@ checked last; those that do not reach result.json / report.html today are strict
 from __future__ import annotations
 
 import json
+import re
 import warnings
 
 import numpy as np
@@ -721,3 +722,35 @@ def test_damaged_result_folder_is_a_file_error(tmp_path, capsys):
         assert main(["dual", str(folder)]) == 2
         err = capsys.readouterr().err
         assert err.count("\n") == 1 and "Traceback" not in err and "error" in err
+
+
+def test_damaged_state_and_iterates_are_file_errors(tmp_path, capsys):
+    """A truncated, overwritten or foreign state.npz made `formfind dual` and `render` end in a raw BadZipFile or
+    ValueError traceback (exit 1); a damaged iterates.npz did the same for `render --show`. Each is a
+    FileFormatError naming the file now (exit 2, one line)."""
+    import shutil
+    good = tmp_path / "good"
+    assert main(["solve", "pavilion-vault", "--size", "64", "-o", str(good), "--no-pictures", "--quiet",
+                 "--record-iterates"]) == 0
+    state = (good / "state.npz").read_bytes()
+    cases = [("truncated", "state.npz", lambda p: p.write_bytes(state[:100]), "cannot be read as a numpy archive"),
+             ("text", "state.npz", lambda p: p.write_text("garbage\n"), "cannot be read as a numpy archive"),
+             ("foreign", "state.npz", lambda p: np.savez(p, vertices=np.zeros((3, 3)), weights=np.zeros(2),
+                                                          fixed=np.zeros(3)), r"'vertices' has shape \(3, 3\)"),
+             ("partial", "state.npz", lambda p: np.savez(p, vertices=np.zeros((64, 3))), "has no 'weights' array"),
+             ("nan", "state.npz", lambda p: np.savez(p, vertices=np.full((64, 3), np.nan), weights=np.ones(112),
+                                                     fixed=np.zeros(64)), "'vertices' holds non-finite values")]
+    for name, file, change, message in cases:
+        folder = tmp_path / name
+        shutil.copytree(good, folder)
+        change(folder / file)
+        for command in (["dual", str(folder)], ["render", str(folder)]):
+            assert main(command) == 2, (name, command)
+            err = capsys.readouterr().err
+            assert err.count("\n") == 1 and "Traceback" not in err and file in err and re.search(message, err), err
+    folder = tmp_path / "iterates"
+    shutil.copytree(good, folder)
+    (folder / "iterates.npz").write_text("x")
+    assert main(["render", str(folder), "--show"]) == 2
+    err = capsys.readouterr().err
+    assert "iterates.npz: cannot be read as a numpy archive" in err and err.count("\n") == 1, err
