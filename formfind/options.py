@@ -9,8 +9,8 @@ import numpy as np
 
 from .errors import OptionError
 
-__all__ = ["callable_or_none", "flag", "make_options", "parse_sizes", "positive_number", "vertex_count",
-           "whole_number"]
+__all__ = ["callable_or_none", "flag", "make_options", "parse_sizes", "positive_number", "start_log_weights",
+           "vertex_count", "whole_number"]
 
 
 def positive_number(name: str, value, allow_none: bool = False, unit: str | None = None) -> None:
@@ -98,3 +98,28 @@ def parse_sizes(text: str, example: str = "1e3,1e4", error=OptionError) -> list[
     if not out:
         raise error(f"--sizes is empty; give a comma list like {example}")
     return out
+
+
+def start_log_weights(w0, edges: np.ndarray, active: np.ndarray) -> np.ndarray:
+    """``log w0`` on the active edges, (m_active,), of start force densities ``w0`` (m,) kN/m (``w0=`` of
+    form_find / perfect_laplacian, the weights ``--resume`` reads from a result folder's forces.csv).
+
+    Raises
+    ------
+    OptionError
+        ``w0`` of another shape (another mesh's), or an active edge whose value is not finite and > 0: the first
+        such edge is named with its ends and value.
+    """
+    edges = np.asarray(edges)
+    w0 = np.asarray(w0, dtype=np.float64)
+    if w0.shape != (len(edges),):
+        raise OptionError(f"the start force densities (w0) must be one per edge, ({len(edges)},), got shape "
+                          f"{w0.shape}: the weights of another mesh?")
+    bad = np.flatnonzero(active & ~(np.isfinite(w0) & (w0 > 0)))
+    if bad.size:
+        k = int(bad[0])
+        raise OptionError(f"the start force densities (w0, or the forces.csv --resume reads) must be finite and "
+                          f"> 0 on the active edges: edge {k} ({int(edges[k, 0])}, {int(edges[k, 1])}) has "
+                          f"{float(w0[k])!r} ({bad.size} such edge{'s' if bad.size > 1 else ''}); start from the "
+                          f"weights of an exact state (a result folder's forces.csv), or from none")
+    return np.log(w0[active])

@@ -20,7 +20,7 @@ from .errors import NumericalBreakdown, OptionError, SupportError
 from .laplacian import LaplacianSystem
 from .mesh import PolygonMesh, check_mesh
 # make_options is re-exported (formfind.perfect.make_options)
-from .options import callable_or_none, flag, make_options  # noqa: F401
+from .options import callable_or_none, flag, make_options, start_log_weights  # noqa: F401
 from .results import PerfectResult
 from .supports import vertex_selection
 
@@ -423,10 +423,7 @@ def perfect_laplacian(mesh: PolygonMesh, fixed=None, rhs="auto", w0=None, option
     if w0 is None:
         u0 = np.zeros(int(active.sum()))
     else:
-        w0 = np.asarray(w0, dtype=np.float64)
-        if w0.shape != (mesh.n_edges,) or np.any(w0[active] <= 0) or not np.isfinite(w0).all():
-            raise OptionError(f"w0 must be ({mesh.n_edges},) finite and > 0 on the active edges")
-        u0 = np.log(w0[active])
+        u0 = start_log_weights(w0, mesh.edges, active)
 
     def deviation(x):
         dx = x - x_hat

@@ -38,7 +38,7 @@ from .laplacian import LaplacianSystem
 from .loads import LoadCase, vertex_loads
 from .mesh import PolygonMesh, check_mesh
 from .metrics import RESIDUAL_TARGET
-from .options import callable_or_none, flag, make_options, positive_number
+from .options import callable_or_none, flag, make_options, positive_number, start_log_weights
 from .perfect import STEADY_MODES, PerfectOptions, flipped_faces, perfect_laplacian
 from .results import ThrustResult
 from .steady import CONTINUE_MAX_SOLVES, SteadyState, SteadyStateProgram
@@ -705,10 +705,7 @@ def form_find(network: ThrustNetwork, options: ThrustOptions | None = None, call
     if w0 is None:
         u0 = np.zeros(int(active.sum()))
     else:
-        w0 = np.asarray(w0, dtype=np.float64)
-        if w0.shape != (mesh.n_edges,) or not np.isfinite(w0).all() or np.any(w0[active] <= 0):
-            raise OptionError(f"w0 must be ({mesh.n_edges},) finite and > 0 on the active edges")
-        u0 = np.log(w0[active])
+        u0 = start_log_weights(w0, mesh.edges, active)
 
     def deviation(x):
         dx = x - x_hat

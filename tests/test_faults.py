@@ -22,7 +22,7 @@ import pytest
 
 import formfind.thrust as thrust_mod
 from formfind.cli import main
-from formfind.errors import NumericalBreakdown
+from formfind.errors import NumericalBreakdown, OptionError
 from formfind.laplacian import LaplacianSystem
 from formfind.loads import LoadCase
 from formfind.mesh import PolygonMesh
@@ -337,6 +337,36 @@ def test_resume_with_another_mesh_is_refused(tmp_path, capsys):
                  "--quiet", "--no-pictures"])
     err = capsys.readouterr().err
     assert code == 2 and "resume with the same input" in err and not (tmp_path / "x").exists()
+
+
+def test_resume_from_damaged_weights_names_the_edge(tmp_path, capsys, vault):
+    """A forces.csv whose force density is negative or NaN on an active edge was refused with "w0 must be (m,)
+    finite and > 0 on the active edges", naming neither the edge nor the file it came from; the first such edge
+    is named now, with its ends and value, and the edges with both ends held (whose values the solve never
+    reads) are let pass."""
+    import csv
+    out = tmp_path / "saved"
+    assert main(solve_args(out)) == 0
+    rows = list(csv.reader(open(out / "forces.csv", newline="")))
+    edges = np.array([[int(r[0]), int(r[1])] for r in rows[1:]])
+    held = vault.support_mask
+    active = np.flatnonzero(~(held[edges[:, 0]] & held[edges[:, 1]]))
+    inactive = np.flatnonzero(held[edges[:, 0]] & held[edges[:, 1]])
+    k = int(active[len(active) // 2])
+    rows[1 + int(inactive[0])][2] = "nan"
+    with open(out / "forces.csv", "w", newline="") as fh:
+        csv.writer(fh).writerows(rows)
+    assert main(solve_args(tmp_path / "ok", "--resume", str(out))) == 0
+    rows[1 + k][2] = "-2.5"
+    with open(out / "forces.csv", "w", newline="") as fh:
+        csv.writer(fh).writerows(rows)
+    capsys.readouterr()
+    assert main(solve_args(tmp_path / "x", "--resume", str(out))) == 2
+    err = capsys.readouterr().err
+    assert f"edge {k} ({edges[k, 0]}, {edges[k, 1]}) has -2.5 (1 such edge)" in err and "--resume" in err, err
+    assert not (tmp_path / "x").exists()
+    with pytest.raises(OptionError, match=r"must be one per edge"):
+        form_find(vault, w0=np.ones(3))
 
 
 def test_resume_of_a_flat_input_starts_from_the_saved_weights():
