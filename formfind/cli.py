@@ -90,8 +90,8 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
 
     p = sub.add_parser("structures", help="list the catalogue of benchmark structures",
                        description=f"List the catalogue. Example: {EXAMPLES['structures']}")
-    p.add_argument("--json", action="store_true", help="print the catalogue (name, description, tags, default size) as JSON "
-                   "on stdout")
+    p.add_argument("--json", action="store_true",
+                   help="print the catalogue (name, description, tags, default size) as JSON on stdout")
 
     p = sub.add_parser("perfect", help="perfect Laplacian of a mesh (Algorithm 1)",
                        description=f"Perfect Laplacian (planar or in space). Example: {EXAMPLES['perfect']}")
