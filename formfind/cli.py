@@ -52,7 +52,7 @@ class _Parser(argparse.ArgumentParser):
         raise SystemExit(2)
 
 
-def _common(p, solver=True):
+def _common(p, solver=True, units=True):
     p.add_argument("-o", "--out", metavar="OUTDIR", help="output folder (written atomically)")
     p.add_argument("--json", action="store_true", help="print the result summary as JSON on stdout")
     g = p.add_mutually_exclusive_group()
@@ -66,9 +66,10 @@ def _common(p, solver=True):
                        help="auto (thrust: Newton-Krylov up to 5000 edges, else Anderson; perfect: Anderson), "
                             "damped Newton-Krylov, safeguarded Anderson on log-weights, or the plain update (eq. 8)")
         p.add_argument("--backend", default="auto", help="sparse factorisation: auto, pardiso, cholmod, qdldl, splu")
-        p.add_argument("--units", choices=["mm", "cm", "m"], default=None,
-                       help="unit of a mesh file's lengths (default m, CONTRACT.md; a file declaring another unit, "
-                            "3dm or DXF, is warned about)")
+        if units:     # demo solves a catalogue structure: a mesh file's unit has no meaning there
+            p.add_argument("--units", choices=["mm", "cm", "m"], default=None,
+                           help="unit of a mesh file's lengths (default m, CONTRACT.md; a file declaring another "
+                                "unit, 3dm or DXF, is warned about)")
         p.add_argument("--time-limit", type=float, default=None, help="seconds")
         p.add_argument("--no-pictures", action="store_true", help="skip the PNG pictures")
         p.add_argument("--resume", metavar="OUTDIR", help="start from the force densities saved in OUTDIR")
@@ -85,7 +86,7 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
 
     p = sub.add_parser("demo", help="solve a built-in vault and write results and pictures",
                        description=f"Solve the built-in pavilion vault. Example: {EXAMPLES['demo']}")
-    _common(p)
+    _common(p, units=False)
     p.add_argument("--size", type=vertex_count, default=900, help="target vertex count")
 
     p = sub.add_parser("structures", help="list the catalogue of benchmark structures",
@@ -326,7 +327,8 @@ def cmd_solve(args, default_out=None):
 def cmd_demo(args):
     args.structure = "pavilion-vault"
     for name, val in (("method", "update"), ("supports", None), ("thickness", None), ("unit_weight", None),
-                      ("live_load", None), ("update_loads", False), ("rise", None), ("fixed_plan", False)):
+                      ("live_load", None), ("update_loads", False), ("rise", None), ("fixed_plan", False),
+                      ("units", None)):
         setattr(args, name, val)
     return cmd_solve(args, default_out="out/demo")
 

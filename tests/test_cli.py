@@ -78,7 +78,7 @@ def test_not_converged_is_exit_1_with_state_saved(tmp_path):
     (["solve", "pavilion-vault", "--size", "100", "--units", "mm"], "--units mm is the unit of a mesh file"),
     (["perfect", "dome-tri", "--size", "100", "--units", "cm"], "drop --units"),
     (["param", "dome-tri", "--size", "100", "--units", "mm"], "drop --units"),
-    (["demo", "--units", "mm"], "drop --units"),
+    (["demo", "--units", "mm"], "unrecognized arguments: --units mm"),   # demo has no --units (catalogue)
     (["solve", "pavilion-vault", "--size", "100", "--method", "ipopt", "--accel", "none"], "drop --accel"),
     (["solve", "pavilion-vault", "--size", "100", "--method", "ipopt", "--steady", "off", "--record-iterates"],
      "drop --steady and --record-iterates"),
