@@ -85,7 +85,10 @@ def test_not_converged_is_exit_1_with_state_saved(tmp_path):
 ])
 def test_bad_input_is_exit_2_one_line_no_folder(tmp_path, capsys, args, needle):
     out = tmp_path / "never"
-    code = main(args + ["-o", str(out)])
+    try:
+        code = main(args + ["-o", str(out)])
+    except SystemExit as exc:       # usage errors leave through argparse, as on the command line
+        code = exc.code
     err = capsys.readouterr().err
     assert code == 2
     assert needle in err and err.count("\n") == 1 and "Traceback" not in err
