@@ -60,6 +60,7 @@ import datetime as _dt
 import io as _io
 import json
 import math
+import numbers
 import os
 import platform
 import re
@@ -492,9 +493,10 @@ def compare(structures, sizes=None, methods=("update", "ipopt"), time_limit=None
         The command line recorded in the output (default: this process's ``sys.argv``).
     progress : callable, optional
         ``progress(line)`` after each row.
-    supports : str, optional
-        A support rule of :mod:`formfind.supports` (``corners``, ``below:0.1``, ...) for every structure; default
-        each structure's own (a mesh file: the supports it marks, else ``outer``).
+    supports : str or sequence, optional
+        A support rule of :mod:`formfind.supports` (``corners``, ``below:0.1``, ...), vertex indices or a boolean
+        mask (lists or numpy arrays) for every structure; default each structure's own (a mesh file: the supports it
+        marks, else ``outer``).
     units : {"mm", "cm", "m"}, optional
         The unit of the mesh files' lengths; default the unit a file declares (3dm, DXF), else m. Refused where no
         structure is a mesh file.
@@ -545,6 +547,15 @@ def compare(structures, sizes=None, methods=("update", "ipopt"), time_limit=None
     check_backend(backend)
     loads = {name: value for name, value in (("thickness", thickness), ("unit_weight", unit_weight),
                                              ("live_load", live_load)) if value is not None}
+    for name, value in loads.items():
+        if isinstance(value, (list, tuple)) or getattr(value, "ndim", 0) > 0:
+            raise OptionError(f"{name} must be one number for every structure compared, got an array; per-vertex "
+                              f"values belong to one structure (form_find with a LoadCase)")
+        if isinstance(value, numbers.Real) and not isinstance(value, bool):
+            loads[name] = float(value)      # numpy scalars too, as JSON for the variants' processes
+    if supports is not None and not isinstance(supports, str):
+        import numpy as np
+        supports = np.asarray(supports).tolist()    # indices or a mask, as JSON for the variants' processes
     if units is not None and units not in ("mm", "cm", "m"):
         raise OptionError(f"unknown units {units!r}; choose mm, cm or m")
     _check_network_options(names, sizes, supports, units, loads)

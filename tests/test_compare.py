@@ -197,6 +197,22 @@ def test_supports_and_loads_reach_every_method():
     assert res["options"]["loads"] == {"thickness": 0.25, "live_load": 1.5}
 
 
+def test_supports_and_loads_from_numpy(monkeypatch):
+    """From a script, supports as a numpy index array and a numpy scalar thickness ended in "Object of type ndarray
+    is not JSON serializable" (the variants run in their own processes); they are plain lists and floats now, and
+    a per-vertex thickness array, meaningless across structures, is refused naming the option."""
+    from formfind.structures import load_structure
+    rim = np.flatnonzero(load_structure("pavilion-vault", size=25).mesh.boundary_vertex_mask)   # (16,) int64
+    res = cmp.compare(["pavilion-vault"], sizes=[25], methods=("update",), warm_up=False, supports=rim,
+                      thickness=np.float32(0.25))
+    row = res["rows"][0]
+    assert row["status"] == "converged" and row["n_free"] == 9
+    assert res["options"]["supports"] == rim.tolist() and res["options"]["loads"] == {"thickness": 0.25}
+    monkeypatch.setattr(cmp, "_run_isolated", lambda *a, **k: pytest.fail("a variant ran"))
+    with pytest.raises(OptionError, match="thickness must be one number for every structure"):
+        cmp.compare(["pavilion-vault"], sizes=[25], methods=("update",), thickness=np.full(25, 0.1))
+
+
 def test_units_of_mesh_files(tmp_path):
     """A mesh drawn in mm, compared with units="mm", is the same structure as the one drawn in m (its rise in
     metres the same); read in m it is 1000 times larger. units without a mesh file is refused."""
