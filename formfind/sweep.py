@@ -549,6 +549,20 @@ def _domain(where: str, name: str, value, kind: str, mode: str) -> _Domain:
     return _Domain(name, values=tuple(out), integer=kind == "integer")
 
 
+def _plain(value):
+    """A copy of a spec given as a dict with numpy arrays as lists and numpy scalars as Python numbers (what the
+    same spec read from TOML or JSON holds); everything else as it is, for the checks to name."""
+    if isinstance(value, dict):
+        return {k: _plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return [_plain(v) for v in value.tolist()] if value.ndim else value.item()
+    if isinstance(value, np.generic):
+        return value.item()
+    return copy.deepcopy(value)
+
+
 def read_sweep_spec(source, base_dir=None) -> SweepSpec:
     """Read and validate a sweep spec.
 
@@ -573,7 +587,7 @@ def read_sweep_spec(source, base_dir=None) -> SweepSpec:
     if isinstance(source, SweepSpec):
         return source
     if isinstance(source, dict):
-        raw = copy.deepcopy(source)
+        raw = _plain(source)     # numpy arrays and scalars of a script (np.linspace(...)) as lists and numbers
         where = "sweep spec"
         bdir = Path(base_dir) if base_dir is not None else Path.cwd()
         default_name = "sweep"

@@ -280,6 +280,24 @@ def test_a_mesh_file_swept_with_generated_structures(tmp_path):
         read_sweep_spec({"parameters": {"structure": [str(path)], "size": [49, 100]}})
 
 
+def test_a_spec_dict_from_a_script_takes_numpy_values():
+    """From Python, `"thickness": np.linspace(0.05, 0.2, 4)` was refused ("must be a number, got ndarray"), and so
+    was a numpy float32: a spec dict's numpy arrays and scalars are read as the lists and numbers the same spec
+    holds in TOML."""
+    spec = {"base": {"structure": "pavilion-vault", "size": np.int64(25)},
+            "parameters": {"thickness": np.linspace(0.05, 0.2, 4), "rise": [np.float32(2.0)]},
+            "method": {"tol": np.float64(1e-6), "max_iters": np.int32(400)}}
+    read = read_sweep_spec(spec)
+    assert [v.payload["loads"]["thickness"] for v in expand_variants(read)] == [0.05, 0.1, 0.15000000000000002, 0.2]
+    as_toml = read_sweep_spec(tomllib.loads(toml_dumps({"base": {"structure": "pavilion-vault", "size": 25},
+                                                         "parameters": {"thickness": [0.05, 0.1, 0.15000000000000002,
+                                                                                      0.2], "rise": [2.0]},
+                                                         "method": {"tol": 1e-6, "max_iters": 400}})))
+    assert [v.key for v in expand_variants(read)] == [v.key for v in expand_variants(as_toml)]
+    with pytest.raises(SpecError, match=r"parameters\.thickness\[0\]. must be a number, got str"):
+        read_sweep_spec({**spec, "parameters": {"thickness": np.array(["0.1", "x"])}})
+
+
 def test_summary_plot_joins_numeric_values_only(tmp_path, monkeypatch):
     """Variants along a categorical parameter (two structures) were joined by a line as if ordered."""
     from matplotlib.figure import Figure
