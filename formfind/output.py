@@ -249,11 +249,20 @@ def folder_manifest(outdir) -> list[str]:
     return sorted(held | {"result.json", "report.html"})
 
 
+PICTURE_ORDER = ("network.png", "convergence.png", "force_diagram.png")   # as write_result_folder draws them
+
+
 def rewrite_result_json(outdir, summary: dict, **changes) -> dict:
-    """``summary`` (a folder's result.json, as read) with ``changes`` and a fresh manifest, written back atomically:
-    for the commands that add files to a result folder afterwards (``formfind dual``, ``render``)."""
+    """``summary`` (a folder's result.json, as read) with ``changes`` and a fresh manifest, written back atomically,
+    and report.html with it (its figures, and every picture the folder holds: the run's first, then the others by
+    name): for the commands that add files to a result folder afterwards (``formfind dual``, ``render``,
+    ``assess``'s section pictures)."""
+    outdir = Path(outdir)
     summary = {**summary, **changes, "files": folder_manifest(outdir)}
-    atomic_write_text(Path(outdir) / "result.json", json.dumps(summary, indent=2, default=_json_default) + "\n")
+    pngs = [f for f in summary["files"] if f.endswith(".png")]
+    pictures = [f for f in PICTURE_ORDER if f in pngs] + [f for f in pngs if f not in PICTURE_ORDER]
+    atomic_write_text(outdir / "report.html", _report_html(summary, pictures))
+    atomic_write_text(outdir / "result.json", json.dumps(summary, indent=2, default=_json_default) + "\n")
     return summary
 
 

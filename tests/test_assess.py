@@ -147,6 +147,7 @@ def test_cli_main_writes_states_and_table(tmp_path):
         saved = json.loads((out / k / "result.json").read_text())
         assert saved["files"] == sorted(f.name for f in (out / k).iterdir()), saved["files"]
         assert saved["assess"]["key"] == k
+        assert 'src="section.png"' in (out / k / "report.html").read_text()
     r = json.loads((out / "min_thrust" / "result.json").read_text())
     assert r["residual_max_rel"] <= 1e-9
     with pytest.raises(OptionError, match="thickness"):

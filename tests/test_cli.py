@@ -371,6 +371,7 @@ def test_dual_and_render_keep_the_folder_whole(tmp_path, capsys):
     assert main(["render", str(out), "--view", "top", "--json"]) == 0
     picture = json.loads(capsys.readouterr().out)["picture"]
     assert picture.endswith("network_top.png") and "network_top.png" in manifest()
+    assert 'src="network_top.png"' in (out / "report.html").read_text()     # the report shows it too
 
 
 def test_perfect_fixed_rule_also_named_supports(tmp_path, capsys):
