@@ -238,19 +238,11 @@ def _network_from_args(args):
 def _warn_given_loads(args, path, net):
     """A ``.sss`` file's stored loads replace every computed load where it gives them: say so when load options
     were given, which then act at the other vertices only."""
-    import numpy as np
-    given = net.loads.given
-    if given is None:
-        return
-    used = net.mesh.referenced
-    n_given, n_used = int((np.isfinite(given) & used).sum()), int(used.sum())
     options = [name for name, value in (("--thickness", args.thickness), ("--unit-weight", args.unit_weight),
                                         ("--live-load", args.live_load)) if value is not None]
-    if n_given and options:
-        warnings.warn(f"{path}: the file gives the loads of {n_given} of {n_used} vertices, which replace the "
-                      f"self-weight and live load there: {', '.join(options)} apply only to the "
-                      f"{n_used - n_given} others (write 0 as a vertex's load in the file to have it computed)",
-                      FormfindWarning, stacklevel=2)
+    note = net.given_loads_note(options)
+    if note:
+        warnings.warn(f"{path}: {note}", FormfindWarning, stacklevel=2)
 
 
 def _keep_command_warnings(result):

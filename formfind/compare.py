@@ -406,12 +406,16 @@ def _check_structures(structures) -> list[str]:
     return names
 
 
-def _check_network_options(names, sizes, supports, units, loads) -> None:
+def _check_network_options(names, sizes, supports, units, loads) -> list[str]:
     """Refuse a bad mesh file, ``supports``, ``units`` or ``loads`` (the options every structure gets) before the
     first run, where every variant would fail on them: each mesh file is read and built with them (a file that
     cannot be read names the file and line), and with such options each catalogue structure too, once per size
     (a support rule that selects no vertex, or an index file of another vertex count, names the rule; a negative
-    thickness names the field)."""
+    thickness names the field). Returns the warnings (also raised as FormfindWarning): a mesh file whose stored
+    loads replace the load options at its vertices."""
+    import warnings
+
+    from .errors import FormfindWarning
     from .structures import names_a_mesh_file
     files = [n for n in names if names_a_mesh_file(n)]
     if units is not None and not files:
@@ -421,11 +425,17 @@ def _check_network_options(names, sizes, supports, units, loads) -> None:
     if bad:
         raise OptionError(f"unknown load option {bad[0]!r}; use {', '.join(LOAD_FIELDS)}")
     check_all = supports is not None or bool(loads)
+    notes = []
     for name in (names if check_all else files):
         for size in (sizes if sizes and name not in files else [None]):
             net, _, _ = variant_network({"structure": name, "size": size, "supports": supports, "units": units,
                                          "loads": loads})
             net.checked_loads()       # LoadError naming the field: negative, non-finite, or no load at all
+            note = net.given_loads_note(sorted(loads)) if name in files else None
+            if note:
+                notes.append(f"{name}: {note}")
+                warnings.warn(notes[-1], FormfindWarning, stacklevel=3)
+    return notes
 
 
 def _check_methods(methods) -> list[str]:
@@ -558,7 +568,7 @@ def compare(structures, sizes=None, methods=("update", "ipopt"), time_limit=None
         supports = np.asarray(supports).tolist()    # indices or a mask, as JSON for the variants' processes
     if units is not None and units not in ("mm", "cm", "m"):
         raise OptionError(f"unknown units {units!r}; choose mm, cm or m")
-    _check_network_options(names, sizes, supports, units, loads)
+    notes = _check_network_options(names, sizes, supports, units, loads)
     if command is None:
         command = " ".join(shlex.quote(a) for a in [Path(sys.argv[0]).name] + sys.argv[1:])
     env = _case_env()
@@ -592,6 +602,7 @@ def compare(structures, sizes=None, methods=("update", "ipopt"), time_limit=None
         "reproducibility": "catalogue meshes are generated deterministically (noise seeds per row under 'seeds'); "
                            "no other randomness; each variant runs in its own process",
         "total_s": time.perf_counter() - t_start,
+        "warnings": notes,
         "rows": rows,
     }
     if outdir is not None:
@@ -636,6 +647,7 @@ def comparison_markdown(result: dict) -> str:
              f"`residual_max_rel` (target <= 1e-9); deviations relative to the input's bounding-box diagonal; "
              f"`rms ratio` = RMS deviation / the update's RMS deviation in the same case; `time ratio` likewise.",
              "", _network_options_line(result["options"]),
+             *[f"Warning: {w}\n" for w in result.get("warnings", [])],
              "| structure | n | method | start | status | conv. | time (s) | iters | residual | min w (kN/m) | "
              "tension edges | dev. max | dev. RMS | rms ratio | time ratio |",
              "| --- | ---: | --- | --- | --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |"]

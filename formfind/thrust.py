@@ -94,6 +94,22 @@ class ThrustNetwork:
         """(n,) downward loads (kN) at the given geometry (default: the input)."""
         return vertex_loads(self.mesh, self.loads, vertices)
 
+    def given_loads_note(self, options) -> str | None:
+        """Where the file this network was read from gives vertex loads (``.sss``, COMPAS ``pz``), they replace the
+        self-weight and live load there: the note that says so for the load ``options`` given (their names, e.g.
+        ``["--thickness"]``), or None where nothing is replaced or no option was given."""
+        given = self.loads.given
+        options = list(options)
+        if given is None or not options:
+            return None
+        used = self.mesh.referenced
+        n_given, n_used = int((np.isfinite(given) & used).sum()), int(used.sum())
+        if not n_given:
+            return None
+        return (f"the file gives the loads of {n_given} of {n_used} vertices, which replace the self-weight and live "
+                f"load there: {', '.join(options)} apply only to the {n_used - n_given} others (write 0 as a "
+                f"vertex's load in the file to have it computed)")
+
     def checked_loads(self) -> np.ndarray:
         """:meth:`vertex_loads` at the input, or :class:`LoadError` where they sum to zero (CONTRACT.md: a zero
         total load is an error) or a load-case field is refused (negative or non-finite, naming it)."""

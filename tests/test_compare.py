@@ -260,3 +260,23 @@ def test_cli_network_options(tmp_path):
     assert saved["options"]["supports"] == "corners" and saved["options"]["loads"] == {"thickness": 0.2}
     assert saved["rows"][0]["n_free"] == saved["rows"][0]["n_vertices"] - 4
     assert "Every structure with supports `corners`, thickness 0.2 m." in (out / "comparison.md").read_text()
+
+
+def test_load_options_on_a_file_with_stored_loads_warn(tmp_path):
+    """A .sss file's stored loads replace --thickness at its vertices (formfind solve warns so); compare ran it
+    silently. The warning is raised before the first run and kept in comparison.json and comparison.md."""
+    from formfind.errors import FormfindWarning
+    from formfind.structures import load_structure
+    mesh = load_structure("pavilion-vault", size=36).mesh
+    pinned = mesh.boundary_vertex_mask
+    stored = np.where(np.arange(mesh.n_vertices) % 2 == 0, 0.0, 1.5)
+    lines = [f"v {x!r} {-z!r} {y!r} {load!r} {int(pin)} 0" for (x, y, z), load, pin in
+             zip(mesh.vertices.tolist(), stored.tolist(), pinned.tolist())]
+    lines += [f"f {len(f)} " + " ".join(map(str, f)) for f in mesh.faces]
+    path = tmp_path / "net.sss"
+    path.write_text("\n".join(lines) + "\n")
+    with pytest.warns(FormfindWarning, match=r"the file gives the loads of 18 of 36 vertices.*thickness apply only"):
+        res = cmp.compare([str(path)], methods=("update",), warm_up=False, thickness=0.2, outdir=tmp_path / "out")
+    assert len(res["warnings"]) == 1 and str(path) in res["warnings"][0]
+    assert "Warning: " + res["warnings"][0] in (tmp_path / "out" / "comparison.md").read_text()
+    assert cmp.compare([str(path)], methods=("update",), warm_up=False)["warnings"] == []    # no option: no note
