@@ -18,7 +18,7 @@ Meshes in space: :func:`spherical_cap_quads` (noisy, quad faces), :func:`spheric
 given half-angle, 60 degrees by default).
 
 Helpers: :func:`face_turning` (signed turning angles of every face corner; a face is convex when all are >= 0)
-and :func:`nonconvex_faces`.
+and :func:`nonconvex_faces`; :func:`sss_text`, a mesh with stored loads and pins as a ``.sss`` file.
 """
 from __future__ import annotations
 
@@ -29,7 +29,8 @@ from .mesh import PolygonMesh
 
 __all__ = ["as_rng", "delaunay_square", "delaunay_disc", "delaunay", "flip_edges", "flipped_delaunay",
            "merge_faces", "polygon_mesh", "schoenhardt_shadow", "planar_grid", "spherical_cap_quads",
-           "spherical_cap_triangles", "face_turning", "nonconvex_faces", "MESH_CLASSES", "make_class_mesh"]
+           "spherical_cap_triangles", "face_turning", "nonconvex_faces", "MESH_CLASSES", "make_class_mesh",
+           "sss_text"]
 
 
 def as_rng(rng=None) -> np.random.Generator:
@@ -434,3 +435,12 @@ def make_class_mesh(name: str, rng=None, n: int = 50) -> PolygonMesh:
     if name == "polygon_nonconvex":
         return polygon_mesh("square", n, False, 0.25, rng)
     raise ValueError(f"unknown mesh class {name!r}; choose one of {', '.join(MESH_CLASSES)}")
+
+
+def sss_text(mesh: PolygonMesh, loads, pinned) -> str:
+    """``mesh`` as the text of a ``.sss`` file (formfind.io.read_sss): a vertex line ``v x y z load pinned 0`` in
+    the format's y-up frame (formfind's z up), with ``loads`` (n,) kN and ``pinned`` (n,) bool, then the faces."""
+    lines = [f"v {x!r} {-z!r} {y!r} {float(load)!r} {int(pin)} 0" for (x, y, z), load, pin in
+             zip(mesh.vertices.tolist(), np.asarray(loads).tolist(), np.asarray(pinned).tolist())]
+    lines += [f"f {len(f)} " + " ".join(map(str, f)) for f in mesh.faces]
+    return "\n".join(lines) + "\n"

@@ -270,11 +270,9 @@ def test_load_options_on_a_file_with_stored_loads_warn(tmp_path):
     mesh = load_structure("pavilion-vault", size=36).mesh
     pinned = mesh.boundary_vertex_mask
     stored = np.where(np.arange(mesh.n_vertices) % 2 == 0, 0.0, 1.5)
-    lines = [f"v {x!r} {-z!r} {y!r} {load!r} {int(pin)} 0" for (x, y, z), load, pin in
-             zip(mesh.vertices.tolist(), stored.tolist(), pinned.tolist())]
-    lines += [f"f {len(f)} " + " ".join(map(str, f)) for f in mesh.faces]
+    from formfind.testing import sss_text
     path = tmp_path / "net.sss"
-    path.write_text("\n".join(lines) + "\n")
+    path.write_text(sss_text(mesh, stored, pinned))
     with pytest.warns(FormfindWarning, match=r"the file gives the loads of 18 of 36 vertices.*thickness apply only"):
         res = cmp.compare([str(path)], methods=("update",), warm_up=False, thickness=0.2, outdir=tmp_path / "out")
     assert len(res["warnings"]) == 1 and str(path) in res["warnings"][0]

@@ -232,10 +232,8 @@ def test_a_mesh_file_is_swept_as_it_is(tmp_path):
     mesh = load_structure("pavilion-vault", size=60).mesh
     pinned = mesh.boundary_vertex_mask
     stored = np.where(np.arange(mesh.n_vertices) % 2 == 0, 0.0, 1.5)
-    lines = [f"v {x!r} {-z!r} {y!r} {load!r} {int(pin)} 0" for (x, y, z), load, pin in
-             zip(mesh.vertices.tolist(), stored.tolist(), pinned.tolist())]
-    lines += [f"f {len(f)} " + " ".join(map(str, f)) for f in mesh.faces]
-    (tmp_path / "designs" / "net.sss").write_text("\n".join(lines) + "\n")
+    from formfind.testing import sss_text
+    (tmp_path / "designs" / "net.sss").write_text(sss_text(mesh, stored, pinned))
     sss = run_sweep({"base": {"structure": str(tmp_path / "designs" / "net.sss")},
                      "parameters": {"thickness": [0.1]}, "output": {"vtp": False, "thumbnail": False}},
                     tmp_path / "sss", workers=0, plots=False)
