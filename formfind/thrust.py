@@ -107,8 +107,8 @@ class ThrustNetwork:
         if not n_given:
             return None
         return (f"the file gives the loads of {n_given} of {n_used} vertices, which replace the self-weight and live "
-                f"load there: {', '.join(options)} apply only to the {n_used - n_given} others (write 0 as a "
-                f"vertex's load in the file to have it computed)")
+                f"load there: {', '.join(options)} appl{'y' if len(options) > 1 else 'ies'} only to the "
+                f"{n_used - n_given} others (write 0 as a vertex's load in the file to have it computed)")
 
     def checked_loads(self) -> np.ndarray:
         """:meth:`vertex_loads` at the input, or :class:`LoadError` where they sum to zero (CONTRACT.md: a zero

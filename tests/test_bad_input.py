@@ -601,7 +601,7 @@ def test_sss_loads_with_load_options_warn(tmp_path, capsys):
     assert main(["solve", str(p), "--live-load", "2", "-o", str(out), "--no-pictures"]) == 0
     message = f"the file gives the loads of {int((loads > 0).sum())} of {len(V)} vertices"
     assert message in capsys.readouterr().err
-    assert any(message in w and "--live-load apply only to the" in w
+    assert any(message in w and "--live-load applies only to the" in w
                for w in json.loads((out / "result.json").read_text())["warnings"])
     # without a load option nothing is said
     assert main(["solve", str(p), "-o", str(tmp_path / "plain"), "--no-pictures"]) == 0

@@ -273,7 +273,7 @@ def test_load_options_on_a_file_with_stored_loads_warn(tmp_path):
     from formfind.testing import sss_text
     path = tmp_path / "net.sss"
     path.write_text(sss_text(mesh, stored, pinned))
-    with pytest.warns(FormfindWarning, match=r"the file gives the loads of 18 of 36 vertices.*thickness apply only"):
+    with pytest.warns(FormfindWarning, match=r"the file gives the loads of 18 of 36 vertices.*thickness applies only"):
         res = cmp.compare([str(path)], methods=("update",), warm_up=False, thickness=0.2, outdir=tmp_path / "out")
     assert len(res["warnings"]) == 1 and str(path) in res["warnings"][0]
     assert "Warning: " + res["warnings"][0] in (tmp_path / "out" / "comparison.md").read_text()
