@@ -1327,18 +1327,15 @@ def write_assessment(states: dict, outdir, command: str | None = None, pictures:
             summ["key"] = key
             rows.append(summ)
             res = st.to_thrust_result(v)
-            write_result_folder(res, tmp / key, command=command, pictures=pictures, diagrams=pictures,
-                                vtp=False, extra_summary={"assess": summ})
+            written = write_result_folder(res, tmp / key, command=command, pictures=pictures, diagrams=pictures,
+                                          vtp=False, extra_summary={"assess": summ})
             if pictures:
                 try:
                     plot_section(tmp / key / "section.png", v, st, title=f"{label}: {st.status}")
                 except Exception as exc:  # pictures are optional; never lose the result for them
                     summ.setdefault("warnings", []).append(f"section.png not written: {exc}")
-                # the state's result.json: section.png in its manifest (or the warning why it is not)
-                folder = tmp / key
-                saved = json.loads((folder / "result.json").read_text(encoding="utf-8"))
-                saved["assess"] = summ
-                rewrite_result_json(folder, saved)
+                # the state's result.json and report: section.png in them (or the warning why it is not)
+                rewrite_result_json(tmp / key, {**written, "assess": summ})
         doc = {"schema_version": 1, "kind": "assess", "command": command, "versions": versions(),
                "states": rows}
         atomic_write_text(tmp / "assess.json", json.dumps(doc, indent=2, default=_json_default) + "\n")

@@ -211,28 +211,19 @@ def _resume_weights(args, mesh):
 
 
 def _network_from_args(args):
-    """ThrustNetwork and the input path from the STRUCTURE argument."""
-    from .loads import LoadCase
-    from .thrust import ThrustNetwork
-    src = args.structure
-    path = Path(src)
-    input_path = None
-    from .structures import check_input_options
-    if check_input_options(src, args.size, args.units):
-        case = LoadCase(thickness=0.1 if args.thickness is None else args.thickness,
-                        unit_weight=20.0 if args.unit_weight is None else args.unit_weight,
-                        live_load=args.live_load or 0.0)
-        net = ThrustNetwork.from_file(path, supports=args.supports, loads=case, units=args.units or "m")
-        _warn_given_loads(args, path, net)
-        return net, path
-    from .structures import load_structure
-    st = load_structure(src, size=args.size)
+    """ThrustNetwork and the input path (None for a catalogue name) from the STRUCTURE argument; a mesh file is
+    read in m unless --units is given (CONTRACT.md)."""
+    from .structures import names_a_mesh_file
+    from .thrust import network_from_source
     given = {name: value for name, value in (("thickness", args.thickness), ("unit_weight", args.unit_weight),
                                              ("live_load", args.live_load)) if value is not None}
-    net = ThrustNetwork.from_structure(st).replaced(supports=args.supports or None, **given)
-    if path.exists():
-        input_path = path
-    return net, input_path
+    is_file = names_a_mesh_file(args.structure)
+    net, _ = network_from_source(args.structure, size=args.size, supports=args.supports or None,
+                                 units=args.units or ("m" if is_file else None), **given)
+    path = Path(args.structure)
+    if is_file:
+        _warn_given_loads(args, path, net)
+    return net, path if path.exists() else None
 
 
 def _warn_given_loads(args, path, net):
@@ -370,14 +361,14 @@ def cmd_dual(args):
     # the vertex loads the run balanced (kN), for the COMPAS form diagram's pz and reactions: rebuilt without them
     # it said pz = 0 at every vertex. Folders written before state.npz kept them: the loads network.vtp carries
     loads = state["loads"] if "loads" in state else _saved_vertex_loads(args.outdir, saved)
+    compas = loads is not None or saved["result"].get("kind") != "thrust"    # a perfect Laplacian has no loads
     closure = write_diagrams(args.outdir, saved["mesh"], state["vertices"], state["weights"], state["fixed"],
-                             compas=loads is not None or saved["result"].get("kind") != "thrust", loads=loads)
+                             compas=compas, loads=loads)
     rewrite_result_json(args.outdir, saved["result"], dual_closure_max=float(closure))
     if args.json:
         print(json.dumps({"dual_closure_max": float(closure)}))
     elif not args.quiet:
-        kept = "" if loads is not None or saved["result"].get("kind") != "thrust" else (
-            " (the COMPAS documents left as they were: this folder keeps no vertex loads)")
+        kept = "" if compas else " (the COMPAS documents left as they were: this folder keeps no vertex loads)"
         print(f"force diagram and Airy lift rebuilt in {args.outdir}; dual_closure_max {closure:.2e}{kept}",
               file=sys.stderr)
     return 0
@@ -404,7 +395,7 @@ def cmd_render(args):
     import numpy as np
     from . import viz
     from .metrics import axial_forces
-    from .output import read_iterates, read_result_folder, read_state
+    from .output import read_iterates, read_result_folder, read_state, rewrite_result_json
     saved = read_result_folder(args.outdir)
     mesh = saved["mesh"]
     state = read_state(args.outdir, mesh)
@@ -418,8 +409,7 @@ def cmd_render(args):
         return 0
     out = Path(args.outdir) / f"network_{args.view}.png"
     r = viz.render_network(out, mesh, x, f, supports, view=args.view)
-    from .output import rewrite_result_json
-    rewrite_result_json(args.outdir, saved["result"])     # the new picture joins the manifest
+    rewrite_result_json(args.outdir, saved["result"])     # the new picture joins the manifest and the report
     if args.json:
         print(json.dumps({"picture": str(r.path), "backend": r.backend}))
     elif not args.quiet:

@@ -215,19 +215,16 @@ def variant_network(spec: dict):
     else m) and ``loads`` (a dict of :data:`LOAD_FIELDS`: thickness m, unit_weight kN/m³, live_load kN/m²;
     missing fields: the structure's own, for a mesh file 0.1 m x 20 kN/m³ and no live load). A mesh file is used
     as it is (``size`` ignored, ``size_requested`` None, no seeds)."""
-    from dataclasses import replace
-
-    from .loads import LoadCase
-    from .structures import load_structure, names_a_mesh_file
-    from .thrust import ThrustNetwork
-    supports, loads = spec.get("supports"), dict(spec.get("loads") or {})
-    if names_a_mesh_file(spec["structure"]):
-        net = ThrustNetwork.from_file(spec["structure"], supports=supports, loads=replace(LoadCase(), **loads),
-                                      units=spec.get("units"))
+    from .structures import names_a_mesh_file
+    from .thrust import network_from_source
+    is_file = names_a_mesh_file(spec["structure"])
+    net, st = network_from_source(spec["structure"], size=None if is_file else spec.get("size"),
+                                  supports=spec.get("supports"), units=spec.get("units") if is_file else None,
+                                  **dict(spec.get("loads") or {}))
+    if st is None:
         return net, None, {}
-    st = load_structure(spec["structure"], size=spec.get("size"))
     seeds = {k: v.get("seed") for k, v in st.spec.items() if isinstance(v, dict) and "seed" in v}
-    return ThrustNetwork.from_structure(st).replaced(supports=supports, **loads), int(st.size_requested), seeds
+    return net, int(st.size_requested), seeds
 
 
 def run_variant(spec: dict) -> dict:

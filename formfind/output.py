@@ -202,7 +202,6 @@ def write_result_folder(result: FormFindingResult, outdir, command: str | None =
     summary["command"] = command if command is not None else " ".join(sys.argv)
     summary["input_sha256"] = file_sha256(input_path) if input_path is not None else None
     summary["versions"] = versions()
-    pics = []
     with atomic_output_dir(outdir) as tmp:
         tmp = Path(tmp)
         write_obj(tmp / "network.obj", result.mesh, vertices=result.vertices)
@@ -234,11 +233,10 @@ def write_result_folder(result: FormFindingResult, outdir, command: str | None =
                 summary["dual_closure_max"] = None
                 summary["warnings"].append(f"force diagram not written: {exc}")
         if pictures:
-            pics = _pictures(result, tmp, summary)
-        # the manifest is what the folder holds (the two COMPAS documents were missing from a list kept by hand)
-        summary["files"] = folder_manifest(tmp)
-        atomic_write_text(tmp / "report.html", _report_html(summary, pics))
-        atomic_write_text(tmp / "result.json", json.dumps(summary, indent=2, default=_json_default) + "\n")
+            _pictures(result, tmp, summary)
+        # the manifest and the report's pictures are what the folder holds (the two COMPAS documents were missing
+        # from a list kept by hand)
+        summary = rewrite_result_json(tmp, summary)
     return summary
 
 
@@ -249,14 +247,14 @@ def folder_manifest(outdir) -> list[str]:
     return sorted(held | {"result.json", "report.html"})
 
 
-PICTURE_ORDER = ("network.png", "convergence.png", "force_diagram.png")   # as write_result_folder draws them
+PICTURE_ORDER = ("network.png", "convergence.png", "force_diagram.png")   # as _pictures draws them
 
 
 def rewrite_result_json(outdir, summary: dict, **changes) -> dict:
     """``summary`` (a folder's result.json, as read) with ``changes`` and a fresh manifest, written back atomically,
     and report.html with it (its figures, and every picture the folder holds: the run's first, then the others by
-    name): for the commands that add files to a result folder afterwards (``formfind dual``, ``render``,
-    ``assess``'s section pictures)."""
+    name): the last step of :func:`write_result_folder`, and of the commands that add files to a result folder
+    afterwards (``formfind dual``, ``render``, ``assess``'s section pictures)."""
     outdir = Path(outdir)
     summary = {**summary, **changes, "files": folder_manifest(outdir)}
     pngs = [f for f in summary["files"] if f.endswith(".png")]
@@ -266,8 +264,9 @@ def rewrite_result_json(outdir, summary: dict, **changes) -> dict:
     return summary
 
 
-def _pictures(result, tmp: Path, summary: dict) -> list[str]:
-    out = []
+def _pictures(result, tmp: Path, summary: dict) -> None:
+    """Draw network.png, convergence.png and force_diagram.png (PICTURE_ORDER) into ``tmp``, each where it can be
+    drawn; a failure is logged and costs the pictures, never the result."""
     try:
         from . import viz
         f = result.forces["force"]
@@ -278,13 +277,11 @@ def _pictures(result, tmp: Path, summary: dict) -> list[str]:
                                view="top" if getattr(result, "planar", False) else "iso",
                                title=f"{result.kind}: {result.status}")
         summary["render_backend"] = r.backend
-        out.append("network.png")
         h = {k: np.asarray(v) for k, v in result.history.items() if k in ("residual", "change", "deviation",
                                                                            "distance")}
         if len(h.get("change", [])) > 1:
             viz.plot_convergence(tmp / "convergence.png", {result.method: h},
                                  keys=("residual", "change", "distance", "deviation"))
-            out.append("convergence.png")
         if (tmp / "diagrams.json").exists():
             from .dual import force_diagram
             fd = force_diagram(result.mesh, result.vertices, result.weights, result.fixed)
@@ -297,16 +294,25 @@ def _pictures(result, tmp: Path, summary: dict) -> list[str]:
             viz.plot_form_and_force(tmp / "force_diagram.png", form, force, result.forces["horizontal_force"],
                                     title="form diagram | force diagram (horizontal force, kN)",
                                     force_label="horizontal force (kN), compression +")
-            out.append("force_diagram.png")
     except Exception as exc:
         log.warning("pictures incomplete: %s", exc)
         summary["warnings"].append(f"pictures incomplete: {exc}")
-    return out
 
 
 #: the main file of the folders the other commands write, which a result folder reader may be pointed at
 OTHER_FOLDERS = (("param.json", "param"), ("assess.json", "assess"), ("comparison.json", "compare"),
                  ("sweep.json", "sweep"), ("bench.json", "bench"))
+
+
+def _npz_arrays(path: Path, names, fix: str) -> dict:
+    """The arrays ``names`` that the numpy archive ``path`` holds (missing ones left out), or FileFormatError
+    naming the file, with ``fix``, where numpy cannot read it (truncated, overwritten, a pickled object)."""
+    try:
+        with np.load(path, allow_pickle=False) as archive:
+            return {k: np.array(archive[k]) for k in names if k in archive.files}
+    except Exception as exc:    # zipfile.BadZipFile, EOFError, a pickled array (ValueError), OSError, ...
+        raise FileFormatError(path, f"cannot be read as a numpy archive ({type(exc).__name__}); the file is "
+                                    f"damaged: {fix}") from None
 
 
 def read_state(outdir, mesh) -> dict:
@@ -324,12 +330,7 @@ def read_state(outdir, mesh) -> dict:
         raise FileFormatError(path, "no such file; a result folder holds the state.npz a formfind run writes")
     shapes = {"vertices": (mesh.n_vertices, 3), "weights": (mesh.n_edges,), "fixed": (mesh.n_vertices,),
               "loads": (mesh.n_vertices,)}
-    try:
-        with np.load(path, allow_pickle=False) as archive:
-            state = {k: np.array(archive[k]) for k in shapes if k in archive.files}
-    except Exception as exc:    # zipfile.BadZipFile, EOFError, a pickled array (ValueError), OSError, ...
-        raise FileFormatError(path, f"cannot be read as a numpy archive ({type(exc).__name__}); the file is "
-                                    f"damaged: run again") from None
+    state = _npz_arrays(path, shapes, "run again")
     for key, shape in shapes.items():
         if key not in state:
             if key == "loads":       # folders written before the loads were kept
@@ -351,12 +352,8 @@ def read_iterates(outdir, mesh) -> np.ndarray | None:
     path = Path(outdir) / "iterates.npz"
     if not path.is_file():
         return None
-    try:
-        with np.load(path, allow_pickle=False) as archive:
-            iterates = np.array(archive["iterates"], dtype=np.float64)
-    except Exception as exc:    # zipfile.BadZipFile, EOFError, KeyError, a pickled array (ValueError), OSError
-        raise FileFormatError(path, f"cannot be read as a numpy archive ({type(exc).__name__}); the file is "
-                                    f"damaged: run again with --record-iterates") from None
+    iterates = np.asarray(_npz_arrays(path, ["iterates"], "run again with --record-iterates").get("iterates", []),
+                          dtype=np.float64)
     if iterates.ndim != 3 or iterates.shape[1:] != (mesh.n_vertices, 3) or not np.isfinite(iterates).all():
         raise FileFormatError(path, f"holds positions of shape {iterates.shape}, the folder's network.obj needs "
                                     f"(k, {mesh.n_vertices}, 3) finite values: run again with --record-iterates")

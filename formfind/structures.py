@@ -1015,7 +1015,8 @@ def check_input_options(source, size: int | None = None, units: str | None = Non
 
     ``--size`` sets the vertex count of a catalogue structure or spec ``.toml`` (its generated mesh): a mesh file
     is used as it is. ``--units`` is the unit of a mesh file's lengths (``None``: not given, metres): a catalogue
-    structure or spec is generated in metres from numbers in its own ``units`` field. Ignoring either would solve another structure than the one asked for.
+    structure or spec is generated in metres from numbers in its own ``units`` field. Ignoring either would solve
+    another structure than the one asked for.
 
     Raises
     ------

@@ -162,6 +162,22 @@ class ThrustNetwork:
                           replace(self.loads, **load_fields) if load_fields else self.loads, name=self.name)
 
 
+def network_from_source(source, size: int | None = None, supports=None, units: str | None = None, **load_fields):
+    """``(ThrustNetwork, Structure or None)`` of a command's STRUCTURE argument, as ``solve`` and ``compare`` read
+    it: a mesh file (:meth:`ThrustNetwork.from_file`, its lengths in ``units``; None: the unit it declares, else m;
+    the default load case with the ``load_fields`` given; no Structure), or a catalogue name or spec ``.toml``
+    generated at ``size`` (:func:`formfind.structures.load_structure`; ``units`` is refused there) with the
+    ``load_fields`` (``thickness`` m, ``unit_weight`` kN/m³, ``live_load`` kN/m²) replacing its own. ``supports``
+    (a rule, indices or a mask; None: the structure's own, a file's marked ones else outer) applies to both. A
+    ``size`` with a mesh file raises :class:`OptionError` (:func:`formfind.structures.check_input_options`)."""
+    from .structures import check_input_options, load_structure
+    if check_input_options(source, size, units):
+        return ThrustNetwork.from_file(source, supports=supports, loads=replace(LoadCase(), **load_fields),
+                                       units=units), None
+    st = load_structure(source, size=size)
+    return ThrustNetwork.from_structure(st).replaced(supports=supports, **load_fields), st
+
+
 STEADY_AFTER = 30      # "auto": iterations of the update without convergence before the steady-state jump,
 STEADY_VANISHING_AFTER = 20   # ... or from this iteration on as soon as an edge is vanishing (accel.VANISHING_SHARE),
                        # in both cases up to 10 more while the run is about to converge on its own (accel.RESCUE_NEAR).
