@@ -81,6 +81,20 @@ class LoadCase:
     self_weight: bool = True
     given: np.ndarray | None = field(default=None)  # (n,) explicit per-vertex loads (NaN = compute)
 
+    def __repr__(self) -> str:
+        """The fields as the dataclass prints them, with each per-vertex array summarised (its length and total)
+        instead of listed."""
+        def shown(name, value):
+            if value is None or np.ndim(value) == 0:
+                return f"{name}={value!r}"
+            a = np.asarray(value, dtype=float)
+            finite = a[np.isfinite(a)]
+            return f"{name}=<{a.shape[0]} values, total {finite.sum():.6g}>"
+        fields = [("thickness", self.thickness), ("unit_weight", self.unit_weight), ("live_load", self.live_load),
+                  ("line_load", self.line_load), ("line_load_per", self.line_load_per),
+                  ("point_loads", self.point_loads), ("self_weight", self.self_weight), ("given", self.given)]
+        return "LoadCase(" + ", ".join(shown(name, value) for name, value in fields) + ")"
+
     def vertex_loads(self, mesh: PolygonMesh, vertices: np.ndarray | None = None) -> np.ndarray:
         """(n,) total downward load per vertex (kN) at the given geometry (default: the mesh's)."""
         return vertex_loads(mesh, self, vertices)

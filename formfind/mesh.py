@@ -197,6 +197,30 @@ class PolygonMesh:
     def n_edges(self) -> int:
         return int(self.edges.shape[0])
 
+    def __repr__(self) -> str:
+        """One line for scripts and notebooks (the dataclass default printed every coordinate): the sizes, the
+        face degrees and the bounding box (m), e.g. ``<PolygonMesh: 196 vertices, 169 quads, 364 edges, 10 x 10 x
+        0 m>``."""
+        return f"<PolygonMesh: {self._size_text()}>"
+
+    def _size_text(self) -> str:
+        """``"196 vertices, 169 quads, 364 edges, 10 x 10 x 0 m"``: the counts of :meth:`__repr__`."""
+        parts = [f"{self.n_vertices} vertices"]
+        if self.n_faces:
+            degrees = self.face_degrees
+            low, high = int(degrees.min()), int(degrees.max())
+            names = {3: "triangles", 4: "quads"}
+            parts.append(f"{self.n_faces} {names[low]}" if low == high and low in names else
+                         f"{self.n_faces} faces ({low} sides)" if low == high else
+                         f"{self.n_faces} faces ({low}-{high} sides)")
+        if len(self.lines):
+            parts.append(f"{len(self.lines)} line edges")
+        parts.append(f"{self.n_edges} edges")
+        if self.n_vertices:
+            v = self.vertices[self.referenced] if self.referenced.any() else self.vertices
+            parts.append(" x ".join(f"{extent:.4g}" for extent in np.ptp(v, axis=0)) + " m")
+        return ", ".join(parts)
+
     @cached_property
     def face_degrees(self) -> np.ndarray:
         """(f,) int64 number of vertices of each face."""

@@ -143,6 +143,17 @@ class Structure:
     line_load: float = 0.0
     path: str = ""
 
+    def __repr__(self) -> str:
+        """One line: name, requested size, the mesh's sizes, supports and material (the dataclass default printed
+        every coordinate and the whole spec)."""
+        loads = f"thickness {self.thickness:g} m x {self.unit_weight:g} kN/m3"
+        if self.live_load:
+            loads += f", live load {self.live_load:g} kN/m2"
+        if np.any(self.point_loads):
+            loads += f", point loads {float(np.sum(self.point_loads)):.6g} kN"
+        return (f"<Structure {self.name!r} (size {self.size_requested}): {self.mesh._size_text()}; "
+                f"{len(self.supports)} supports ({self.supports_rule}); {loads}>")
+
     @property
     def fixed_mask(self) -> np.ndarray:
         """(n,) bool: supported vertices."""

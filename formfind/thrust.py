@@ -84,6 +84,11 @@ class ThrustNetwork:
         s.setflags(write=False)
         object.__setattr__(self, "supports", s)
 
+    def __repr__(self) -> str:
+        """One line: name, the mesh's sizes, the supports and the loads (the dataclass default printed every
+        coordinate and support index)."""
+        return f"<ThrustNetwork {self.name!r}: {self.mesh._size_text()}; {len(self.supports)} supports; {self.loads!r}>"
+
     @property
     def support_mask(self) -> np.ndarray:
         m = np.zeros(self.mesh.n_vertices, dtype=bool)

@@ -91,3 +91,29 @@ def test_wrong_inputs_are_option_errors(results, tmp_path):
     with pytest.raises(OptionError, match="outdir must be a folder path, not NoneType"):
         write_result_folder(results[0], None)
     assert not (tmp_path / "x").exists()
+
+
+def test_inputs_print_as_one_line_summaries():
+    """A mesh, a load case, a catalogue structure and a network print their sizes, not every coordinate (the
+    dataclass default was thousands of lines at 1e4 vertices)."""
+    from formfind.loads import LoadCase
+    from formfind.mesh import PolygonMesh
+    from formfind.structures import load_structure
+    from formfind.thrust import ThrustNetwork
+
+    s = load_structure("pavilion-vault", size=10_000)
+    net = ThrustNetwork.from_structure(s)
+    for text in (repr(s), repr(s.mesh), repr(net)):
+        assert "\n" not in text and "array(" not in text and len(text) < 400, text
+    n, f = s.mesh.n_vertices, s.mesh.n_faces
+    assert repr(s.mesh) == f"<PolygonMesh: {n} vertices, {f} quads, {s.mesh.n_edges} edges, 10 x 10 x 2.5 m>"
+    assert repr(s).startswith("<Structure 'pavilion-vault' (size 10000): ")
+    assert f"{len(s.supports)} supports (outer); thickness 0.1 m x 20 kN/m3>" in repr(s)
+    assert repr(net).startswith(f"<ThrustNetwork 'pavilion-vault': {n} vertices") and "thickness=0.1" in repr(net)
+    mixed = PolygonMesh.from_faces(np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0], [2, 0, 0.5]], float),
+                                   [[0, 1, 2, 3], [1, 4, 2]])
+    assert repr(mixed) == "<PolygonMesh: 5 vertices, 2 faces (3-4 sides), 6 edges, 2 x 1 x 0.5 m>"
+    case = LoadCase(point_loads=np.full(1000, 0.5), given=np.r_[np.full(999, 2.0), np.nan])
+    assert "point_loads=<1000 values, total 500>" in repr(case) and "given=<1000 values, total 1998>" in repr(case)
+    assert repr(LoadCase()) == ("LoadCase(thickness=0.1, unit_weight=20.0, live_load=0.0, line_load=0.0, "
+                                "line_load_per='length', point_loads=None, self_weight=True, given=None)")
