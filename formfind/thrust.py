@@ -845,7 +845,7 @@ def _scale_position_error(found: dict, diag: float, tangents: dict | None = None
         return None
     if slope == 0 or not np.isfinite(slope):
         return None
-    return sensitivity * abs(gap / slope)
+    return float(sensitivity * abs(gap / slope))
 
 
 def _scale_tolerance_for_positions(found: dict, diag: float, share_of_tol: float, rtol: float,

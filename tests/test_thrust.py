@@ -486,3 +486,18 @@ def test_forces_far_beyond_the_total_load_are_warned():
     for info in list_structures():
         r = form_find(ThrustNetwork.from_structure(load_structure(info.name, size=150)))
         assert not any("times the total load" in w or "times the median" in w for w in r.warnings), info.name
+
+
+def test_summary_holds_plain_python_values_only():
+    """summary() (and so write_result_folder's returned dict) is what result.json holds: Python numbers, strings,
+    lists and dicts, never a numpy scalar (the steady-state jump's scale_position_error was an np.float64)."""
+    def numpy_values(value, path="summary"):
+        if isinstance(value, dict):
+            return [p for key, v in value.items() for p in numpy_values(v, f"{path}.{key}")]
+        if isinstance(value, (list, tuple)):
+            return [p for i, v in enumerate(value) for p in numpy_values(v, f"{path}[{i}]")]
+        return [path] if isinstance(value, (np.generic, np.ndarray)) else []
+
+    res = form_find(ThrustNetwork.from_structure(load_structure("cross-vault", size=200)))
+    assert res.summary()["steady_state"]["jumped_at"] is not None
+    assert numpy_values(res.summary()) == []
