@@ -614,6 +614,8 @@ def _fmt(v, spec=".3g"):
     if isinstance(v, bool):
         return "yes" if v else "no"
     if isinstance(v, float):
+        if spec.endswith("f") and abs(v) >= 1e4:   # a failed row's ratio of 6e15 would print 16 digits
+            spec = ".4g"
         return format(v, spec)
     return str(v)
 

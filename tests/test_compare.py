@@ -278,3 +278,11 @@ def test_load_options_on_a_file_with_stored_loads_warn(tmp_path):
     assert len(res["warnings"]) == 1 and str(path) in res["warnings"][0]
     assert "Warning: " + res["warnings"][0] in (tmp_path / "out" / "comparison.md").read_text()
     assert cmp.compare([str(path)], methods=("update",), warm_up=False)["warnings"] == []    # no option: no note
+
+
+def test_table_figures_of_a_diverged_row_stay_short():
+    """comparison.md prints ratios to four decimals; a cold IPOPT row that ended infeasible far from the input
+    (cross-vault: RMS deviation 3.5e14) printed its ratio as 5785693741874024.0000."""
+    assert cmp._fmt(0.71954, ".4f") == "0.7195" and cmp._fmt(1.0, ".4f") == "1.0000"
+    assert cmp._fmt(5785693741874024.0, ".4f") == "5.786e+15"
+    assert cmp._fmt(None) == "—" and cmp._fmt(True) == "yes" and cmp._fmt(12345.0, ".3g") == "1.23e+04"
