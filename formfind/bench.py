@@ -52,6 +52,7 @@ import tempfile
 import time
 from pathlib import Path
 
+from .errors import OptionError
 from .options import parse_sizes as _parse_sizes
 
 __all__ = ["add_arguments", "main", "run_bench", "run_case", "parse_sizes", "STRUCTURES"]
@@ -80,6 +81,18 @@ class _UsageError(ValueError):
 def parse_sizes(text: str) -> list[int]:
     """``--sizes`` as a list of target vertex counts (:func:`formfind.options.parse_sizes`)."""
     return _parse_sizes(text, example="1e3,1e4", error=_UsageError)
+
+
+def _check_sizes_fit(sizes, error) -> None:
+    """Refuse (``error``, before the first case) a size whose run cannot fit in this machine's memory
+    (:func:`formfind.structures.check_size_fits`; the planar grid of 1e9 vertices was generated until the kernel
+    killed its case)."""
+    from .structures import check_size_fits
+    for size in sizes:
+        try:
+            check_size_fits(int(size), "--sizes")
+        except OptionError as exc:
+            raise error(str(exc)) from None
 
 
 def _parse_structures(text: str) -> list[str]:
@@ -532,6 +545,7 @@ def run_bench(sizes=(1000, 10000, 100000, 1000000), structures=("vault", "dome",
     time (the peers and the plain update run once)."""
     if int(repeats) < 1:
         raise ValueError(f"repeats must be >= 1, got {repeats}")
+    _check_sizes_fit(sizes, OptionError)
     env, note = _case_env(keep_openblas_env)
     info = machine_info(note)
     options = {"sizes": list(sizes), "structures": list(structures), "peers": bool(peers), "tol": tol,
@@ -706,6 +720,7 @@ def main(args) -> int:
         if not args.no_planar and "planar" not in structures:
             structures.append("planar")
         plain_max = parse_sizes(args.plain_max_size)[0]
+        _check_sizes_fit(sizes, _UsageError)
         if not (args.tol > 0 and math.isfinite(args.tol)):
             raise _UsageError(f"--tol must be a positive number, got {args.tol}")
         if args.max_iters < 1 or args.plain_max_iters < 1:

@@ -522,20 +522,23 @@ def compare(structures, sizes=None, methods=("update", "ipopt"), time_limit=None
     Raises
     ------
     OptionError
-        Unknown structure or method, a size below 10, a non-positive time limit, a ``tol`` / ``max_iters`` /
+        Unknown structure or method, a size below 10 or one that cannot fit in this machine's memory
+        (:func:`formfind.structures.check_size_fits`), a non-positive time limit, a ``tol`` / ``max_iters`` /
         ``backend`` / ``tna_options`` value the method would refuse, ``units`` without a mesh file (checked
         before the first variant runs). A structure or size given twice runs once.
     FormfindInputError
         A ``supports`` rule or a load a structure refuses (:class:`formfind.errors.SupportError`,
         :class:`formfind.errors.LoadError`), also before the first variant runs.
     """
-    from .structures import names_a_mesh_file
+    from .structures import check_size_fits, names_a_mesh_file
     names = _check_structures(structures)
     methods = _check_methods(methods)
     if sizes is not None:
         sizes = list(dict.fromkeys(int(s) for s in sizes))
         if not sizes or any(s < 10 for s in sizes):
             raise OptionError(f"sizes must be vertex counts >= 10, got {sizes!r}")
+        for size in sizes:
+            check_size_fits(size, "--sizes")
     positive_number("time limit", time_limit, allow_none=True, unit="seconds")
     tna_options = dict(tna_options or {})
     if tna_options:

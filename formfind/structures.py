@@ -70,6 +70,10 @@ __all__ = [
 
 CATALOGUE_PACKAGE = "formfind.catalogue"
 MIN_SIZE = 10
+#: The least memory a form finding needs per vertex (bytes): below every run measured (the README's 1e6-vertex
+#: planar grid peaked at 4.9 GB, the loaded 1e6 vault at 9.2 GB). A size that needs more than the machine has is
+#: refused before its mesh is generated, rather than ending in the kernel's out-of-memory kill.
+MIN_BYTES_PER_VERTEX = 4_000
 UNIT_SCALE = {"m": 1.0, "cm": 0.01, "mm": 0.001}
 PLAN_NOISE_MAX = 0.4
 
@@ -163,6 +167,27 @@ class Structure:
 
 
 # ================================================================================================ helpers
+def physical_memory() -> int | None:
+    """This machine's physical memory (bytes), or None where the platform does not say (then no size is refused)."""
+    try:
+        return int(os.sysconf("SC_PHYS_PAGES")) * int(os.sysconf("SC_PAGE_SIZE"))
+    except (AttributeError, OSError, ValueError):
+        return None
+
+
+def check_size_fits(size: int, option: str = "--size") -> None:
+    """Raise :class:`OptionError` where ``size`` vertices need more than the physical memory, at
+    :data:`MIN_BYTES_PER_VERTEX` (a size of 1e9 was generated until the out-of-memory kill); the message names
+    ``option``."""
+    total = physical_memory()
+    need = size * MIN_BYTES_PER_VERTEX
+    if total is not None and need > total:
+        most = total // MIN_BYTES_PER_VERTEX
+        raise OptionError(f"size {size} needs at least {need / 1e9:.3g} GB of memory to form-find (about "
+                          f"{MIN_BYTES_PER_VERTEX // 1000} kB a vertex) and this machine has {total / 1e9:.3g} GB: "
+                          f"give a size below {most:.3g} ({option})")
+
+
 def _param_error(name: str, msg: str) -> SpecError:
     return SpecError(f"field 'parameters.{name}' {msg}")
 
@@ -937,6 +962,7 @@ def load_structure(name_or_path, size: int | None = None) -> Structure:
     if isinstance(size, bool) or not isinstance(size, (int, np.integer)) or size < MIN_SIZE:
         raise OptionError(f"size must be an integer vertex count >= {MIN_SIZE}, got {size!r}")
     size = int(size)
+    check_size_fits(size)
     try:
         vertices, faces, lines = generate(spec["generator"], size, **spec["parameters"])
     except SpecError as exc:

@@ -754,3 +754,34 @@ def test_damaged_state_and_iterates_are_file_errors(tmp_path, capsys):
     assert main(["render", str(folder), "--show"]) == 2
     err = capsys.readouterr().err
     assert "iterates.npz: cannot be read as a numpy archive" in err and err.count("\n") == 1, err
+
+
+# ---------------------------------------------------------------------------------------------------- sizes
+def test_a_size_beyond_the_machines_memory_is_refused_before_generating(tmp_path, capsys, monkeypatch):
+    """--size 1e9 generated a mesh until the kernel killed the process (exit 137, no message): a size that needs
+    more than the physical memory at 4 kB a vertex is refused at once, naming the option and the largest size."""
+    import formfind.structures as S
+
+    with pytest.raises(OptionError, match=r"size 1000000000 needs at least 4e\+03 GB of memory .*\(--size\)"):
+        load_structure("pavilion-vault", size=10**9)
+    monkeypatch.setattr(S, "physical_memory", lambda: 1_000_000_000)        # a 1 GB machine
+    with pytest.raises(OptionError, match=r"size 300000 needs at least 1.2 GB .* has 1 GB: give a size below "
+                                          r"2.5e\+05 \(--size\)"):
+        load_structure("pavilion-vault", size=300_000)
+    assert load_structure("pavilion-vault", size=200).mesh.n_vertices == 196
+    monkeypatch.setattr(S, "physical_memory", lambda: None)                 # a platform that does not say
+    S.check_size_fits(10**12)
+    monkeypatch.undo()
+    for args in (["solve", "pavilion-vault"], ["perfect", "pavilion-vault"]):
+        cli_refuses(tmp_path, capsys, [*args, "--size", "1e9"], "size 1000000000 needs at least", "--size")
+
+
+@pytest.mark.parametrize("command", ["bench", "compare"])
+def test_bench_and_compare_refuse_sizes_beyond_the_memory_up_front(tmp_path, capsys, command):
+    out = tmp_path / "out"
+    args = ["--structures", "dome", "--no-planar"] if command == "bench" else ["pavilion-vault"]
+    code = main([command, *args, "--sizes", "1e2,1e9", "-o", str(out), "--quiet"])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1, err
+    assert "size 1000000000 needs at least" in err and "(--sizes)" in err, err
+    assert not out.exists()
