@@ -925,6 +925,33 @@ def read_mesh_file(path, units: str | None = None, validate: bool = True) -> Mes
         A well-formed file whose mesh is invalid.
     """
     units = _check_units(units)
+    read = _read_by_suffix(path, units, validate)
+    _warn_of_an_unlikely_span(path, read)
+    return read
+
+
+#: A plan extent (m) beyond every masonry or concrete shell built (the longest spans are about 220 m): a mesh file
+#: that spans more after its unit is applied was most likely drawn in mm or cm and read in m.
+LARGEST_LIKELY_SPAN = 300.0
+
+
+def _warn_of_an_unlikely_span(path, read: MeshFile) -> None:
+    """A :class:`FormfindWarning` where the mesh's plan extent exceeds :data:`LARGEST_LIKELY_SPAN` (a 10 m
+    vault exported in mm solved silently as a 10 km one, with 1e6 times its load)."""
+    v = read.mesh.vertices[read.mesh.referenced] if read.mesh.n_vertices else read.mesh.vertices
+    span = float(np.ptp(v[:, :2], axis=0).max()) if len(v) else 0.0
+    if span <= LARGEST_LIKELY_SPAN:
+        return
+    scale = _io.UNITS[read.units]
+    smaller = [u for u in ("cm", "mm") if _io.UNITS[u] < scale]
+    hint = "".join(f"; read in {u} it spans {span * _io.UNITS[u] / scale:.4g} m: give --units {u}"
+                   for u in smaller)
+    warnings.warn(f"{path}: the mesh spans {span:.4g} m in plan read in {read.units}, more than any shell built"
+                  f"{hint}", FormfindWarning, stacklevel=3)
+
+
+def _read_by_suffix(path, units: str | None, validate: bool) -> MeshFile:
+    """:func:`read_mesh_file` without its checks: the reader of the file's suffix."""
     suffix = Path(path).suffix.lower()
     if suffix in _OWN:
         unit = units or "m"

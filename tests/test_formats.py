@@ -438,3 +438,31 @@ def test_meshio_generic_format(tmp_path):
         r = F.read_mesh_file(p)
     assert r.format == "meshio:msh"
     assert [f.tolist() for f in r.mesh.faces] == quads.tolist()
+
+
+def test_a_mesh_drawn_in_millimetres_and_read_in_metres_warns(tmp_path):
+    """A 10 m vault exported in mm and read in m (the CLI's default) solved silently as a 10 km vault with 1e6
+    times its load; a plan beyond any shell built warns, saying what each smaller unit would give."""
+    from formfind.cli import main
+    from formfind.structures import load_structure
+
+    mesh = load_structure("pavilion-vault", size=100).mesh
+
+    def scaled(factor, name):
+        return F.write_any(tmp_path / name, mesh, mesh.vertices * factor)
+
+    in_mm, far, big = scaled(1000, "vault_mm.obj"), scaled(1e4, "far.off"), scaled(25, "big.ply")
+    with pytest.warns(FormfindWarning, match=r"vault_mm.obj: the mesh spans 1e\+04 m in plan read in m, more than "
+                                             r"any shell built; read in cm it spans 100 m: give --units cm; read in "
+                                             r"mm it spans 10 m: give --units mm$"):
+        F.read_mesh_file(in_mm)
+    with pytest.warns(FormfindWarning, match=r"far.off: the mesh spans 1000 m in plan read in cm, more than any "
+                                             r"shell built; read in mm it spans 100 m: give --units mm$"):
+        F.read_mesh_file(far, units="cm")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert F.read_mesh_file(in_mm, units="mm").mesh.bbox_diagonal == pytest.approx(mesh.bbox_diagonal)
+        F.read_mesh_file(big)                                                   # 250 m: a large shell, no warning
+    out = tmp_path / "out"
+    assert main(["solve", str(in_mm), "-o", str(out), "--no-pictures", "--quiet"]) == 0
+    assert any("give --units mm" in w for w in json.loads((out / "result.json").read_text())["warnings"])
