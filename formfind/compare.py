@@ -664,9 +664,14 @@ def comparison_markdown(result: dict) -> str:
     bad = [r for r in result["rows"] if not r.get("converged")]
     if bad:
         lines += ["", "Not converged:", ""]
-        lines += [f"- {r['structure']} n={r.get('n_vertices', r.get('size_requested'))} {r['method']} "
-                  f"[{r['start']}]: {r.get('status')}: {r.get('message', '')}" for r in bad]
+        lines += [f"- {line}" for line in _unconverged_lines(bad)]
     return "\n".join(lines) + "\n"
+
+
+def _unconverged_lines(rows) -> list[str]:
+    """One line per row that did not converge: its case, status and whole message (comparison.md, --verbose)."""
+    return [f"{r['structure']} n={r.get('n_vertices', r.get('size_requested'))} {r['method']} [{r['start']}]: "
+            f"{r.get('status')}: {r.get('message', '')}" for r in rows if not r.get("converged")]
 
 
 def _network_options_line(options: dict) -> str:
@@ -771,8 +776,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     parser.add_argument("--sizes", default=None,
                         help="comma list of target vertex counts, 1e3 notation accepted (default: each "
                              "structure's own size)")
-    parser.add_argument("--methods", default="update,ipopt",
-                        help="comma list of update, ipopt, tna (default update,ipopt); ipopt runs cold and warm")
+    parser.add_argument("--methods", "--method", dest="methods", default="update,ipopt",
+                        help="comma list of update, ipopt, tna (default update,ipopt); ipopt runs cold and warm; "
+                             "--method is the same option (the name solve and param use)")
     parser.add_argument("--no-warm-start", action="store_true",
                         help="do not run IPOPT from the update's result (cold start only)")
     parser.add_argument("--time-limit", type=float, default=None,
@@ -787,7 +793,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
                         help="compas_tna horizontal iterations (default 500)")
     parser.add_argument("-o", "--out", default=None, metavar="OUTDIR", help="output folder (required)")
     parser.add_argument("--json", action="store_true", help="print comparison.json on stdout")
-    parser.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
+    talk = parser.add_mutually_exclusive_group()
+    talk.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
+    talk.add_argument("--verbose", action="store_true",
+                      help="also print the whole message of every row that did not converge")
     parser.add_argument("--run-case", default=None, help=argparse.SUPPRESS)  # internal: one variant, JSON spec
     parser.add_argument("--case-out", default=None, help=argparse.SUPPRESS)  # internal: where its row goes
     return parser
@@ -833,6 +842,9 @@ def main(args) -> int:
         print(json.dumps(result, default=str))
     elif not quiet:
         print(f"{len(result['rows'])} rows -> {args.out}", file=sys.stderr)
+    if getattr(args, "verbose", False):
+        for line in _unconverged_lines(result["rows"]):
+            print(f"  {line}", file=sys.stderr)
     return 0
 
 

@@ -286,3 +286,21 @@ def test_table_figures_of_a_diverged_row_stay_short():
     assert cmp._fmt(0.71954, ".4f") == "0.7195" and cmp._fmt(1.0, ".4f") == "1.0000"
     assert cmp._fmt(5785693741874024.0, ".4f") == "5.786e+15"
     assert cmp._fmt(None) == "—" and cmp._fmt(True) == "yes" and cmp._fmt(12345.0, ".3g") == "1.23e+04"
+
+
+def test_cli_method_and_verbose(tmp_path):
+    """--method is the shared name of CONTRACT.md (solve, param) for --methods; --verbose prints the whole
+    message of each row that did not converge, --quiet with --verbose is a usage error."""
+    out = tmp_path / "x"
+    p = subprocess.run([sys.executable, "-m", "formfind", "compare", "pavilion-vault", "--sizes", "25",
+                        "--method", "update", "--max-iters", "2", "--verbose", "-o", str(out)],
+                       capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr
+    saved = json.loads((out / "comparison.json").read_text())
+    assert [(r["method"], r["status"]) for r in saved["rows"]] == [("update", "max_iters")]
+    assert f"  pavilion-vault n=25 update [input]: max_iters: {saved['rows'][0]['message']}\n" in p.stderr
+    assert f"- pavilion-vault n=25 update [input]: max_iters: {saved['rows'][0]['message']}" in \
+        (out / "comparison.md").read_text()
+    p = subprocess.run([sys.executable, "-m", "formfind", "compare", "arch", "--quiet", "--verbose", "-o",
+                        str(tmp_path / "y")], capture_output=True, text=True, timeout=120)
+    assert p.returncode == 2 and "not allowed with argument" in p.stderr and not (tmp_path / "y").exists()
