@@ -408,8 +408,9 @@ def _check_network_options(names, sizes, supports, units, loads) -> list[str]:
     first run, where every variant would fail on them: each mesh file is read and built with them (a file that
     cannot be read names the file and line), and with such options each catalogue structure too, once per size
     (a support rule that selects no vertex, or an index file of another vertex count, names the rule; a negative
-    thickness names the field). Returns the warnings (also raised as FormfindWarning): a mesh file whose stored
-    loads replace the load options at its vertices."""
+    thickness names the field). Returns the warnings (also raised as FormfindWarning, each once): those of
+    reading and building the inputs (unreferenced vertices, a unit other than the file declares, a plan too large
+    for its unit, ...) and a mesh file whose stored loads replace the load options at its vertices."""
     import warnings
 
     from .errors import FormfindWarning
@@ -425,13 +426,23 @@ def _check_network_options(names, sizes, supports, units, loads) -> list[str]:
     notes = []
     for name in (names if check_all else files):
         for size in (sizes if sizes and name not in files else [None]):
-            net, _, _ = variant_network({"structure": name, "size": size, "supports": supports, "units": units,
-                                         "loads": loads})
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always")
+                net, _, _ = variant_network({"structure": name, "size": size, "supports": supports,
+                                             "units": units, "loads": loads})
+            for w in caught:          # reading the input: unreferenced vertices, units, faces re-oriented, ...
+                if issubclass(w.category, FormfindWarning):
+                    text = str(w.message)
+                    notes.append(text if text.startswith(name) else f"{name}: {text}")
+                else:
+                    warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
             net.checked_loads()       # LoadError naming the field: negative, non-finite, or no load at all
             note = net.given_loads_note(sorted(loads)) if name in files else None
             if note:
                 notes.append(f"{name}: {note}")
-                warnings.warn(notes[-1], FormfindWarning, stacklevel=3)
+    notes = list(dict.fromkeys(notes))
+    for note in notes:
+        warnings.warn(note, FormfindWarning, stacklevel=3)
     return notes
 
 

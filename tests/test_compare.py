@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from formfind import compare as cmp
-from formfind.errors import MeshError, OptionError
+from formfind.errors import FormfindWarning, MeshError, OptionError
 
 
 @pytest.fixture(scope="module")
@@ -224,8 +224,13 @@ def test_units_of_mesh_files(tmp_path):
     write_obj(in_mm, mesh.with_vertices(mesh.vertices * 1000.0))
     kw = dict(methods=("update",), warm_up=False)
     metres = cmp.compare([str(in_m)], **kw)["rows"][0]
-    mm = cmp.compare([str(in_mm)], units="mm", **kw)["rows"][0]
-    as_m = cmp.compare([str(in_mm)], units="m", **kw)["rows"][0]
+    in_mm_read_as_mm = cmp.compare([str(in_mm)], units="mm", **kw)
+    mm = in_mm_read_as_mm["rows"][0]
+    with pytest.warns(FormfindWarning, match="give --units mm"):   # reading warnings reach the comparison
+        in_mm_read_as_m = cmp.compare([str(in_mm)], units="m", **kw)
+    as_m = in_mm_read_as_m["rows"][0]
+    assert in_mm_read_as_mm["warnings"] == []
+    assert [w.startswith(f"{in_mm}: the mesh spans 1e+04 m") for w in in_mm_read_as_m["warnings"]] == [True]
     assert metres["converged"] and mm["converged"] and as_m["converged"]
     assert mm["rise"] == pytest.approx(metres["rise"], rel=1e-9)
     assert as_m["rise"] == pytest.approx(1000.0 * metres["rise"], rel=1e-6)

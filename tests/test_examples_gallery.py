@@ -62,15 +62,15 @@ def test_freeform_shell(runs):
     assert s["input_units"] == "mm" and len(s["input_sha256"]) == 64
     for name in ("displacement.png", "network_top.png", "freeform_shell.png"):
         check_png(out / name)
-    # the designer's file is in millimetres and the result in metres: same mesh, 1000 times smaller
+    # the designer's file is in millimetres and the result in metres: read in mm, the same mesh
     from formfind.formats import read_any
     from formfind.output import read_result_folder
-    design = read_any(out / "designer_shell_mm.obj")
+    design = read_any(out / "designer_shell_mm.obj", units="mm")
     back = read_result_folder(out / "result")
     assert design.n_vertices == s["n_vertices"] and design.n_faces == s["n_faces"] > 0
     assert set(np.unique(design.face_degrees)) <= {4, 5, 6} and 6 in design.face_degrees
     span = np.ptp(back["vertices"][:, :2], axis=0)
-    assert np.allclose(span, np.ptp(design.vertices[:, :2], axis=0) * 1e-3, rtol=0.05)
+    assert np.allclose(span, np.ptp(design.vertices[:, :2], axis=0), rtol=0.05)
     # the force diagram closes
     assert s["dual_closure_max"] is not None and s["dual_closure_max"] < 1e-8
 
