@@ -946,8 +946,10 @@ def _warn_of_an_unlikely_span(path, read: MeshFile) -> None:
     smaller = [u for u in ("cm", "mm") if _io.UNITS[u] < scale]
     hint = "".join(f"; read in {u} it spans {span * _io.UNITS[u] / scale:.4g} m: give --units {u}"
                    for u in smaller)
-    warnings.warn(f"{path}: the mesh spans {span:.4g} m in plan read in {read.units}, more than any shell built"
-                  f"{hint}", FormfindWarning, stacklevel=3)
+    message = f"{path}: the mesh spans {span:.4g} m in plan read in {read.units}, more than any shell built{hint}"
+    warnings.warn(message, FormfindWarning, stacklevel=3)
+    # like the validation's notes, it travels with the mesh into every result (result.json, report.html)
+    object.__setattr__(read.mesh, "validation_warnings", tuple(read.mesh.validation_warnings) + (message,))
 
 
 def _read_by_suffix(path, units: str | None, validate: bool) -> MeshFile:

@@ -444,7 +444,8 @@ def _mesh_file_entry(value: str, base_dir: Path, where: str, fieldname: str) -> 
     data = {"vertices": mesh.vertices.tolist(), "face_indices": mesh.face_indices.tolist(),
             "face_offsets": mesh.face_offsets.tolist(),
             "lines": np.asarray(mesh.lines, dtype=np.int64).reshape(-1, 2).tolist(),
-            "supports": net.supports.tolist(), "given": given, "name": path.stem}
+            "supports": net.supports.tolist(), "given": given, "name": path.stem,
+            "warnings": list(mesh.validation_warnings)}
     return {"spec": None, "mesh": data, "where": value, "catalogue": None}
 
 
@@ -906,6 +907,10 @@ def _mesh_network(data: dict):
     mesh = PolygonMesh.from_faces(np.asarray(data["vertices"], dtype=np.float64), faces,
                                   np.asarray(data["lines"], dtype=np.int64).reshape(-1, 2))
     given = None if data["given"] is None else np.array(data["given"], dtype=np.float64)   # null -> NaN
+    # the warnings of reading the file on the client (a unit, a plan too large for it, ...) reach every variant's
+    # result.json, with those the rebuilt mesh's validation finds again said once
+    carried = tuple(dict.fromkeys([*data.get("warnings", ()), *mesh.validation_warnings]))
+    object.__setattr__(mesh, "validation_warnings", carried)
     return ThrustNetwork(mesh, np.asarray(data["supports"], dtype=np.int64), LoadCase(given=given),
                          name=data["name"])
 

@@ -463,6 +463,9 @@ def test_a_mesh_drawn_in_millimetres_and_read_in_metres_warns(tmp_path):
         warnings.simplefilter("error")
         assert F.read_mesh_file(in_mm, units="mm").mesh.bbox_diagonal == pytest.approx(mesh.bbox_diagonal)
         F.read_mesh_file(big)                                                   # 250 m: a large shell, no warning
+    with pytest.warns(FormfindWarning):                        # and into the result of a Python run
+        from formfind.thrust import ThrustNetwork, form_find
+        assert "give --units mm" in form_find(ThrustNetwork.from_file(in_mm)).warnings[0]
     out = tmp_path / "out"
     assert main(["solve", str(in_mm), "-o", str(out), "--no-pictures", "--quiet"]) == 0
     assert any("give --units mm" in w for w in json.loads((out / "result.json").read_text())["warnings"])

@@ -248,6 +248,21 @@ def test_a_mesh_file_is_swept_as_it_is(tmp_path):
             read_sweep_spec({**spec, **patch}, base_dir=tmp_path)
 
 
+def test_the_warnings_of_reading_a_mesh_file_reach_every_variant(tmp_path):
+    """The file is read on the client; its reading warnings (here: drawn in mm, read in m, so 1000 times too large)
+    were only on the client's stderr, and each variant's result.json said warnings []."""
+    from formfind.errors import FormfindWarning
+    from formfind.io import write_obj
+    from formfind.structures import load_structure
+    mesh = load_structure("pavilion-vault", size=60).mesh
+    write_obj(tmp_path / "shell_mm.obj", mesh.with_vertices(mesh.vertices * 1000))
+    with pytest.warns(FormfindWarning, match="give --units mm"):
+        res = run_sweep({"base": {"structure": str(tmp_path / "shell_mm.obj")}, "parameters": {"thickness": [0.1]},
+                         "output": {"vtp": False, "thumbnail": False}}, tmp_path / "out", workers=0, plots=False)
+    saved = json.loads((tmp_path / "out" / res.rows[0]["result_dir"] / "result.json").read_text())
+    assert [w.endswith("read in mm it spans 10 m: give --units mm") for w in saved["warnings"]] == [True]
+
+
 def test_a_mesh_file_swept_with_generated_structures(tmp_path):
     """A sweep over a designer's mesh file and a catalogue structure at several sizes and rises was refused
     ("base.size sets the vertex count of generated structures"): the size and generator parameters now apply to
