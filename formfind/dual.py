@@ -199,6 +199,12 @@ class ForceDiagram:
     orientation: int
     n_faces: int
 
+    def __repr__(self) -> str:
+        """One line (the dataclass default printed every array): sizes, convention and closure."""
+        return (f"<ForceDiagram {self.convention}: {len(self.vertices)} vertices, {len(self.edges)} edges, "
+                f"{self.n_faces} closed faces, {len(self.cut_edges)} cut edges, dual_closure_max "
+                f"{self.dual_closure_max:.3g}>")
+
     @property
     def faces(self) -> list[np.ndarray]:
         """Dual faces as a list of int64 arrays."""
@@ -253,6 +259,11 @@ class AiryLift:
     continuity_error_max: float
     cut_edges: np.ndarray
     orientation: int
+
+    def __repr__(self) -> str:
+        """One line (the dataclass default printed every array)."""
+        return (f"<AiryLift: {len(self.vertices)} vertices, {len(self.face_offsets) - 1} faces, {len(self.cut_edges)} "
+                f"cut edges, continuity error {self.continuity_error_max:.3g}>")
 
     @property
     def multivalued(self) -> bool:

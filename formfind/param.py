@@ -112,6 +112,12 @@ class ParamMap:
     message: str = ""
     n_negative_weights: int | None = None
 
+    def __repr__(self) -> str:
+        """One line (the dataclass default printed every UV coordinate and per-face array)."""
+        mean = self.distortion.get("conformal_mean")
+        return (f"<ParamMap {self.method}: {self.status}, {len(self.flipped)} flipped, {len(self.degenerate)} "
+                f"degenerate" + ("" if mean is None else f", conformal mean {mean:.4g}") + ">")
+
     def row(self) -> dict:
         """The JSON row of ``param.json`` ``maps``."""
         return {"method": self.method, "status": self.status, "message": self.message,
@@ -151,6 +157,15 @@ class ParamResult:
     options: dict
     time_s: float
     warnings: list = field(default_factory=list)
+
+    def __repr__(self) -> str:
+        """One line: the main map's checks, the competitors and the mesh's sizes."""
+        main = self.maps[self.method]
+        mean = main.distortion.get("conformal_mean")
+        return (f"<ParamResult {self.method}/{self.boundary}: {'flip-free' if self.flip_free else 'NOT flip-free'}, "
+                f"{len(main.flipped)} flipped, {len(main.degenerate)} degenerate"
+                + ("" if mean is None else f", conformal mean {mean:.4g}")
+                + f"; maps {', '.join(self.maps)}; {self.mesh.n_vertices} vertices, {self.mesh.n_faces} faces>")
 
     @property
     def flip_free(self) -> bool:

@@ -1020,6 +1020,13 @@ class SweepResult:
     files: dict
     time_s: float
 
+    def __repr__(self) -> str:
+        """One line (the dataclass default printed every row): what was run and where the table is."""
+        converged = sum(1 for r in self.rows if r.get("converged"))
+        return (f"<SweepResult {self.outdir}: {self.n_variants} variants, {self.n_run} run, {self.n_skipped} "
+                f"already done, {converged} converged, {self.n_failed} failed"
+                + (", interrupted" if self.interrupted else "") + f", {self.time_s:.1f} s>")
+
     def column(self, name: str) -> np.ndarray:
         """One column as an array (float with NaN for missing values when numeric, else object)."""
         if name not in self.columns:

@@ -117,3 +117,31 @@ def test_inputs_print_as_one_line_summaries():
     assert "point_loads=<1000 values, total 500>" in repr(case) and "given=<1000 values, total 1998>" in repr(case)
     assert repr(LoadCase()) == ("LoadCase(thickness=0.1, unit_weight=20.0, live_load=0.0, line_load=0.0, "
                                 "line_load_per='length', point_loads=None, self_weight=True, given=None)")
+
+
+def test_results_of_the_other_tools_print_as_one_line(results, tmp_path):
+    """A parameterization, its maps, a force diagram, an Airy lift and a sweep print a summary line, not their
+    arrays or every row."""
+    from formfind import dual
+    from formfind.param import parameterize
+    from formfind.structures import load_structure
+    from formfind.sweep import run_sweep
+
+    res = results[0]
+    fd = dual.force_diagram(res.mesh, res.vertices, res.weights, res.fixed)
+    lift = dual.airy_lift(res.mesh, res.vertices, res.weights, res.fixed)
+    param = parameterize(load_structure("pavilion-vault", size=100).mesh)
+    sweep = run_sweep({"base": {"structure": "arch", "size": 20}, "parameters": {"thickness": [0.1, 0.2]},
+                       "output": {"vtp": False, "thumbnail": False}}, tmp_path / "sweep", workers=0, plots=False)
+    texts = [repr(fd), repr(lift), repr(param), repr(param.maps["uniform"]), repr(sweep)]
+    for text in texts:
+        assert "\n" not in text and "array(" not in text and len(text) < 300, text
+    assert texts[0].startswith(f"<ForceDiagram perpendicular: {len(fd.vertices)} vertices, {len(fd.edges)} edges")
+    assert f"dual_closure_max {fd.dual_closure_max:.3g}>" in texts[0]
+    assert texts[1] == (f"<AiryLift: {len(lift.vertices)} vertices, {res.mesh.n_faces} faces, 0 cut edges, "
+                        f"continuity error {lift.continuity_error_max:.3g}>")
+    assert texts[2].startswith("<ParamResult perfect/circle: flip-free, 0 flipped, 0 degenerate, conformal mean ")
+    assert texts[2].endswith("; maps perfect, igl-polygon, uniform; 100 vertices, 81 faces>")
+    assert texts[3].startswith("<ParamMap uniform: ok, 0 flipped, 0 degenerate, conformal mean ")
+    assert texts[4].startswith(f"<SweepResult {tmp_path / 'sweep'}: 2 variants, 2 run, 0 already done, 2 converged, "
+                               f"0 failed, ")
