@@ -925,8 +925,19 @@ def read_mesh_file(path, units: str | None = None, validate: bool = True) -> Mes
         A well-formed file whose mesh is invalid.
     """
     units = _check_units(units)
-    read = _read_by_suffix(path, units, validate)
-    _warn_of_an_unlikely_span(path, read)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        read = _read_by_suffix(path, units, validate)
+        _warn_of_an_unlikely_span(path, read)
+    notes = list(read.mesh.validation_warnings)
+    for w in caught:
+        warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+        text = str(w.message)
+        if issubclass(w.category, FormfindWarning) and not any(note in text for note in notes):
+            notes.append(text)      # a unit other than the file declares, a plan too large for its unit, ...
+    # like the validation's own notes, the warnings of reading travel with the mesh into every result
+    # (result.json, report.html; a sweep's variants), not only to this process's stderr
+    object.__setattr__(read.mesh, "validation_warnings", tuple(notes))
     return read
 
 
@@ -946,10 +957,8 @@ def _warn_of_an_unlikely_span(path, read: MeshFile) -> None:
     smaller = [u for u in ("cm", "mm") if _io.UNITS[u] < scale]
     hint = "".join(f"; read in {u} it spans {span * _io.UNITS[u] / scale:.4g} m: give --units {u}"
                    for u in smaller)
-    message = f"{path}: the mesh spans {span:.4g} m in plan read in {read.units}, more than any shell built{hint}"
-    warnings.warn(message, FormfindWarning, stacklevel=3)
-    # like the validation's notes, it travels with the mesh into every result (result.json, report.html)
-    object.__setattr__(read.mesh, "validation_warnings", tuple(read.mesh.validation_warnings) + (message,))
+    warnings.warn(f"{path}: the mesh spans {span:.4g} m in plan read in {read.units}, more than any shell "
+                  f"built{hint}", FormfindWarning, stacklevel=3)
 
 
 def _read_by_suffix(path, units: str | None, validate: bool) -> MeshFile:

@@ -469,3 +469,22 @@ def test_a_mesh_drawn_in_millimetres_and_read_in_metres_warns(tmp_path):
     out = tmp_path / "out"
     assert main(["solve", str(in_mm), "-o", str(out), "--no-pictures", "--quiet"]) == 0
     assert any("give --units mm" in w for w in json.loads((out / "result.json").read_text())["warnings"])
+
+
+def test_the_warnings_of_reading_reach_a_python_result(tmp_path):
+    """A file read in another unit than it declares warned on stderr, and the CLI put that line in result.json,
+    but form_find(ThrustNetwork.from_file(...)).warnings said nothing: the reading warnings travel with the mesh
+    (each once, as the validation's own notes do)."""
+    pytest.importorskip("rhino3dm")
+    from formfind.structures import load_structure
+    from formfind.thrust import ThrustNetwork, form_find
+
+    path = F.write_3dm(tmp_path / "vault.3dm", load_structure("pavilion-vault", size=100).mesh)   # declares m
+    with pytest.warns(FormfindWarning, match="declares its lengths in m, but they are read in cm"):
+        net = ThrustNetwork.from_file(path, units="cm")
+    assert [w.startswith(f"{path}: the file declares its lengths in m") for w in net.mesh.validation_warnings] \
+        == [True]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        res = form_find(net)
+    assert [w for w in res.warnings if "declares its lengths" in w] == list(net.mesh.validation_warnings)
