@@ -209,9 +209,10 @@ class PolygonMesh:
         if self.n_faces:
             degrees = self.face_degrees
             low, high = int(degrees.min()), int(degrees.max())
-            names = {3: "triangles", 4: "quads"}
-            parts.append(f"{self.n_faces} {names[low]}" if low == high and low in names else
-                         f"{self.n_faces} faces ({low} sides)" if low == high else
+            plural = "" if self.n_faces == 1 else "s"
+            names = {3: "triangle", 4: "quad"}
+            parts.append(f"{self.n_faces} {names[low]}{plural}" if low == high and low in names else
+                         f"{self.n_faces} face{plural} ({low} sides)" if low == high else
                          f"{self.n_faces} faces ({low}-{high} sides)")
         if len(self.lines):
             parts.append(f"{len(self.lines)} line edges")

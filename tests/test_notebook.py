@@ -113,6 +113,9 @@ def test_inputs_print_as_one_line_summaries():
     mixed = PolygonMesh.from_faces(np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0], [2, 0, 0.5]], float),
                                    [[0, 1, 2, 3], [1, 4, 2]])
     assert repr(mixed) == "<PolygonMesh: 5 vertices, 2 faces (3-4 sides), 6 edges, 2 x 1 x 0.5 m>"
+    one = PolygonMesh.from_faces(np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0], [0.5, 1.5, 0]], float),
+                                 [[0, 1, 2, 4, 3]])
+    assert repr(one) == "<PolygonMesh: 5 vertices, 1 face (5 sides), 5 edges, 1 x 1.5 x 0 m>"
     case = LoadCase(point_loads=np.full(1000, 0.5), given=np.r_[np.full(999, 2.0), np.nan])
     assert "point_loads=<1000 values, total 500>" in repr(case) and "given=<1000 values, total 1998>" in repr(case)
     assert repr(LoadCase()) == ("LoadCase(thickness=0.1, unit_weight=20.0, live_load=0.0, line_load=0.0, "
