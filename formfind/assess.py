@@ -1364,6 +1364,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--units", choices=["mm", "cm", "m"], default=None,
                         help="unit of a mesh file's lengths (default m; a file declaring another unit is warned "
                              "about)")
+    parser.add_argument("--up", choices=["z", "y"], default=None,
+                        help="the mesh file's up axis: z (default, CONTRACT.md) or y (Blender, Maya, "
+                                "glTF; Rhino's 'Map Z to Y')")
     parser.add_argument("--offset", choices=["vertical", "normal"], default="vertical",
                         help="intrados/extrados at z -+ t/2 (vertical) or along the normal, projected")
     parser.add_argument("--load-case", action="append", default=[], metavar="CASE",
@@ -1390,11 +1393,11 @@ def _vault_of_input(args) -> Vault:
     from .supports import resolve_supports
     if args.unit_weight is not None and not (args.unit_weight > 0 and np.isfinite(args.unit_weight)):
         raise OptionError(f"--unit-weight must be a positive number of kN/m3, got {args.unit_weight}")
-    if check_input_options(args.structure, args.size, args.units):   # as formfind solve reads it (.sss: pins)
+    if check_input_options(args.structure, args.size, args.units, args.up):   # as solve reads it (.sss: pins)
         from .loads import LoadCase
         from .thrust import ThrustNetwork
         unit_weight = 20.0 if args.unit_weight is None else args.unit_weight
-        net = ThrustNetwork.from_file(args.structure, supports=args.supports, units=args.units or "m",
+        net = ThrustNetwork.from_file(args.structure, supports=args.supports, units=args.units or "m", up=args.up,
                                       loads=LoadCase(thickness=args.thickness, unit_weight=unit_weight))
         return vault_from_mesh(net.mesh, net.supports, args.thickness, unit_weight, offset=args.offset,
                                support_heights=args.support_heights, name=net.name, loads=net.vertex_loads())

@@ -70,6 +70,9 @@ def _common(p, solver=True, units=True):
             p.add_argument("--units", choices=["mm", "cm", "m"], default=None,
                            help="unit of a mesh file's lengths (default m, CONTRACT.md; a file declaring another "
                                 "unit, 3dm or DXF, is warned about)")
+            p.add_argument("--up", choices=["z", "y"], default=None,
+                           help="the mesh file's up axis: z (default, CONTRACT.md) or y (Blender, Maya, glTF; "
+                                "Rhino's 'Map Z to Y')")
         p.add_argument("--time-limit", type=float, default=None, help="seconds")
         p.add_argument("--no-pictures", action="store_true", help="skip the PNG pictures")
         p.add_argument("--resume", metavar="OUTDIR", help="start from the force densities saved in OUTDIR")
@@ -219,7 +222,7 @@ def _network_from_args(args):
                                              ("live_load", args.live_load)) if value is not None}
     is_file = names_a_mesh_file(args.structure)
     net, _ = network_from_source(args.structure, size=args.size, supports=args.supports or None,
-                                 units=args.units or ("m" if is_file else None), **given)
+                                 units=args.units or ("m" if is_file else None), up=args.up, **given)
     path = Path(args.structure)
     if is_file:
         _warn_given_loads(args, path, net)
@@ -251,6 +254,7 @@ def _finish(args, result, outdir, input_path):
     from .output import write_result_folder
     # the unit the input was read in (a catalogue structure or spec is generated in metres), CONTRACT.md
     result.extra.setdefault("input_units", getattr(args, "units", None) or "m")
+    result.extra.setdefault("input_up", getattr(args, "up", None) or "z")     # the file's up axis (--up)
     command = "formfind " + " ".join(shlex.quote(a) for a in getattr(args, "argv", sys.argv[1:]))
     _keep_command_warnings(result)
     summary = result.summary()
@@ -311,7 +315,7 @@ def cmd_demo(args):
     args.structure = "pavilion-vault"
     for name, val in (("method", "update"), ("supports", None), ("thickness", None), ("unit_weight", None),
                       ("live_load", None), ("update_loads", False), ("rise", None), ("fixed_plan", False),
-                      ("units", None)):
+                      ("units", None), ("up", None)):
         setattr(args, name, val)
     return cmd_solve(args, default_out="out/demo")
 
@@ -332,7 +336,7 @@ def cmd_perfect(args):
     from .perfect import perfect_laplacian
     from .supports import resolve_supports
     from .structures import input_mesh
-    mesh = input_mesh(args.input, size=args.size, units=args.units)
+    mesh = input_mesh(args.input, size=args.size, units=args.units, up=args.up)
     fixed = resolve_supports(mesh, args.fixed or "boundary-all") if args.fixed or mesh.boundary_loops else None
     w0 = _resume_weights(args, mesh)
     cb, bar = _progress(args, args.max_iters)

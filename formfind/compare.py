@@ -212,14 +212,15 @@ def variant_network(spec: dict):
     ``spec`` keys: ``structure`` (catalogue name, spec ``.toml`` or mesh file), ``size``, and the comparison's
     options for every structure: ``supports`` (a rule of :mod:`formfind.supports`, None: the structure's own, a
     mesh file's marked supports else outer), ``units`` (a mesh file's length unit, None: the unit it declares,
-    else m) and ``loads`` (a dict of :data:`LOAD_FIELDS`: thickness m, unit_weight kN/m³, live_load kN/m²;
-    missing fields: the structure's own, for a mesh file 0.1 m x 20 kN/m³ and no live load). A mesh file is used
-    as it is (``size`` ignored, ``size_requested`` None, no seeds)."""
+    else m), ``up`` (a mesh file's up axis, None: z) and ``loads`` (a dict of :data:`LOAD_FIELDS`: thickness m,
+    unit_weight kN/m³, live_load kN/m²; missing fields: the structure's own, for a mesh file 0.1 m x 20 kN/m³ and
+    no live load). A mesh file is used as it is (``size`` ignored, ``size_requested`` None, no seeds)."""
     from .structures import names_a_mesh_file
     from .thrust import network_from_source
     is_file = names_a_mesh_file(spec["structure"])
     net, st = network_from_source(spec["structure"], size=None if is_file else spec.get("size"),
                                   supports=spec.get("supports"), units=spec.get("units") if is_file else None,
+                                  up=spec.get("up") if is_file else None,
                                   **dict(spec.get("loads") or {}))
     if st is None:
         return net, None, {}
@@ -403,7 +404,7 @@ def _check_structures(structures) -> list[str]:
     return names
 
 
-def _check_network_options(names, sizes, supports, units, loads) -> list[str]:
+def _check_network_options(names, sizes, supports, units, loads, up=None) -> list[str]:
     """Refuse a bad mesh file, ``supports``, ``units`` or ``loads`` (the options every structure gets) before the
     first run, where every variant would fail on them: each mesh file is read and built with them (a file that
     cannot be read names the file and line), and with such options each catalogue structure too, once per size
@@ -416,6 +417,9 @@ def _check_network_options(names, sizes, supports, units, loads) -> list[str]:
     from .errors import FormfindWarning
     from .structures import names_a_mesh_file
     files = [n for n in names if names_a_mesh_file(n)]
+    if up is not None and not files:
+        raise OptionError(f"up={up!r} is the up axis of a mesh file, but no structure compared is a mesh file "
+                          f"(catalogue structures and specs are generated z up): drop it")
     if units is not None and not files:
         raise OptionError(f"units={units!r} is the unit of a mesh file's lengths, but no structure compared is a "
                           f"mesh file (catalogue structures and specs are generated in metres): drop it")
@@ -429,7 +433,7 @@ def _check_network_options(names, sizes, supports, units, loads) -> list[str]:
             with warnings.catch_warnings(record=True) as caught:
                 warnings.simplefilter("always")
                 net, _, _ = variant_network({"structure": name, "size": size, "supports": supports,
-                                             "units": units, "loads": loads})
+                                             "units": units, "loads": loads, "up": up})
             for w in caught:          # reading the input: unreferenced vertices, units, faces re-oriented, ...
                 if issubclass(w.category, FormfindWarning):
                     text = str(w.message)
@@ -476,7 +480,8 @@ def _add_ratios(rows) -> None:
 
 def compare(structures, sizes=None, methods=("update", "ipopt"), time_limit=None, outdir=None, warm_start=True,
             *, tol=1e-6, max_iters=5000, backend="auto", tna_options=None, warm_up=True, command=None,
-            progress=None, supports=None, units=None, thickness=None, unit_weight=None, live_load=None) -> dict:
+            progress=None, supports=None, units=None, thickness=None, unit_weight=None, live_load=None,
+            up=None) -> dict:
     """Run every structure and size through every method; return (and with ``outdir`` write) the comparison.
 
     Parameters
@@ -518,6 +523,9 @@ def compare(structures, sizes=None, methods=("update", "ipopt"), time_limit=None
     units : {"mm", "cm", "m"}, optional
         The unit of the mesh files' lengths; default the unit a file declares (3dm, DXF), else m. Refused where no
         structure is a mesh file.
+    up : {"z", "y"}, optional
+        The mesh files' up axis (:func:`formfind.formats.read_mesh_file`); default z. Refused where no structure
+        is a mesh file.
     thickness, unit_weight, live_load : float, optional
         m, kN/m³, kN/m² per plan area, for every structure; default each structure's own (a mesh file: 0.1 m x
         20 kN/m³, no live load). Loads a file stores (``.sss``, COMPAS ``pz``) still replace the computed ones
@@ -579,7 +587,9 @@ def compare(structures, sizes=None, methods=("update", "ipopt"), time_limit=None
         supports = np.asarray(supports).tolist()    # indices or a mask, as JSON for the variants' processes
     if units is not None and units not in ("mm", "cm", "m"):
         raise OptionError(f"unknown units {units!r}; choose mm, cm or m")
-    notes = _check_network_options(names, sizes, supports, units, loads)
+    if up not in (None, "z", "y"):
+        raise OptionError(f"unknown up axis {up!r}; choose z or y")
+    notes = _check_network_options(names, sizes, supports, units, loads, up)
     if command is None:
         command = " ".join(shlex.quote(a) for a in [Path(sys.argv[0]).name] + sys.argv[1:])
     env = _case_env()
@@ -596,6 +606,7 @@ def compare(structures, sizes=None, methods=("update", "ipopt"), time_limit=None
                             "time_limit": None if time_limit is None else float(time_limit), "tol": float(tol),
                             "max_iters": int(max_iters), "backend": str(backend), "tna": tna_options,
                             "warm_up": bool(warm_up), "supports": supports, "units": units, "loads": loads,
+                            "up": up,
                             "state_out": str(state) if method == "update" else None,
                             "state_in": str(state) if method != "update" else None}
                     row = _run_isolated(spec, hard, env)
@@ -609,7 +620,7 @@ def compare(structures, sizes=None, methods=("update", "ipopt"), time_limit=None
         "options": {"structures": names, "sizes": sizes, "methods": methods, "variants": [list(v) for v in plan],
                     "time_limit": time_limit, "hard_timeout": hard, "warm_start": bool(warm_start), "tol": tol,
                     "max_iters": max_iters, "backend": backend, "tna_options": tna_options,
-                    "supports": supports, "units": units, "loads": loads},
+                    "supports": supports, "units": units, "up": up, "loads": loads},
         "reproducibility": "catalogue meshes are generated deterministically (noise seeds per row under 'seeds'); "
                            "no other randomness; each variant runs in its own process",
         "total_s": time.perf_counter() - t_start,
@@ -777,6 +788,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
                              "mesh file's marked supports else outer)")
     parser.add_argument("--units", choices=["mm", "cm", "m"], default=None,
                         help="unit of the mesh files' lengths (default m, CONTRACT.md); only with mesh files")
+    parser.add_argument("--up", choices=["z", "y"], default=None,
+                        help="the mesh files' up axis: z (default, CONTRACT.md) or y (Blender, Maya, glTF); only "
+                             "with mesh files")
     parser.add_argument("--thickness", type=float, default=None,
                         help="m, for every structure (default each structure's own, 0.1 for mesh files)")
     parser.add_argument("--unit-weight", type=float, default=None,
@@ -839,6 +853,9 @@ def main(args) -> int:
     command = ("formfind " + " ".join(shlex.quote(a) for a in argv)) if argv else None
     quiet = bool(args.quiet)
     from .structures import names_a_mesh_file
+    if args.up is not None and not any(names_a_mesh_file(s) for s in args.structures):
+        raise OptionError(f"--up {args.up} is the up axis of a mesh file, but no STRUCTURE is a mesh file "
+                          f"(catalogue structures and specs are generated z up): drop --up")
     if args.units is not None and not any(names_a_mesh_file(s) for s in args.structures):
         raise OptionError(f"--units {args.units} is the unit of a mesh file's lengths, but no STRUCTURE is a mesh "
                           f"file (catalogue structures and specs are generated in metres): drop --units")
@@ -847,7 +864,8 @@ def main(args) -> int:
     result = compare(args.structures, sizes=_parse_sizes(args.sizes), methods=methods, time_limit=args.time_limit,
                      outdir=args.out, warm_start=not args.no_warm_start, tol=args.tol, max_iters=args.max_iters,
                      backend=args.backend, tna_options=tna, command=command, supports=args.supports or None,
-                     units=units, thickness=args.thickness, unit_weight=args.unit_weight, live_load=args.live_load,
+                     units=units, up=args.up, thickness=args.thickness, unit_weight=args.unit_weight,
+                     live_load=args.live_load,
                      progress=None if quiet else (lambda line: print(line, file=sys.stderr, flush=True)))
     if args.json:
         print(json.dumps(result, default=str))

@@ -60,7 +60,7 @@ from __future__ import annotations
 import json
 import tempfile
 import warnings
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -899,7 +899,7 @@ def write_dxf(path, mesh, vertices=None) -> Path:
 
 
 # ====================================================================================================== dispatch
-def read_mesh_file(path, units: str | None = None, validate: bool = True) -> MeshFile:
+def read_mesh_file(path, units: str | None = None, validate: bool = True, up: str | None = None) -> MeshFile:
     """Read a mesh in any supported format (by suffix, case-insensitive); see the module table.
 
     Parameters
@@ -909,6 +909,11 @@ def read_mesh_file(path, units: str | None = None, validate: bool = True) -> Mes
         Unit of the file's lengths; None: the file's declared unit (3dm, DXF), else metres.
     validate : bool
         Run :meth:`PolygonMesh.validate` (raises :class:`MeshError` naming the file and the offender).
+    up : {"z", "y"} or None
+        The file's up axis (``--up``). ``"y"``: a y-up file (Blender's, Maya's and glTF's default, Rhino's OBJ
+        export with "Map Rhino Z to OBJ Y") turned z up by the proper rotation ``(x, y, z) -> (x, -z, y)``. None:
+        z up (CONTRACT.md), with a :class:`FormfindWarning` where the mesh's boundary lies in a vertical plane
+        ``y = const`` (how a y-up vault on the ground reads z up). Not for ``.sss``, whose format fixes its frame.
 
     Returns
     -------
@@ -925,9 +930,19 @@ def read_mesh_file(path, units: str | None = None, validate: bool = True) -> Mes
         A well-formed file whose mesh is invalid.
     """
     units = _check_units(units)
+    if up not in (None, "z", "y"):
+        raise OptionError(f"up={up!r} is not an up axis; use --up z (CONTRACT.md's frame) or --up y (a y-up file)")
+    if up is not None and Path(path).suffix.lower() == ".sss":
+        raise OptionError(f"--up {up}: {path} is a .sss file, whose format fixes its frame (read z up already): "
+                          f"drop --up")
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         read = _read_by_suffix(path, units, validate)
+        if up == "y":
+            v = read.mesh.vertices
+            read = replace(read, mesh=read.mesh.with_vertices(np.column_stack([v[:, 0], -v[:, 2], v[:, 1]])))
+        elif up is None:
+            _warn_of_a_vertical_boundary(path, read)
         _warn_of_an_unlikely_span(path, read)
     notes = list(read.mesh.validation_warnings)
     for w in caught:
@@ -944,6 +959,24 @@ def read_mesh_file(path, units: str | None = None, validate: bool = True) -> Mes
 #: A plan extent (m) beyond every masonry or concrete shell built (the longest spans are about 220 m): a mesh file
 #: that spans more after its unit is applied was most likely drawn in mm or cm and read in m.
 LARGEST_LIKELY_SPAN = 300.0
+
+
+def _warn_of_a_vertical_boundary(path, read: MeshFile) -> None:
+    """A :class:`FormfindWarning` where the boundary of a mesh with faces lies in a vertical plane ``y = const``
+    while it rises (a y-up vault on the ground, read z up, stands on its side and would be solved so)."""
+    mesh = read.mesh
+    if not mesh.n_faces or mesh.n_vertices < 4:
+        return
+    rim = mesh.vertices[mesh.boundary_vertex_mask]
+    diagonal = mesh.bbox_diagonal
+    if len(rim) < 3 or diagonal <= 0:
+        return
+    extent = np.ptp(rim, axis=0)
+    if extent[1] <= 1e-9 * diagonal and extent[2] > 0.1 * diagonal and extent[0] > 0.1 * diagonal:
+        warnings.warn(f"{path}: the mesh's boundary lies in the vertical plane y = {float(rim[0, 1]):.6g} m, as a "
+                      f"y-up file's ground does read z up (CONTRACT.md): if it was exported y up (Blender, Maya, "
+                      f"glTF; Rhino's 'Map Z to Y'), give --up y (Python: up=\"y\"); --up z keeps it as it is",
+                      FormfindWarning, stacklevel=3)
 
 
 def _warn_of_an_unlikely_span(path, read: MeshFile) -> None:

@@ -844,6 +844,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     parser.add_argument("--units", choices=["mm", "cm", "m"], default=None,
                         help="unit of a mesh file's lengths (default m; a file declaring another unit is warned "
                              "about)")
+    parser.add_argument("--up", choices=["z", "y"], default=None,
+                        help="the mesh file's up axis: z (default, CONTRACT.md) or y (Blender, Maya, "
+                                "glTF; Rhino's 'Map Z to Y')")
     parser.add_argument("--no-pictures", action="store_true", help="skip uv_layouts.png")
     parser.add_argument("--json", action="store_true", help="print param.json on stdout")
     g = parser.add_mutually_exclusive_group()
@@ -858,7 +861,7 @@ def main(args) -> int:
     Bad input raises :class:`~formfind.errors.FormfindInputError` (the CLI turns it into exit 2).
     """
     from .structures import input_mesh
-    mesh = input_mesh(args.input, size=args.size, units=args.units)
+    mesh = input_mesh(args.input, size=args.size, units=args.units, up=args.up)
     res = parameterize(mesh, boundary=args.boundary, method=args.method, compare=not args.no_compare,
                        weight_floor=args.weight_floor, tol=args.tol, max_iters=args.max_iters, backend=args.backend)
     outdir = args.out or "out/param"

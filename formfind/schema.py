@@ -240,6 +240,8 @@ def _result_schema() -> dict:
                       "description": "units of the reported figures (length m, force kN, ...)"},
             "input_units": {"type": "string", "enum": ["mm", "cm", "m"],
                             "description": "the unit the input's coordinates were read in (command line)"},
+            "input_up": {"type": "string", "enum": ["z", "y"],
+                         "description": "the input file's up axis (--up; turned z up on reading)"},
             "total_thrust": _num(0, "kN"), "max_horizontal_reaction": _num(0, "kN"),
             "dual_closure_max": nn(),
             "max_face_nonplanarity": nn(),

@@ -1047,8 +1047,9 @@ def names_a_mesh_file(source) -> bool:
     return source.suffix.lower() != ".toml" and bool(source.suffix or source.is_file())
 
 
-def check_input_options(source, size: int | None = None, units: str | None = None) -> bool:
-    """Refuse a command's ``--size`` or ``--units`` where its input gives them no meaning; True for a mesh file.
+def check_input_options(source, size: int | None = None, units: str | None = None, up: str | None = None) -> bool:
+    """Refuse a command's ``--size``, ``--units`` or ``--up`` where its input gives them no meaning; True for a
+    mesh file.
 
     ``--size`` sets the vertex count of a catalogue structure or spec ``.toml`` (its generated mesh): a mesh file
     is used as it is. ``--units`` is the unit of a mesh file's lengths (``None``: not given, metres): a catalogue
@@ -1070,17 +1071,20 @@ def check_input_options(source, size: int | None = None, units: str | None = Non
         raise OptionError(f"--units {units} is the unit of a mesh file's lengths, but {source} is a catalogue "
                           f"structure or spec, generated in metres (a spec's numbers are in its own `units` field): "
                           f"drop --units")
+    if not is_file and up is not None:
+        raise OptionError(f"--up {up} is the up axis of a mesh file, but {source} is a catalogue structure or spec, "
+                          f"generated z up: drop --up")
     return is_file
 
 
-def input_mesh(source, size: int | None = None, units: str | None = None) -> PolygonMesh:
+def input_mesh(source, size: int | None = None, units: str | None = None, up: str | None = None) -> PolygonMesh:
     """The mesh of a command's input (``formfind perfect`` / ``param``): a mesh file in any format
     :mod:`formfind.formats` reads (its lengths in ``units``; ``None``: metres, ``--units``' default in
     CONTRACT.md, with a warning where the file declares another unit),
     or a catalogue name or spec ``.toml`` (its generated mesh at ``size``; positions and faces, not its supports
-    or loads). A ``size`` with a mesh file or ``units`` with a catalogue name raise :class:`OptionError`
-    (:func:`check_input_options`)."""
-    if check_input_options(source, size, units):
+    or loads). ``up``: the file's up axis (:func:`formfind.formats.read_mesh_file`). A ``size`` with a mesh file,
+    or ``units`` or ``up`` with a catalogue name raise :class:`OptionError` (:func:`check_input_options`)."""
+    if check_input_options(source, size, units, up):
         from .formats import read_mesh_file
-        return read_mesh_file(source, units=units or "m").mesh
+        return read_mesh_file(source, units=units or "m", up=up).mesh
     return load_structure(source, size=size).mesh

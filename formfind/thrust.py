@@ -134,10 +134,11 @@ class ThrustNetwork:
         return cls(structure.mesh, structure.supports, case, name=structure.name)
 
     @classmethod
-    def from_file(cls, path, supports=None, loads: LoadCase | None = None, units: str | None = None
-                  ) -> "ThrustNetwork":
+    def from_file(cls, path, supports=None, loads: LoadCase | None = None, units: str | None = None,
+                  up: str | None = None) -> "ThrustNetwork":
         """From a mesh file in any format :mod:`formfind.formats` reads (its lengths in ``units``; None: the
-        unit the file declares, else metres), ``.sss`` included.
+        unit the file declares, else metres; ``up="y"`` for a y-up file, see
+        :func:`formfind.formats.read_mesh_file`), ``.sss`` included.
 
         ``supports``: a rule, indices or a mask as for the constructor; default: the vertices the file marks as
         supported (``.sss`` pinned, COMPAS ``is_support``/``is_fixed``, a formfind ``.vtp``'s ``fixed``), else
@@ -149,7 +150,7 @@ class ThrustNetwork:
         from .formats import read_mesh_file
         path = Path(path)
         loads = LoadCase() if loads is None else loads
-        mf = read_mesh_file(path, units=units)
+        mf = read_mesh_file(path, units=units, up=up)
         if supports is None:
             supports = "outer" if mf.supports is None else mf.supports   # a .sss file without pins: none
         if mf.loads is not None:
@@ -167,18 +168,20 @@ class ThrustNetwork:
                           replace(self.loads, **load_fields) if load_fields else self.loads, name=self.name)
 
 
-def network_from_source(source, size: int | None = None, supports=None, units: str | None = None, **load_fields):
+def network_from_source(source, size: int | None = None, supports=None, units: str | None = None,
+                        up: str | None = None, **load_fields):
     """``(ThrustNetwork, Structure or None)`` of a command's STRUCTURE argument, as ``solve`` and ``compare`` read
     it: a mesh file (:meth:`ThrustNetwork.from_file`, its lengths in ``units``; None: the unit it declares, else m;
     the default load case with the ``load_fields`` given; no Structure), or a catalogue name or spec ``.toml``
     generated at ``size`` (:func:`formfind.structures.load_structure`; ``units`` is refused there) with the
     ``load_fields`` (``thickness`` m, ``unit_weight`` kN/m³, ``live_load`` kN/m²) replacing its own. ``supports``
     (a rule, indices or a mask; None: the structure's own, a file's marked ones else outer) applies to both. A
-    ``size`` with a mesh file raises :class:`OptionError` (:func:`formfind.structures.check_input_options`)."""
+    ``size`` with a mesh file raises :class:`OptionError` (:func:`formfind.structures.check_input_options`), and
+    so do ``units`` and ``up`` (the file's up axis) with a catalogue name or spec."""
     from .structures import check_input_options, load_structure
-    if check_input_options(source, size, units):
+    if check_input_options(source, size, units, up):
         return ThrustNetwork.from_file(source, supports=supports, loads=replace(LoadCase(), **load_fields),
-                                       units=units), None
+                                       units=units, up=up), None
     st = load_structure(source, size=size)
     return ThrustNetwork.from_structure(st).replaced(supports=supports, **load_fields), st
 

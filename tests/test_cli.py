@@ -388,3 +388,34 @@ def test_perfect_fixed_rule_also_named_supports(tmp_path, capsys):
     assert runs["fixed"]["n_fixed"] == runs["supports"]["n_fixed"] == 28
     a, b = (np.genfromtxt(tmp_path / n / "forces.csv", delimiter=",", names=True) for n in ("fixed", "supports"))
     assert np.array_equal(a["force_density"], b["force_density"])
+
+
+def test_up_y_solves_a_y_up_file_as_the_z_up_one(tmp_path, capsys):
+    """solve, perfect, param, assess and compare take --up y for a y-up mesh file: the same network as the file
+    drawn z up (bit-identical here), result.json records input_up; --up with a catalogue name is exit 2."""
+    from formfind import formats as F
+    from formfind.output import read_result_folder
+    from formfind.structures import load_structure
+
+    mesh = load_structure("pavilion-vault", size=100).mesh
+    v = mesh.vertices
+    y_up = F.write_any(tmp_path / "y_up.obj", mesh, np.column_stack([v[:, 0], v[:, 2], -v[:, 1]]))
+    z_up = F.write_any(tmp_path / "z_up.obj", mesh)
+    runs = {}
+    for name, path, extra in (("y", y_up, ["--up", "y"]), ("z", z_up, [])):
+        out = tmp_path / f"solve_{name}"
+        assert main(["solve", str(path), *extra, "-o", str(out), "--no-pictures", "--quiet"]) == 0
+        runs[name] = read_result_folder(out)
+    np.testing.assert_array_equal(runs["y"]["vertices"], runs["z"]["vertices"])
+    assert runs["y"]["result"]["input_up"] == "y" and runs["z"]["result"]["input_up"] == "z"
+    for command in (["perfect"], ["param"], ["assess", "--thickness", "0.3"]):
+        assert main([*command, str(y_up), "--up", "y", "-o", str(tmp_path / command[0]), "--no-pictures",
+                     "--quiet"]) in (0, 1)
+    assert main(["compare", str(y_up), "--up", "y", "--methods", "update", "-o", str(tmp_path / "cmp"),
+                 "--quiet"]) == 0
+    row = json.loads((tmp_path / "cmp" / "comparison.json").read_text())["rows"][0]
+    assert row["rise"] == pytest.approx(runs["z"]["result"]["rise"], rel=1e-12)
+    capsys.readouterr()
+    for command in (["solve", "pavilion-vault"], ["compare", "pavilion-vault"]):
+        assert main([*command, "--up", "y", "-o", str(tmp_path / "never")]) == 2
+        assert "drop --up" in capsys.readouterr().err and not (tmp_path / "never").exists()

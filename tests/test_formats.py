@@ -488,3 +488,30 @@ def test_the_warnings_of_reading_reach_a_python_result(tmp_path):
         warnings.simplefilter("ignore")
         res = form_find(net)
     assert [w for w in res.warnings if "declares its lengths" in w] == list(net.mesh.validation_warnings)
+
+
+def test_a_y_up_file_reads_z_up_with_up_y(tmp_path):
+    """Blender, Maya and glTF write y up: such a vault read z up stands on its side (its ground in the plane
+    y = 0), and formfind solved it so. up="y" turns it z up by the proper rotation (x, y, z) -> (x, -z, y), the
+    same mesh to the last bit; read without --up it warns, naming --up y; up is refused for .sss files."""
+    from formfind.structures import load_structure
+    from formfind.testing import sss_text
+
+    mesh = load_structure("pavilion-vault", size=100).mesh
+    v = mesh.vertices
+    y_up = F.write_any(tmp_path / "vault_y_up.obj", mesh, np.column_stack([v[:, 0], v[:, 2], -v[:, 1]]))
+    turned = F.read_mesh_file(y_up, up="y").mesh
+    np.testing.assert_array_equal(turned.vertices, v)
+    assert [f.tolist() for f in turned.faces] == [f.tolist() for f in mesh.faces]
+    with pytest.warns(FormfindWarning, match=r"vault_y_up.obj: the mesh's boundary lies in the vertical plane "
+                                             r"y = 0 m, .*give --up y"):
+        F.read_mesh_file(y_up)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        F.read_mesh_file(y_up, up="z")                                      # said so: as it is, no warning
+        F.read_mesh_file(F.write_any(tmp_path / "vault.obj", mesh))         # z up: its ground is horizontal
+    with pytest.raises(OptionError, match="up='x' is not an up axis; use --up z .* or --up y"):
+        F.read_mesh_file(y_up, up="x")
+    (tmp_path / "net.sss").write_text(sss_text(mesh, np.zeros(mesh.n_vertices), mesh.boundary_vertex_mask))
+    with pytest.raises(OptionError, match=r"net.sss is a .sss file, whose format fixes its frame .*drop --up"):
+        F.read_mesh_file(tmp_path / "net.sss", up="y")
