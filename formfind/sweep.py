@@ -40,7 +40,8 @@ Spec fields (TOML shown; JSON has the same structure)::
                          else outer; a size or generator parameters apply to the generated structures swept with
                          it, and the file's variants along them are one), or an inline structure spec: generator =
                          NAME with the fields of a catalogue spec (parameters, supports, loads, units, noise,
-                         plan_noise); size = target vertex count
+                         plan_noise); size = target vertex count; units = "mm" | "cm" | "m" and up = "z" | "y":
+                         how the mesh files swept are read (as --units and --up; refused without one)
     [parameters]  table  the swept parameters, each a list of values, a single value, or a range table:
                          {start, stop, num} (inclusive linspace), {start, stop, step} (inclusive arange) or,
                          for random sampling only, {min, max} (uniform; log = true for log-uniform). Names:
@@ -147,7 +148,8 @@ _UNITS = {"total_thrust": "kN", "max_force": "kN", "min_force": "kN", "total_loa
           "min_force_density": "kN/m", "max_force_density": "kN/m"}
 _TOP_FIELDS = ("name", "description", "base", "parameters", "sampling", "method", "metrics", "output", "plot")
 _BASE_FIELDS = ("structure", "size", "generator", "parameters", "supports", "loads", "units", "noise", "plan_noise",
-                "description", "source", "tags", "name")
+                "description", "source", "tags", "name", "up")
+_FILE_FIELDS = ("units", "up")      # with base.structure or parameters.structure: how the mesh files are read
 _OUTPUT_DEFAULTS = {"diagrams": True, "vtp": True, "thumbnail": True, "thumbnail_view": "iso",
                     "thumbnail_backend": "matplotlib", "thumbnail_size": [480, 360]}
 _PLOT_DEFAULTS = {"metrics": ["total_thrust", "deviation_max"], "contact_sheet_max": 64}
@@ -387,14 +389,15 @@ def _inline_support_files(rule, base_dir: Path, where: str, fieldname: str):
     return "+".join(parts)
 
 
-def _structure_entry(value, base_dir: Path, where: str, fieldname: str) -> dict:
-    """Read a structure (catalogue name or spec path) on the client: ``{"spec", "where", "catalogue"}``."""
+def _structure_entry(value, base_dir: Path, where: str, fieldname: str, file_options: dict | None = None) -> dict:
+    """Read a structure (catalogue name or spec path) on the client: ``{"spec", "where", "catalogue"}``; a mesh
+    file is read with ``file_options`` (``units``, ``up``: :func:`_mesh_file_entry`)."""
     if not isinstance(value, str) or not value.strip():
         raise _err(where, fieldname, f"must be a catalogue name or the path of a structure spec, got "
                                      f"{_describe(value)}")
     from .structures import CATALOGUE_PACKAGE, names_a_mesh_file
     if names_a_mesh_file(base_dir / Path(value).expanduser()):
-        return _mesh_file_entry(value, base_dir, where, fieldname)
+        return _mesh_file_entry(value, base_dir, where, fieldname, **(file_options or {}))
     if value.lower().endswith(".toml") or "/" in value or os.sep in value:
         path = Path(value).expanduser()
         if not path.is_absolute():
@@ -421,11 +424,13 @@ def _structure_entry(value, base_dir: Path, where: str, fieldname: str) -> dict:
     return {"spec": spec, "where": value, "catalogue": catalogue}
 
 
-def _mesh_file_entry(value: str, base_dir: Path, where: str, fieldname: str) -> dict:
+def _mesh_file_entry(value: str, base_dir: Path, where: str, fieldname: str, units: str | None = None,
+                     up: str | None = None) -> dict:
     """A mesh file (any format :func:`formfind.formats.read_mesh_file` reads, or ``.sss``) as a sweep structure,
     read once on the client: ``{"spec": None, "mesh": {...}, "where", "catalogue": None}``; the mesh travels in
     each variant's payload (vertices in m, faces, lines, supports: the file's marked ones or outer, its loads),
-    so workers of a cluster need no shared files."""
+    so workers of a cluster need no shared files. ``units``, ``up``: the file's length unit (None: the unit it
+    declares, else m) and up axis (``base.units``, ``base.up``; :func:`formfind.formats.read_mesh_file`)."""
     from .thrust import ThrustNetwork
     path = Path(value).expanduser()
     if not path.is_absolute():
@@ -434,7 +439,7 @@ def _mesh_file_entry(value: str, base_dir: Path, where: str, fieldname: str) -> 
         raise _err(where, fieldname, f"= {value!r}: no mesh file at {path}; give an existing mesh file, a "
                                      f"structure spec or a catalogue name")
     try:
-        net = ThrustNetwork.from_file(path)
+        net = ThrustNetwork.from_file(path, units=units, up=up)
     except FormfindInputError as exc:
         raise _err(where, fieldname, f"= {value!r}: {exc}") from None
     mesh = net.mesh
@@ -657,13 +662,25 @@ def read_sweep_spec(source, base_dir=None) -> SweepSpec:
     if "structure" in base and "generator" in base:
         raise _err(where, "base.generator", "and 'base.structure' exclude each other: name a structure, or "
                                             "describe one inline with generator = NAME")
+    file_options = {}
+    if "generator" not in base:     # units and up: how the mesh files swept are read (checked against them below)
+        for key, allowed in (("units", ("mm", "cm", "m")), ("up", ("z", "y"))):
+            if key in base:
+                if base[key] not in allowed:
+                    raise _err(where, f"base.{key}", f"must be one of {', '.join(allowed)} (the mesh files' "
+                                                     f"{'length unit' if key == 'units' else 'up axis'}), got "
+                                                     f"{_describe(base[key])}")
+                file_options[key] = base[key]
+    elif "up" in base:
+        raise _err(where, "base.up", "is the up axis of a mesh file; an inline structure (base.generator) is "
+                                     "generated z up: drop it")
     if "structure" in base:
-        other = [k for k in base if k not in ("structure", "size")]
+        other = [k for k in base if k not in ("structure", "size", *_FILE_FIELDS)]
         if other:
             raise _err(where, f"base.{other[0]}", "belongs to an inline structure (base.generator); with "
                                                   "base.structure, sweep it under [parameters] instead")
         structures[base["structure"] if isinstance(base["structure"], str) else "?"] = \
-            _structure_entry(base["structure"], bdir, where, "base.structure")
+            _structure_entry(base["structure"], bdir, where, "base.structure", file_options)
         base_structure = base["structure"]
     elif "generator" in base:
         structures["[base]"] = _inline_structure(base, name, bdir, where)
@@ -683,7 +700,8 @@ def read_sweep_spec(source, base_dir=None) -> SweepSpec:
             d = _domain(where, pname, value, "structure", mode)
             for k, sv in enumerate(d.values):
                 if sv not in structures:
-                    structures[sv] = _structure_entry(sv, bdir, where, f"parameters.structure[{k}]")
+                    structures[sv] = _structure_entry(sv, bdir, where, f"parameters.structure[{k}]",
+                                                      file_options)
         elif pname == "size":
             d = _domain(where, pname, value, "integer", mode)
         elif pname in ("thickness", "unit_weight", "live_load", "rise"):
@@ -721,6 +739,11 @@ def read_sweep_spec(source, base_dir=None) -> SweepSpec:
     used = {label: structures[label] for label in (swept if swept is not None else [base_structure])}
     meshes = [label for label, entry in used.items() if entry["spec"] is None]
     generated = [label for label in used if label not in meshes]
+    if file_options and not meshes:
+        key = next(iter(file_options))
+        raise _err(where, f"base.{key}", f"is how the mesh files swept are read, but no structure swept is a mesh "
+                                         f"file (catalogue structures and specs are generated in metres, z up): "
+                                         f"drop it")
     gen_params = [d for d in domains if d.name.startswith("generator.")]
     if gen_params:
         import inspect

@@ -263,6 +263,37 @@ def test_the_warnings_of_reading_a_mesh_file_reach_every_variant(tmp_path):
     assert [w.endswith("read in mm it spans 10 m: give --units mm") for w in saved["warnings"]] == [True]
 
 
+def test_base_units_and_up_read_the_mesh_files_swept(tmp_path):
+    """base.units and base.up say how the mesh files of a sweep are read, as solve's --units and --up: a vault
+    drawn in mm and y up sweeps as the one drawn in m, z up (base.units was ignored where parameters.structure
+    named the file, and refused next to base.structure). Without a mesh file, or with an inline generator (up),
+    or with a value of the wrong kind, the field is named."""
+    from formfind.formats import write_any
+    from formfind.structures import load_structure
+    mesh = load_structure("pavilion-vault", size=60).mesh
+    v = mesh.vertices
+    write_any(tmp_path / "vault.obj", mesh)
+    write_any(tmp_path / "vault_mm_y_up.obj", mesh, 1000 * np.column_stack([v[:, 0], v[:, 2], -v[:, 1]]))
+    out = {"vtp": False, "thumbnail": False}
+    ref = run_sweep({"base": {"structure": str(tmp_path / "vault.obj")}, "parameters": {"thickness": [0.1]},
+                     "output": out}, tmp_path / "ref", workers=0, plots=False).rows[0]
+    drawn = str(tmp_path / "vault_mm_y_up.obj")
+    for k, base in enumerate(({"structure": drawn, "units": "mm", "up": "y"}, {"units": "mm", "up": "y"})):
+        params = {"thickness": [0.1]} if "structure" in base else {"structure": [drawn], "thickness": [0.1]}
+        row = run_sweep({"base": base, "parameters": params, "output": out}, tmp_path / f"s{k}", workers=0,
+                        plots=False).rows[0]
+        assert row["status"] == "converged"
+        for key in ("total_load", "total_thrust", "deviation_max", "max_force"):
+            assert row[key] == pytest.approx(ref[key], rel=1e-9), key
+    for base, params, field, match in (
+            ({"units": "mm"}, {"structure": ["pavilion-vault"]}, "base.units", "no structure swept is a mesh file"),
+            ({"structure": "vault.obj", "up": "x"}, {}, "base.up", "must be one of z, y"),
+            ({"structure": "vault.obj", "units": 1000}, {}, "base.units", "must be one of mm, cm, m"),
+            ({"generator": "grid_vault", "up": "y"}, {}, "base.up", "generated z up")):
+        with pytest.raises(SpecError, match=rf"field '{field}' .*{match}"):
+            read_sweep_spec({"base": base, "parameters": {"thickness": [0.1], **params}}, base_dir=tmp_path)
+
+
 def test_a_mesh_file_swept_with_generated_structures(tmp_path):
     """A sweep over a designer's mesh file and a catalogue structure at several sizes and rises was refused
     ("base.size sets the vertex count of generated structures"): the size and generator parameters now apply to
