@@ -962,21 +962,24 @@ LARGEST_LIKELY_SPAN = 300.0
 
 
 def _warn_of_a_vertical_boundary(path, read: MeshFile) -> None:
-    """A :class:`FormfindWarning` where the boundary of a mesh with faces lies in a vertical plane ``y = const``
-    while it rises (a y-up vault on the ground, read z up, stands on its side and would be solved so)."""
+    """A :class:`FormfindWarning` where a boundary loop of a mesh with faces lies in a vertical plane ``y = const``
+    and spans it (a y-up vault's ground read z up: the vault stands on its side and would be solved so; a y-up
+    dome with an oculus has its ground loop there, the oculus above)."""
     mesh = read.mesh
-    if not mesh.n_faces or mesh.n_vertices < 4:
-        return
-    rim = mesh.vertices[mesh.boundary_vertex_mask]
     diagonal = mesh.bbox_diagonal
-    if len(rim) < 3 or diagonal <= 0:
+    if not mesh.n_faces or mesh.n_vertices < 4 or diagonal <= 0:
         return
-    extent = np.ptp(rim, axis=0)
-    if extent[1] <= 1e-9 * diagonal and extent[2] > 0.1 * diagonal and extent[0] > 0.1 * diagonal:
-        warnings.warn(f"{path}: the mesh's boundary lies in the vertical plane y = {float(rim[0, 1]):.6g} m, as a "
-                      f"y-up file's ground does read z up (CONTRACT.md): if it was exported y up (Blender, Maya, "
-                      f"glTF; Rhino's 'Map Z to Y'), give --up y (Python: up=\"y\"); --up z keeps it as it is",
-                      FormfindWarning, stacklevel=3)
+    for loop in mesh.boundary_loops:
+        rim = mesh.vertices[loop]
+        extent = np.ptp(rim, axis=0)
+        if len(loop) >= 3 and extent[1] <= 1e-9 * diagonal and min(extent[0], extent[2]) > 0.1 * diagonal:
+            break
+    else:
+        return
+    warnings.warn(f"{path}: a boundary of the mesh lies in the vertical plane y = {float(rim[0, 1]):.6g} m, as a "
+                  f"y-up file's ground does read z up (CONTRACT.md): if it was exported y up (Blender, Maya, glTF; "
+                  f"Rhino's 'Map Z to Y'), give --up y (Python: up=\"y\"); --up z keeps it as it is",
+                  FormfindWarning, stacklevel=3)
 
 
 def _warn_of_an_unlikely_span(path, read: MeshFile) -> None:

@@ -503,9 +503,13 @@ def test_a_y_up_file_reads_z_up_with_up_y(tmp_path):
     turned = F.read_mesh_file(y_up, up="y").mesh
     np.testing.assert_array_equal(turned.vertices, v)
     assert [f.tolist() for f in turned.faces] == [f.tolist() for f in mesh.faces]
-    with pytest.warns(FormfindWarning, match=r"vault_y_up.obj: the mesh's boundary lies in the vertical plane "
+    with pytest.warns(FormfindWarning, match=r"vault_y_up.obj: a boundary of the mesh lies in the vertical plane "
                                              r"y = 0 m, .*give --up y"):
         F.read_mesh_file(y_up)
+    dome = load_structure("dome-oculus", size=100).mesh                 # its ground loop only: the oculus is above
+    d = dome.vertices
+    with pytest.warns(FormfindWarning, match=r"dome_y_up.obj: a boundary of the mesh lies in the vertical plane"):
+        F.read_mesh_file(F.write_any(tmp_path / "dome_y_up.obj", dome, np.column_stack([d[:, 0], d[:, 2], -d[:, 1]])))
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         F.read_mesh_file(y_up, up="z")                                      # said so: as it is, no warning
