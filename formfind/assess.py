@@ -60,7 +60,7 @@ import scipy.sparse.linalg as spla
 from scipy.optimize import linprog
 
 from .errors import LoadError, NumericalBreakdown, OptionError, SupportError
-from .options import positive_number, vertex_count, whole_number
+from .options import add_mesh_file_arguments, positive_number, vertex_count, whole_number
 from .mesh import PolygonMesh
 from .metrics import RESIDUAL_TARGET, active_edge_mask, residual_max_rel
 
@@ -1361,12 +1361,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "replaces the spec's); see README")
     parser.add_argument("--unit-weight", type=float, default=None,
                         help="kN/m3 (default 20, or the spec's)")
-    parser.add_argument("--units", choices=["mm", "cm", "m"], default=None,
-                        help="unit of a mesh file's lengths (default m; a file declaring another unit is warned "
-                             "about)")
-    parser.add_argument("--up", choices=["z", "y"], default=None,
-                        help="the mesh file's up axis: z (default, CONTRACT.md) or y (Blender, Maya, "
-                                "glTF; Rhino's 'Map Z to Y')")
+    add_mesh_file_arguments(parser)
     parser.add_argument("--offset", choices=["vertical", "normal"], default="vertical",
                         help="intrados/extrados at z -+ t/2 (vertical) or along the normal, projected")
     parser.add_argument("--load-case", action="append", default=[], metavar="CASE",

@@ -15,7 +15,7 @@ from pathlib import Path
 
 from . import __version__
 from .errors import FormfindInputError, FormfindWarning, NumericalBreakdown
-from .options import vertex_count
+from .options import add_mesh_file_arguments, vertex_count
 
 EXAMPLES = {
     "demo": "formfind demo -o out/demo",
@@ -67,12 +67,7 @@ def _common(p, solver=True, units=True):
                             "damped Newton-Krylov, safeguarded Anderson on log-weights, or the plain update (eq. 8)")
         p.add_argument("--backend", default="auto", help="sparse factorisation: auto, pardiso, cholmod, qdldl, splu")
         if units:     # demo solves a catalogue structure: a mesh file's unit has no meaning there
-            p.add_argument("--units", choices=["mm", "cm", "m"], default=None,
-                           help="unit of a mesh file's lengths (default m, CONTRACT.md; a file declaring another "
-                                "unit, 3dm or DXF, is warned about)")
-            p.add_argument("--up", choices=["z", "y"], default=None,
-                           help="the mesh file's up axis: z (default, CONTRACT.md) or y (Blender, Maya, glTF; "
-                                "Rhino's 'Map Z to Y')")
+            add_mesh_file_arguments(p)
         p.add_argument("--time-limit", type=float, default=None, help="seconds")
         p.add_argument("--no-pictures", action="store_true", help="skip the PNG pictures")
         p.add_argument("--resume", metavar="OUTDIR", help="start from the force densities saved in OUTDIR")

@@ -72,7 +72,7 @@ import time
 from pathlib import Path
 
 from .errors import FormfindInputError, OptionError
-from .options import parse_sizes, positive_number, whole_number
+from .options import LENGTH_UNITS, UP_AXES, add_mesh_file_arguments, parse_sizes, positive_number, whole_number
 
 __all__ = ["compare", "add_arguments", "main", "run_variant", "METHODS", "CSV_FIELDS", "variants"]
 
@@ -585,9 +585,9 @@ def compare(structures, sizes=None, methods=("update", "ipopt"), time_limit=None
     if supports is not None and not isinstance(supports, str):
         import numpy as np
         supports = np.asarray(supports).tolist()    # indices or a mask, as JSON for the variants' processes
-    if units is not None and units not in ("mm", "cm", "m"):
+    if units is not None and units not in LENGTH_UNITS:
         raise OptionError(f"unknown units {units!r}; choose mm, cm or m")
-    if up not in (None, "z", "y"):
+    if up is not None and up not in UP_AXES:
         raise OptionError(f"unknown up axis {up!r}; choose z or y")
     notes = _check_network_options(names, sizes, supports, units, loads, up)
     if command is None:
@@ -786,11 +786,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     parser.add_argument("--supports", default=None,
                         help="support rule for every structure (as formfind solve; default each structure's own, a "
                              "mesh file's marked supports else outer)")
-    parser.add_argument("--units", choices=["mm", "cm", "m"], default=None,
-                        help="unit of the mesh files' lengths (default m, CONTRACT.md); only with mesh files")
-    parser.add_argument("--up", choices=["z", "y"], default=None,
-                        help="the mesh files' up axis: z (default, CONTRACT.md) or y (Blender, Maya, glTF); only "
-                             "with mesh files")
+    add_mesh_file_arguments(parser, several=True)
     parser.add_argument("--thickness", type=float, default=None,
                         help="m, for every structure (default each structure's own, 0.1 for mesh files)")
     parser.add_argument("--unit-weight", type=float, default=None,

@@ -68,6 +68,7 @@ import numpy as np
 from . import io as _io
 from .errors import FileFormatError, FormfindWarning, MeshError, OptionError
 from .mesh import PolygonMesh, faces_to_offsets
+from .options import UP_AXES
 
 __all__ = [
     "MeshFile",
@@ -930,7 +931,7 @@ def read_mesh_file(path, units: str | None = None, validate: bool = True, up: st
         A well-formed file whose mesh is invalid.
     """
     units = _check_units(units)
-    if up not in (None, "z", "y"):
+    if up is not None and up not in UP_AXES:
         raise OptionError(f"up={up!r} is not an up axis; use --up z (CONTRACT.md's frame) or --up y (a y-up file)")
     if up is not None and Path(path).suffix.lower() == ".sss":
         raise OptionError(f"--up {up}: {path} is a .sss file, whose format fixes its frame (read z up already): "

@@ -9,8 +9,26 @@ import numpy as np
 
 from .errors import OptionError
 
-__all__ = ["callable_or_none", "flag", "make_options", "parse_sizes", "positive_number", "start_log_weights",
-           "vertex_count", "whole_number"]
+__all__ = ["add_mesh_file_arguments", "callable_or_none", "flag", "make_options", "parse_sizes", "positive_number",
+           "start_log_weights", "vertex_count", "whole_number"]
+
+#: The length units ``--units`` takes (CONTRACT.md) and the up axes ``--up`` takes.
+LENGTH_UNITS = ("mm", "cm", "m")
+UP_AXES = ("z", "y")
+
+
+def add_mesh_file_arguments(parser, several: bool = False) -> None:
+    """Add ``--units`` and ``--up``, how a command reads its mesh file (``several``: mesh files, as ``compare``
+    takes them; then they apply to those only), to an argparse ``parser``: the one definition of solve, perfect,
+    param, assess and compare."""
+    whose = "the mesh files'" if several else "a mesh file's"
+    only = "; only with mesh files" if several else ""
+    parser.add_argument("--units", choices=list(LENGTH_UNITS), default=None,
+                        help=f"unit of {whose} lengths (default m, CONTRACT.md; a file declaring another unit, 3dm "
+                             f"or DXF, is warned about){only}")
+    parser.add_argument("--up", choices=list(UP_AXES), default=None,
+                        help=f"{whose} up axis: z (default, CONTRACT.md) or y (Blender, Maya, glTF; Rhino's 'Map Z "
+                             f"to Y'){only}")
 
 
 def positive_number(name: str, value, allow_none: bool = False, unit: str | None = None) -> None:

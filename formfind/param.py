@@ -45,7 +45,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from .errors import FormfindInputError, MeshError, NumericalBreakdown, OptionError
-from .options import flag, positive_number, vertex_count, whole_number
+from .options import add_mesh_file_arguments, flag, positive_number, vertex_count, whole_number
 from .mesh import PolygonMesh, check_mesh
 
 __all__ = ["ParamOptions", "ParamMap", "ParamResult", "parameterize", "boundary_positions", "harmonic_map",
@@ -841,12 +841,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     parser.add_argument("--tol", type=float, default=1e-6, help="tolerance of the perfect-Laplacian run")
     parser.add_argument("--max-iters", type=int, default=2000, help="iteration cap of the perfect-Laplacian run")
     parser.add_argument("--backend", default="auto", help="sparse factorisation backend")
-    parser.add_argument("--units", choices=["mm", "cm", "m"], default=None,
-                        help="unit of a mesh file's lengths (default m; a file declaring another unit is warned "
-                             "about)")
-    parser.add_argument("--up", choices=["z", "y"], default=None,
-                        help="the mesh file's up axis: z (default, CONTRACT.md) or y (Blender, Maya, "
-                                "glTF; Rhino's 'Map Z to Y')")
+    add_mesh_file_arguments(parser)
     parser.add_argument("--no-pictures", action="store_true", help="skip uv_layouts.png")
     parser.add_argument("--json", action="store_true", help="print param.json on stdout")
     g = parser.add_mutually_exclusive_group()

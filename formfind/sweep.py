@@ -106,6 +106,7 @@ import numpy as np
 from . import __version__
 from .errors import FormfindInputError, NumericalBreakdown, OptionError, SpecError
 from .io import atomic_write_bytes, atomic_write_text
+from .options import LENGTH_UNITS, UP_AXES
 
 __all__ = [
     "SweepSpec",
@@ -664,7 +665,7 @@ def read_sweep_spec(source, base_dir=None) -> SweepSpec:
                                             "describe one inline with generator = NAME")
     file_options = {}
     if "generator" not in base:     # units and up: how the mesh files swept are read (checked against them below)
-        for key, allowed in (("units", ("mm", "cm", "m")), ("up", ("z", "y"))):
+        for key, allowed in (("units", LENGTH_UNITS), ("up", UP_AXES)):
             if key in base:
                 if base[key] not in allowed:
                     raise _err(where, f"base.{key}", f"must be one of {', '.join(allowed)} (the mesh files' "
