@@ -417,12 +417,7 @@ def _check_network_options(names, sizes, supports, units, loads, up=None) -> lis
     from .errors import FormfindWarning
     from .structures import names_a_mesh_file
     files = [n for n in names if names_a_mesh_file(n)]
-    if up is not None and not files:
-        raise OptionError(f"up={up!r} is the up axis of a mesh file, but no structure compared is a mesh file "
-                          f"(catalogue structures and specs are generated z up): drop it")
-    if units is not None and not files:
-        raise OptionError(f"units={units!r} is the unit of a mesh file's lengths, but no structure compared is a "
-                          f"mesh file (catalogue structures and specs are generated in metres): drop it")
+    _refuse_file_options_without_files(bool(files), {"up": up, "units": units}, cli=False)
     bad = sorted(set(loads) - set(LOAD_FIELDS))
     if bad:
         raise OptionError(f"unknown load option {bad[0]!r}; use {', '.join(LOAD_FIELDS)}")
@@ -448,6 +443,20 @@ def _check_network_options(names, sizes, supports, units, loads, up=None) -> lis
     for note in notes:
         warnings.warn(note, FormfindWarning, stacklevel=3)
     return notes
+
+
+def _refuse_file_options_without_files(any_file: bool, options: dict, cli: bool) -> None:
+    """OptionError for a mesh-file option (``units``, ``up``) given where no structure compared is a mesh file,
+    named as the command line (``cli``: ``--units mm``) or Python (``units='mm'``) spells it."""
+    meaning = {"units": ("the unit of a mesh file's lengths", "in metres"), "up": ("the up axis of a mesh file",
+                                                                                  "z up")}
+    for key, value in options.items():
+        if value is None or any_file:
+            continue
+        named, nothing, drop = ((f"--{key} {value}", "no STRUCTURE is a mesh file", f"--{key}") if cli else
+                                (f"{key}={value!r}", "no structure compared is a mesh file", "it"))
+        raise OptionError(f"{named} is {meaning[key][0]}, but {nothing} (catalogue structures and specs are "
+                          f"generated {meaning[key][1]}): drop {drop}")
 
 
 def _check_methods(methods) -> list[str]:
@@ -849,14 +858,10 @@ def main(args) -> int:
     command = ("formfind " + " ".join(shlex.quote(a) for a in argv)) if argv else None
     quiet = bool(args.quiet)
     from .structures import names_a_mesh_file
-    if args.up is not None and not any(names_a_mesh_file(s) for s in args.structures):
-        raise OptionError(f"--up {args.up} is the up axis of a mesh file, but no STRUCTURE is a mesh file "
-                          f"(catalogue structures and specs are generated z up): drop --up")
-    if args.units is not None and not any(names_a_mesh_file(s) for s in args.structures):
-        raise OptionError(f"--units {args.units} is the unit of a mesh file's lengths, but no STRUCTURE is a mesh "
-                          f"file (catalogue structures and specs are generated in metres): drop --units")
+    any_file = any(names_a_mesh_file(s) for s in args.structures)
+    _refuse_file_options_without_files(any_file, {"up": args.up, "units": args.units}, cli=True)
     # the commands read a mesh file in m unless --units says otherwise (CONTRACT.md), as formfind solve does
-    units = args.units or ("m" if any(names_a_mesh_file(s) for s in args.structures) else None)
+    units = args.units or ("m" if any_file else None)
     result = compare(args.structures, sizes=_parse_sizes(args.sizes), methods=methods, time_limit=args.time_limit,
                      outdir=args.out, warm_start=not args.no_warm_start, tol=args.tol, max_iters=args.max_iters,
                      backend=args.backend, tna_options=tna, command=command, supports=args.supports or None,
