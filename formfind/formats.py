@@ -986,8 +986,8 @@ def _warn_of_a_vertical_boundary(path, read: MeshFile) -> None:
 def _warn_of_an_unlikely_span(path, read: MeshFile) -> None:
     """A :class:`FormfindWarning` where the mesh's plan extent exceeds :data:`LARGEST_LIKELY_SPAN` (a 10 m
     vault exported in mm solved silently as a 10 km one, with 1e6 times its load)."""
-    v = read.mesh.vertices[read.mesh.referenced] if read.mesh.n_vertices else read.mesh.vertices
-    span = float(np.ptp(v[:, :2], axis=0).max()) if len(v) else 0.0
+    low, high = read.mesh.bounding_box
+    span = float((high - low)[:2].max())
     if span <= LARGEST_LIKELY_SPAN:
         return
     scale = _io.UNITS[read.units]

@@ -218,8 +218,8 @@ class PolygonMesh:
             parts.append(f"{len(self.lines)} line edges")
         parts.append(f"{self.n_edges} edges")
         if self.n_vertices:
-            v = self.vertices[self.referenced] if self.referenced.any() else self.vertices
-            parts.append(" x ".join(f"{extent:.4g}" for extent in np.ptp(v, axis=0)) + " m")
+            low, high = self.bounding_box
+            parts.append(" x ".join(f"{extent:.4g}" for extent in high - low) + " m")
         return ", ".join(parts)
 
     @cached_property
@@ -410,11 +410,20 @@ class PolygonMesh:
         v = self.vertices if vertices is None else np.asarray(vertices)
         return np.linalg.norm(v[self.edges[:, 1]] - v[self.edges[:, 0]], axis=1)
 
+    @cached_property
+    def bounding_box(self) -> np.ndarray:
+        """(2, 3) float64: the lowest and highest x, y, z of the referenced vertices (of all where none is; zeros
+        for an empty mesh), m."""
+        v = self.vertices[self.referenced] if self.referenced.any() else self.vertices
+        box = np.stack([v.min(axis=0), v.max(axis=0)]) if len(v) else np.zeros((2, 3))
+        box.setflags(write=False)
+        return box
+
     @property
     def bbox_diagonal(self) -> float:
         """Length of the bounding-box diagonal of the referenced vertices (m)."""
-        v = self.vertices[self.referenced] if self.referenced.any() else self.vertices
-        return float(np.linalg.norm(v.max(axis=0) - v.min(axis=0))) if len(v) else 0.0
+        low, high = self.bounding_box
+        return float(np.linalg.norm(high - low))
 
     # ------------------------------------------------------------------ validation
     def validate(self, fix_orientation: bool = True) -> "PolygonMesh":

@@ -365,8 +365,7 @@ def _corners(mesh: PolygonMesh, angle_deg: float) -> np.ndarray:
 
 def _hint(mesh: PolygonMesh, part: str) -> str:
     name = (_NAME_RE.match(part).group(1).lower() if _NAME_RE.match(part) else "")
-    v = mesh.vertices[mesh.referenced] if mesh.referenced.any() else mesh.vertices
-    lo, hi = v.min(axis=0), v.max(axis=0)
+    lo, hi = mesh.bounding_box
     ext = (f"the mesh spans x {lo[0]:.6g}..{hi[0]:.6g}, y {lo[1]:.6g}..{hi[1]:.6g}, z {lo[2]:.6g}..{hi[2]:.6g} m")
     if name == "corners":
         return "; lower the angle (corners:ANGLE in degrees) or use another rule"
