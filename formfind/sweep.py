@@ -926,15 +926,13 @@ def _mesh_network(data: dict):
     from .loads import LoadCase
     from .mesh import PolygonMesh
     from .thrust import ThrustNetwork
-    offsets = np.asarray(data["face_offsets"], dtype=np.int64)
-    faces = np.split(np.asarray(data["face_indices"], dtype=np.int64), offsets[1:-1])
-    mesh = PolygonMesh.from_faces(np.asarray(data["vertices"], dtype=np.float64), faces,
-                                  np.asarray(data["lines"], dtype=np.int64).reshape(-1, 2))
+    # the client read and validated the file (re-oriented, its warnings noted): the same mesh, not validated
+    # again on every variant, with the warnings of reading it for every variant's result.json
+    mesh = PolygonMesh(np.asarray(data["vertices"], dtype=np.float64),
+                       np.asarray(data["face_offsets"], dtype=np.int64),
+                       np.asarray(data["face_indices"], dtype=np.int64),
+                       np.asarray(data["lines"], dtype=np.int64).reshape(-1, 2), tuple(data["warnings"]))
     given = None if data["given"] is None else np.array(data["given"], dtype=np.float64)   # null -> NaN
-    # the warnings of reading the file on the client (a unit, a plan too large for it, ...) reach every variant's
-    # result.json, with those the rebuilt mesh's validation finds again said once
-    carried = tuple(dict.fromkeys([*data.get("warnings", ()), *mesh.validation_warnings]))
-    object.__setattr__(mesh, "validation_warnings", carried)
     return ThrustNetwork(mesh, np.asarray(data["supports"], dtype=np.int64), LoadCase(given=given),
                          name=data["name"])
 
