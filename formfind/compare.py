@@ -711,7 +711,8 @@ def _network_options_line(options: dict) -> str:
     units = {"thickness": "m", "unit_weight": "kN/m³", "live_load": "kN/m²"}
     given = ([f"supports `{options['supports']}`"] if options.get("supports") else []) + \
         [f"{k} {_fmt(v)} {units[k]}" for k, v in loads.items()] + \
-        ([f"mesh files read in {options['units']}"] if options.get("units") else [])
+        ([f"mesh files read in {options['units']}"] if options.get("units") else []) + \
+        ([f"mesh files read {options['up']} up"] if options.get("up") else [])
     if not given:
         return "Supports and loads: each structure's own (a mesh file: the supports it marks, else outer).\n"
     return "Every structure with " + ", ".join(given) + ".\n"

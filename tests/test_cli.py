@@ -414,6 +414,8 @@ def test_up_y_solves_a_y_up_file_as_the_z_up_one(tmp_path, capsys):
     assert main(["compare", str(y_up), "--up", "y", "--methods", "update", "-o", str(tmp_path / "cmp"),
                  "--quiet"]) == 0
     row = json.loads((tmp_path / "cmp" / "comparison.json").read_text())["rows"][0]
+    assert "Every structure with mesh files read in m, mesh files read y up." in \
+        (tmp_path / "cmp" / "comparison.md").read_text()
     assert row["rise"] == pytest.approx(runs["z"]["result"]["rise"], rel=1e-12)
     capsys.readouterr()
     for command in (["solve", "pavilion-vault"], ["compare", "pavilion-vault"]):
