@@ -129,7 +129,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     parser.add_argument("--keep-openblas-env", action="store_true",
                         help="keep OPENBLAS_CORETYPE / OPENBLAS_L2_SIZE for the case processes")
     parser.add_argument("-o", "--out", default="bench-out", help="output folder (default bench-out)")
-    parser.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
+    talk = parser.add_mutually_exclusive_group()
+    talk.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
+    talk.add_argument("--verbose", action="store_true",
+                      help="under each progress line, the plain run, each peer and a failed case's traceback")
     parser.add_argument("--json", action="store_true", help="print bench.json on stdout instead of the table")
     parser.add_argument("--run-case", default=None, help=argparse.SUPPRESS)   # internal: one case, JSON spec
     parser.add_argument("--case-out", default=None, help=argparse.SUPPRESS)   # internal: where the row goes
@@ -462,7 +465,8 @@ def _run_peers(net, res, our_time, time_limit, diag) -> dict:
                                                              "error"),
                               "distance_to_formfind": float(np.linalg.norm(out.vertices - res.vertices, axis=1).max()
                                                             / diag),
-                              "note": "IPOPT solves the closest-network NLP, a different fixed point"}
+                              "note": "IPOPT solves the closest-network NLP, a different fixed point",
+                              "message": str(out.message)}
         except Exception as exc:
             peers["ipopt"] = {"error": f"{type(exc).__name__}: {exc}", "finished": False}
     if importlib.util.find_spec("compas_tna") is None:
@@ -477,7 +481,8 @@ def _run_peers(net, res, our_time, time_limit, diag) -> dict:
             out = tna_form_find(net)
             t = time.perf_counter() - t0
             peers["compas_tna"] = {"time_s": t, "converged": bool(out.converged), "status": out.status,
-                                   "speed_ratio": t / our_time if our_time > 0 else None}
+                                   "speed_ratio": t / our_time if our_time > 0 else None,
+                                   "message": str(out.message)}
         except Exception as exc:
             peers["compas_tna"] = {"skipped": f"{type(exc).__name__}: {exc}"}
     return peers
@@ -538,11 +543,13 @@ def _base_row(spec):
 
 def run_bench(sizes=(1000, 10000, 100000, 1000000), structures=("vault", "dome", "shell", "planar"), *, peers=False,
               tol=1e-6, max_iters=5000, plain_max_iters=100000, backend="auto", plain_max_size=10000,
-              time_limit=300.0, keep_openblas_env=False, repeats=1, progress=None) -> dict:
+              time_limit=300.0, keep_openblas_env=False, repeats=1, progress=None, verbose=False) -> dict:
     """Run every (structure, size) case, each in a fresh subprocess; return the bench.json content.
 
     ``repeats`` runs formfind's accelerated solve that many times per case and reports the run of median wall
-    time (the peers and the plain update run once)."""
+    time (the peers and the plain update run once). ``progress(text)``, if given, is called after each case with
+    its one-line summary; with ``verbose`` the text also holds the plain run, each peer and a failed case's
+    traceback tail, one indented line each."""
     if int(repeats) < 1:
         raise ValueError(f"repeats must be >= 1, got {repeats}")
     _check_sizes_fit(sizes, OptionError)
@@ -571,7 +578,7 @@ def run_bench(sizes=(1000, 10000, 100000, 1000000), structures=("vault", "dome",
                     ipopt_gave_up.add(key)
             rows.append(row)
             if progress:
-                progress(_progress_line(row))
+                progress("\n".join([_progress_line(row)] + (_detail_lines(row) if verbose else [])))
     try:
         info["load_average_end"] = list(os.getloadavg())
     except OSError:
@@ -611,6 +618,35 @@ def _progress_line(row) -> str:
     return (f"{row['structure']:>6} n={row['n_vertices']:>8} {a['status']} in {a['iterations']} it "
             f"{_fmt(a['total_s'])} s, {_fmt(a['per_iteration_s'], 1e3)} ms/it, floor {_fmt(row['floor_used_s'], 1e3)}"
             f" ms ({a['backend']}), ratio {_fmt(row['ratio_per_iteration_floor'])}")
+
+
+def _detail_lines(row) -> list[str]:
+    """The ``--verbose`` lines under a case's progress line: why it is incomplete, the plain run, each peer (with
+    its message where it did not converge), and the last lines of a failed case's traceback (indented, one
+    fact a line)."""
+    lines = []
+    if row.get("incomplete"):
+        lines.append(f"    incomplete: {row['incomplete']}")
+    p = row.get("plain")
+    if p is not None:
+        if "error" in p:
+            lines.append(f"    plain: error {p['error']}")
+        else:
+            lines.append(f"    plain: {p['status']} in {p['iterations']} it, {_fmt(p['total_s'])} s; iterations "
+                         f"{'>=' if p['iteration_ratio_is_lower_bound'] else ''}{_fmt(p['iteration_ratio'])}x the "
+                         f"accelerated; distance to it {_fmt(p['distance_to_accelerated'])} (diagonals)")
+    for name, pr in (row.get("peers") or {}).items():
+        if "skipped" in pr:
+            lines.append(f"    {name}: skipped, {pr['skipped']}")
+        elif "error" in pr:
+            lines.append(f"    {name}: error {pr['error']}")
+        else:
+            its = f" in {pr['iterations']} it" if "iterations" in pr else ""
+            why = "" if pr.get("converged", True) or not pr.get("message") else f"; {pr['message']}"
+            lines.append(f"    {name}: {pr.get('status')}{its}, {_fmt(pr.get('time_s'))} s, "
+                         f"{_fmt(pr.get('speed_ratio'))}x formfind's time{why}")
+    lines += ["    " + t for t in str(row.get("traceback", "")).strip().splitlines()[-4:]]
+    return lines
 
 
 TABLE_HEADER = ["structure", "n", "backend", "method", "setup s", "iters (evals, Krylov)", "status", "ms/iter",
@@ -719,7 +755,10 @@ def main(args) -> int:
         structures = _parse_structures(args.structures)
         if not args.no_planar and "planar" not in structures:
             structures.append("planar")
-        plain_max = parse_sizes(args.plain_max_size)[0]
+        plain_max = _parse_sizes(args.plain_max_size, example="1e4", error=_UsageError, option="--plain-max-size")
+        if len(plain_max) != 1:
+            raise _UsageError(f"--plain-max-size takes one vertex count (e.g. 1e4), got {args.plain_max_size!r}")
+        plain_max = plain_max[0]
         _check_sizes_fit(sizes, _UsageError)
         if not (args.tol > 0 and math.isfinite(args.tol)):
             raise _UsageError(f"--tol must be a positive number, got {args.tol}")
@@ -737,14 +776,14 @@ def main(args) -> int:
                 raise _UsageError(f"--backend {args.backend} is not installed here; installed: "
                                   f"{', '.join(available_backends())}")
     except _UsageError as exc:
-        print(f"formfind bench: {exc}", file=sys.stderr)
+        print(f"formfind bench: error: {exc}", file=sys.stderr)
         return 2
     progress = None if args.quiet else (lambda line: print(line, file=sys.stderr, flush=True))
     try:
         bench = run_bench(sizes, structures, peers=args.peers, tol=args.tol, max_iters=args.max_iters,
                           plain_max_iters=args.plain_max_iters, backend=args.backend, plain_max_size=plain_max,
                           time_limit=args.time_limit, keep_openblas_env=args.keep_openblas_env,
-                          repeats=args.repeats, progress=progress)
+                          repeats=args.repeats, progress=progress, verbose=args.verbose)
         table = markdown_table(bench)
         _write_atomic(Path(args.out), bench, table)
     except KeyboardInterrupt:

@@ -99,8 +99,9 @@ def _whole_count(text: str) -> int | None:
     return int(round(v)) if math.isfinite(v) and v == round(v) else None
 
 
-def parse_sizes(text: str, example: str = "1e3,1e4", error=OptionError) -> list[int]:
-    """``"1e3,1e4"`` -> ``[1000, 10000]``: target vertex counts (whole numbers >= 10); ``error`` on bad input."""
+def parse_sizes(text: str, example: str = "1e3,1e4", error=OptionError, option: str = "--sizes") -> list[int]:
+    """``"1e3,1e4"`` -> ``[1000, 10000]``: target vertex counts (whole numbers >= 10); ``error`` on bad input,
+    its message naming ``option``."""
     out = []
     for part in str(text).split(","):
         part = part.strip()
@@ -109,12 +110,12 @@ def parse_sizes(text: str, example: str = "1e3,1e4", error=OptionError) -> list[
         try:
             count = _whole_count(part)
         except ValueError:
-            raise error(f"--sizes: {part!r} is not a number; give a comma list like {example}") from None
+            raise error(f"{option}: {part!r} is not a number; give a comma list like {example}") from None
         if count is None or count < 10:
-            raise error(f"--sizes: {part!r} must be a whole vertex count >= 10 (e.g. 1e3)")
+            raise error(f"{option}: {part!r} must be a whole vertex count >= 10 (e.g. 1e3)")
         out.append(count)
     if not out:
-        raise error(f"--sizes is empty; give a comma list like {example}")
+        raise error(f"{option} is empty; give a comma list like {example}")
     return out
 
 

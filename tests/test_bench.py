@@ -25,7 +25,7 @@ def test_bench_smoke_run(tmp_path):
     env = dict(os.environ)
     env["PYTHONPATH"] = str(ROOT) + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
     cmd = [sys.executable, "-m", "formfind.bench", "--sizes", "1e3", "--max-iters", "15", "--plain-max-iters",
-           "20", "--time-limit", "2", "--repeats", "2", "--keep-openblas-env", "--quiet", "-o", str(out)]
+           "20", "--time-limit", "2", "--repeats", "2", "--keep-openblas-env", "--verbose", "-o", str(out)]
     proc = subprocess.run(cmd, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=170)
     assert proc.returncode == 0, proc.stderr
     data = json.loads((out / "bench.json").read_text())
@@ -33,6 +33,8 @@ def test_bench_smoke_run(tmp_path):
     assert data["machine"]["nproc"] >= 1 and "numpy" in data["machine"]["versions"]
     rows = data["rows"]
     assert {r["structure"] for r in rows} == {"vault", "dome", "shell", "planar"}
+    # --verbose: under each case's progress line, its plain run
+    assert proc.stderr.count(" ms/it, floor ") == 4 and proc.stderr.count("\n    plain: ") == 4, proc.stderr
     for r in rows:
         assert r["ok"], r.get("error")
         assert 500 <= r["n_vertices"] <= 2000
@@ -57,12 +59,14 @@ def test_sizes_parsing_and_bad_usage(tmp_path, capsys):
     assert bench.parse_sizes("1e3, 1e4,2500") == [1000, 10000, 2500]
     p = bench.add_arguments(argparse.ArgumentParser())
     for bad in (["--sizes", "1e3,abc"], ["--sizes", "5"], ["--structures", "vault,cathedral"],
-                ["--backend", "nope"], ["--repeats", "0"]):
+                ["--backend", "nope"], ["--repeats", "0"], ["--plain-max-size", "1"],
+                ["--plain-max-size", "1e3,1e4"]):
         out = tmp_path / "never"
         code = bench.main(p.parse_args(bad + ["-o", str(out)]))
         assert code == 2
         err = capsys.readouterr().err
-        assert err.count("\n") == 1 and "formfind bench:" in err
+        assert err.count("\n") == 1 and err.startswith("formfind bench: error: ")
+        assert bad[0] in err, err   # the message names the option given
         assert not out.exists()
 
 
@@ -111,3 +115,33 @@ def test_a_case_killed_during_the_peers_keeps_its_own_figures(tmp_path, monkeypa
     table = bench.markdown_table({"date": "d", "machine": {"cpu": "c", "nproc": 1, "platform": "p",
                                                            "versions": {}, "openblas_note": "n"}, "rows": [got]})
     assert "killed error" in table
+
+
+def test_verbose_lines_name_the_plain_run_the_peers_and_a_failure(capsys):
+    row = {"structure": "vault", "size_requested": 1000, "n_vertices": 1024, "ok": True,
+           "accelerated": {"status": "converged", "iterations": 12, "total_s": 0.1, "per_iteration_s": 0.008,
+                           "backend": "qdldl"},
+           "floor_used_s": 0.004, "ratio_per_iteration_floor": 2.0,
+           "plain": {"status": "max_iters", "iterations": 500, "total_s": 2.0, "iteration_ratio": 41.7,
+                     "iteration_ratio_is_lower_bound": True, "distance_to_accelerated": 3e-7},
+           "peers": {"ipopt": {"status": "Solve_Succeeded", "iterations": 25, "time_s": 1.5, "speed_ratio": 15.0},
+                     "compas_tna": {"skipped": "compas_tna not installed"}}}
+    unconverged = {**row, "plain": None,
+                   "peers": {"compas_tna": {"status": "residual", "converged": False, "time_s": 4.0,
+                                            "speed_ratio": 12.9, "message": "not converged: residual 1e-3"}}}
+    assert bench._detail_lines(unconverged) == [
+        "    compas_tna: residual, 4 s, 12.9x formfind's time; not converged: residual 1e-3"]
+    lines = bench._detail_lines(row)
+    assert lines[0] == ("    plain: max_iters in 500 it, 2 s; iterations >=41.7x the accelerated; distance to it "
+                        "3e-07 (diagonals)")
+    assert lines[1] == "    ipopt: Solve_Succeeded in 25 it, 1.5 s, 15x formfind's time"
+    assert lines[2] == "    compas_tna: skipped, compas_tna not installed"
+    failed = {"structure": "dome", "size_requested": 1000, "ok": False, "error": "ValueError: boom",
+              "traceback": "Traceback (most recent call last):\n  File x\n    f()\nValueError: boom\n"}
+    assert bench._detail_lines(failed)[-1] == "    ValueError: boom"
+    # --quiet and --verbose exclude each other (usage error, exit 2)
+    p = bench.add_arguments(argparse.ArgumentParser())
+    with pytest.raises(SystemExit) as exc:
+        p.parse_args(["--quiet", "--verbose"])
+    assert exc.value.code == 2
+    assert p.parse_args(["--verbose"]).verbose is True
