@@ -960,6 +960,9 @@ def read_mesh_file(path, units: str | None = None, validate: bool = True, up: st
 #: A plan extent (m) beyond every masonry or concrete shell built (the longest spans are about 220 m): a mesh file
 #: that spans more after its unit is applied was most likely drawn in mm or cm and read in m.
 LARGEST_LIKELY_SPAN = 300.0
+#: A plan extent (m) below any shell or model worth form-finding: a mesh file read in mm or cm that spans less was
+#: most likely drawn in m (or cm) and read with too small a ``--units`` (a 10 m vault read in mm is 1 cm across).
+SMALLEST_LIKELY_SPAN = 0.1
 
 
 def _warn_of_a_vertical_boundary(path, read: MeshFile) -> None:
@@ -985,17 +988,24 @@ def _warn_of_a_vertical_boundary(path, read: MeshFile) -> None:
 
 def _warn_of_an_unlikely_span(path, read: MeshFile) -> None:
     """A :class:`FormfindWarning` where the mesh's plan extent exceeds :data:`LARGEST_LIKELY_SPAN` (a 10 m
-    vault exported in mm solved silently as a 10 km one, with 1e6 times its load)."""
+    vault exported in mm solved silently as a 10 km one, with 1e6 times its load), or, read in mm or cm, is below
+    :data:`SMALLEST_LIKELY_SPAN` (a metre file read with ``--units mm``: a 10 m vault as 1 cm, 1e-6 times its
+    load). The warning says what each other unit on that side gives. A file read in m is never warned of as too
+    small: a small model drawn in m is read as it is."""
     low, high = read.mesh.bounding_box
     span = float((high - low)[:2].max())
-    if span <= LARGEST_LIKELY_SPAN:
-        return
     scale = _io.UNITS[read.units]
-    smaller = [u for u in ("cm", "mm") if _io.UNITS[u] < scale]
+    if span > LARGEST_LIKELY_SPAN:
+        others, verdict = [u for u in ("cm", "mm") if _io.UNITS[u] < scale], "more than any shell built"
+    elif 0 < span < SMALLEST_LIKELY_SPAN and read.units in ("cm", "mm"):
+        others = [u for u in ("m", "cm") if _io.UNITS[u] > scale]
+        verdict = f"less than {SMALLEST_LIKELY_SPAN * 100:g} cm, smaller than any shell or model"
+    else:
+        return
     hint = "".join(f"; read in {u} it spans {span * _io.UNITS[u] / scale:.4g} m: give --units {u}"
-                   for u in smaller)
-    warnings.warn(f"{path}: the mesh spans {span:.4g} m in plan read in {read.units}, more than any shell "
-                  f"built{hint}", FormfindWarning, stacklevel=3)
+                   for u in others)
+    warnings.warn(f"{path}: the mesh spans {span:.4g} m in plan read in {read.units}, {verdict}{hint}",
+                  FormfindWarning, stacklevel=3)
 
 
 def _read_by_suffix(path, units: str | None, validate: bool) -> MeshFile:

@@ -116,7 +116,8 @@ def test_binary_stl_from_meshio_reads(tmp_path):
     m = tri_mesh()
     p = tmp_path / "b.stl"
     meshio.write(str(p), meshio.Mesh(m.vertices, [("triangle", np.vstack(m.faces))]), binary=True)
-    back = F.read_any(p, units="mm")
+    with pytest.warns(FormfindWarning, match="give --units m;"):
+        back = F.read_any(p, units="mm")
     assert back.n_faces == m.n_faces
     np.testing.assert_allclose(np.sort(back.vertices, axis=0), np.sort(m.vertices * 1e-3, axis=0), rtol=1e-6)
 
@@ -133,7 +134,8 @@ def test_result_vertices_written_with_input_faces(tmp_path):
 def test_units_scale_once(tmp_path, suffix):
     m = tri_mesh()
     p = F.write_any(tmp_path / f"m{suffix}", m)
-    mm = F.read_mesh_file(p, units="mm")
+    with pytest.warns(FormfindWarning, match="give --units m;"):   # a 2.7 m mesh read in mm is 2.7 mm across
+        mm = F.read_mesh_file(p, units="mm")
     m1 = F.read_mesh_file(p)
     assert mm.units == "mm" and m1.units == "m"
     np.testing.assert_allclose(mm.mesh.vertices, m1.mesh.vertices * 1e-3, rtol=1e-15)
@@ -273,7 +275,8 @@ def test_compas_form_diagram_is_read_back(tmp_path):
     both_fixed = fixed[m.edges[:, 0]] & fixed[m.edges[:, 1]]
     np.testing.assert_array_equal(r.force_densities, np.where(both_fixed, 0.0, w))
     # in millimetres the force densities (kN/m) scale by 1000, loads (kN) not at all
-    r_mm = F.read_mesh_file(p, units="mm")
+    with pytest.warns(FormfindWarning, match="give --units m;"):
+        r_mm = F.read_mesh_file(p, units="mm")
     np.testing.assert_allclose(r_mm.force_densities, r.force_densities * 1e3)
     np.testing.assert_array_equal(r_mm.loads, loads)
 
@@ -469,6 +472,31 @@ def test_a_mesh_drawn_in_millimetres_and_read_in_metres_warns(tmp_path):
     out = tmp_path / "out"
     assert main(["solve", str(in_mm), "-o", str(out), "--no-pictures", "--quiet"]) == 0
     assert any("give --units mm" in w for w in json.loads((out / "result.json").read_text())["warnings"])
+
+
+def test_a_mesh_drawn_in_metres_and_read_in_millimetres_warns(tmp_path):
+    """The other side: a 10 m vault drawn in m and read with --units mm solved silently as a 1 cm vault with 1e-6
+    times its load. Read in mm or cm, a plan below 10 cm warns and says what each larger unit gives; read in m
+    nothing is too small (a small model drawn in m)."""
+    from formfind.structures import load_structure
+
+    mesh = load_structure("pavilion-vault", size=100).mesh
+    in_m = F.write_any(tmp_path / "vault_m.obj", mesh, mesh.vertices)
+    with pytest.warns(FormfindWarning, match=r"vault_m.obj: the mesh spans 0.01 m in plan read in mm, less than 10 "
+                                             r"cm, smaller than any shell or model; read in m it spans 10 m: give "
+                                             r"--units m; read in cm it spans 0.1 m: give --units cm$"):
+        F.read_mesh_file(in_m, units="mm")
+    model = F.write_any(tmp_path / "model.off", mesh, mesh.vertices * 0.5)     # 5 m drawn in m, read in cm
+    with pytest.warns(FormfindWarning, match=r"read in cm, less than 10 cm.*; read in m it spans 5 m: give --units "
+                                             r"m$"):
+        F.read_mesh_file(model, units="cm")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        F.read_mesh_file(in_m)                                         # 10 m read in m
+        F.read_mesh_file(model)
+        tiny = F.write_any(tmp_path / "tiny.ply", mesh, mesh.vertices * 0.005)   # 5 cm drawn and read in m
+        F.read_mesh_file(tiny)
+        F.read_mesh_file(F.write_any(tmp_path / "mm.obj", mesh, mesh.vertices * 200), units="mm")  # 2 m in mm
 
 
 def test_the_warnings_of_reading_reach_a_python_result(tmp_path):
