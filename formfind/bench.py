@@ -53,6 +53,7 @@ import time
 from pathlib import Path
 
 from .errors import OptionError
+from .io import check_output_dir
 from .options import parse_sizes as _parse_sizes
 
 __all__ = ["add_arguments", "main", "run_bench", "run_case", "parse_sizes", "STRUCTURES"]
@@ -768,6 +769,10 @@ def main(args) -> int:
             raise _UsageError(f"--time-limit must be positive seconds, got {args.time_limit}")
         if args.repeats < 1:
             raise _UsageError(f"--repeats must be >= 1, got {args.repeats}")
+        try:
+            check_output_dir(args.out)
+        except OptionError as exc:
+            raise _UsageError(str(exc)) from None
         from .solvers import BACKENDS, available_backends
         if args.backend != "auto":
             if args.backend not in BACKENDS:

@@ -15,6 +15,7 @@ from pathlib import Path
 
 from . import __version__
 from .errors import FormfindInputError, FormfindWarning, NumericalBreakdown
+from .io import check_output_dir
 from .options import add_mesh_file_arguments, vertex_count
 
 EXAMPLES = {
@@ -434,6 +435,8 @@ def main(argv=None) -> int:
         handler = handlers[args.command]
     global _WARNING_LINES
     try:
+        if getattr(args, "out", None):      # every -o/--out is an output folder: refuse one that cannot be made
+            check_output_dir(args.out)      # before the run, not after it
         with warnings.catch_warnings():
             _WARNING_LINES = warnings.showwarning = _WarningLines(getattr(args, "quiet", False), warnings.showwarning)
             try:

@@ -552,8 +552,9 @@ def compare(structures, sizes=None, methods=("update", "ipopt"), time_limit=None
     OptionError
         Unknown structure or method, a size below 10 or one that cannot fit in this machine's memory
         (:func:`formfind.structures.check_size_fits`), a non-positive time limit, a ``tol`` / ``max_iters`` /
-        ``backend`` / ``tna_options`` value the method would refuse, ``units`` without a mesh file (checked
-        before the first variant runs). A structure or size given twice runs once.
+        ``backend`` / ``tna_options`` value the method would refuse, ``units`` without a mesh file, an
+        ``outdir`` that cannot be made (:func:`formfind.io.check_output_dir`) (all checked before the first
+        variant runs). A structure or size given twice runs once.
     FormfindInputError
         A ``supports`` rule or a load a structure refuses (:class:`formfind.errors.SupportError`,
         :class:`formfind.errors.LoadError`), also before the first variant runs.
@@ -599,6 +600,9 @@ def compare(structures, sizes=None, methods=("update", "ipopt"), time_limit=None
     if up is not None and up not in UP_AXES:
         raise OptionError(f"unknown up axis {up!r}; choose z or y")
     notes = _check_network_options(names, sizes, supports, units, loads, up)
+    if outdir is not None:
+        from .io import check_output_dir
+        check_output_dir(outdir)        # before the runs (minutes), not when their table is written
     if command is None:
         command = " ".join(shlex.quote(a) for a in [Path(sys.argv[0]).name] + sys.argv[1:])
     env = _case_env()

@@ -122,6 +122,44 @@ def atomic_write_text(path, text: str) -> Path:
     return atomic_write_bytes(path, text.encode("utf-8"))
 
 
+def check_output_dir(outdir, option: str = "-o/--out OUTDIR") -> Path:
+    """Refuse, before any work, an output folder that could not be written: ``outdir`` exists and is not a
+    directory, a part of its path is a file (``-o results.csv/run``), or its nearest existing folder is not
+    writable. Returns ``Path(outdir)``; creates nothing.
+
+    Raises
+    ------
+    OptionError
+        Naming the offending path and ``option`` (the fix: another folder, or remove the file).
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> base = pathlib.Path(tempfile.mkdtemp())
+    >>> check_output_dir(base / "new" / "run") == base / "new" / "run"
+    True
+    >>> _ = (base / "a.txt").write_text("x")
+    >>> check_output_dir(base / "a.txt" / "run")  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    formfind.errors.OptionError: output folder ... cannot be made: ....txt is a file, not a folder; choose ...
+    """
+    outdir = Path(outdir)
+    if outdir.exists() and not outdir.is_dir():
+        raise OptionError(f"output folder {outdir} exists and is not a directory; choose another {option} "
+                          f"or remove that file")
+    existing = outdir.absolute().parent
+    while not os.path.lexists(existing) and existing != existing.parent:
+        existing = existing.parent
+    if not existing.is_dir():
+        raise OptionError(f"output folder {outdir} cannot be made: {existing} is a file, not a folder; choose "
+                          f"another {option}")
+    if not os.access(existing, os.W_OK | os.X_OK):
+        raise OptionError(f"output folder {outdir} cannot be made: no permission to write in {existing}; choose "
+                          f"another {option}")
+    return outdir
+
+
 @contextlib.contextmanager
 def atomic_output_dir(outdir) -> Iterator[Path]:
     """Build an output folder in a temporary sibling and move it into place only when complete.
@@ -140,7 +178,7 @@ def atomic_output_dir(outdir) -> Iterator[Path]:
     Raises
     ------
     OptionError
-        If ``outdir`` exists and is not a directory.
+        If ``outdir`` could not be written (:func:`check_output_dir`).
 
     Examples
     --------
@@ -151,10 +189,7 @@ def atomic_output_dir(outdir) -> Iterator[Path]:
     >>> sorted(p.name for p in out.iterdir())
     ['result.json']
     """
-    outdir = Path(outdir)
-    if outdir.exists() and not outdir.is_dir():
-        raise OptionError(f"output folder {outdir} exists and is not a directory; choose another -o/--out OUTDIR "
-                          f"or remove that file")
+    outdir = check_output_dir(outdir)
     outdir.parent.mkdir(parents=True, exist_ok=True)
     while True:
         tmp = _tmp_sibling(outdir, "tmp")

@@ -855,7 +855,9 @@ def main(args) -> int:
 
     Bad input raises :class:`~formfind.errors.FormfindInputError` (the CLI turns it into exit 2).
     """
+    from .io import check_output_dir
     from .structures import input_mesh
+    check_output_dir(args.out or "out/param")
     mesh = input_mesh(args.input, size=args.size, units=args.units, up=args.up)
     res = parameterize(mesh, boundary=args.boundary, method=args.method, compare=not args.no_compare,
                        weight_floor=args.weight_floor, tol=args.tol, max_iters=args.max_iters, backend=args.backend)

@@ -105,7 +105,7 @@ import numpy as np
 
 from . import __version__
 from .errors import FormfindInputError, NumericalBreakdown, OptionError, SpecError
-from .io import atomic_write_bytes, atomic_write_text
+from .io import atomic_write_bytes, atomic_write_text, check_output_dir
 from .options import LENGTH_UNITS, UP_AXES
 
 __all__ = [
@@ -1285,9 +1285,7 @@ def run_sweep(spec, outdir, client=None, workers: int | None = None, scheduler: 
     t0 = time.perf_counter()
     spec = read_sweep_spec(spec)
     variants = expand_variants(spec)
-    outdir = Path(outdir)
-    if outdir.exists() and not outdir.is_dir():
-        raise OptionError(f"output folder {outdir} exists and is not a directory; choose another -o/--out OUTDIR")
+    outdir = check_output_dir(outdir)
     command = command if command is not None else f"formfind sweep {spec.source}"
     records: dict[str, dict] = {}
     pending = []

@@ -560,6 +560,47 @@ def test_atomic_output_dir_refuses_a_file(tmp_path):
     assert (tmp_path / "f").read_text() == "x"
 
 
+def test_an_output_folder_that_cannot_be_made_is_refused_before_the_run(tmp_path, monkeypatch):
+    """``-o results.txt/run`` (a file in the path) ran the whole solve, then ended in a raw FileExistsError
+    traceback (exit 1); every command with -o/--out now refuses it up front, exit 2, one line naming the file,
+    and so do the Python entry points that write a folder. A folder without write permission likewise."""
+    from formfind.cli import main
+    from formfind.compare import compare
+    from formfind.io import check_output_dir
+    from formfind.sweep import run_sweep
+
+    blocker = tmp_path / "results.txt"
+    blocker.write_text("keep me")
+    out = blocker / "run"
+    root = Path(__file__).resolve().parent.parent
+    for argv in (["demo"], ["solve", "pavilion-vault", "--size", "100"], ["perfect", "pavilion-vault", "--size", "100"],
+                 ["compare", "pavilion-vault", "--sizes", "100"],
+                 ["sweep", str(root / "examples" / "sweep_vaults.toml")], ["bench", "--sizes", "1e3"],
+                 ["param", "pavilion-vault", "--size", "100"]):
+        code = main(argv + ["-o", str(out), "--quiet"])
+        assert code == 2, argv
+    with pytest.raises(OptionError, match=r"run cannot be made: .*results.txt is a file, not a folder; choose another "
+                                          r"-o/--out OUTDIR$"):
+        check_output_dir(out)
+    with pytest.raises(OptionError, match="results.txt is a file"):
+        compare(["pavilion-vault"], sizes=[100], methods=["update"], outdir=out)
+    with pytest.raises(OptionError, match="results.txt is a file"):
+        run_sweep(root / "examples" / "sweep_vaults.toml", out)
+    with pytest.raises(OptionError, match="results.txt is a file"):
+        with atomic_output_dir(out / "deeper"):
+            pass  # pragma: no cover
+    assert blocker.read_text() == "keep me" and not list(tmp_path.glob(".*"))
+    # no permission to write where the folder would go (root ignores chmod, so os.access answers for it here)
+    locked = tmp_path / "locked"
+    locked.mkdir()
+    real_access = os.access
+    monkeypatch.setattr(os, "access", lambda path, mode: False if Path(path) == locked else real_access(path, mode))
+    with pytest.raises(OptionError, match=r"no permission to write in .*locked; choose another -o/--out OUTDIR$"):
+        check_output_dir(locked / "new" / "run")
+    assert main(["solve", "pavilion-vault", "--size", "100", "-o", str(locked / "run"), "--quiet"]) == 2
+    assert check_output_dir(tmp_path / "new" / "run") == tmp_path / "new" / "run" and not (tmp_path / "new").exists()
+
+
 def test_atomic_output_dir_creates_parent(tmp_path):
     out = tmp_path / "a" / "b" / "res"
     with atomic_output_dir(out) as tmp:
