@@ -903,8 +903,12 @@ def _locate(name_or_path):
     if isinstance(name_or_path, os.PathLike) or (isinstance(name_or_path, str) and (
             name_or_path.lower().endswith(".toml") or os.sep in name_or_path or "/" in name_or_path)):
         path = Path(name_or_path).expanduser()
+        if path.is_dir():
+            raise SpecError(f"{path}: is a directory, not a spec or mesh file; give the file inside it (a .toml "
+                            f"spec, a mesh file) or a catalogue name")
         if not path.is_file():
-            raise SpecError(f"{path}: no such spec file; give an existing .toml spec or a catalogue name "
+            what = "not a regular file" if path.exists() else "no such spec file"
+            raise SpecError(f"{path}: {what}; give an existing .toml spec or a catalogue name "
                             f"({', '.join(sorted(_catalogue_entries()))})")
         return path, str(path), path.parent, False
     if not isinstance(name_or_path, str):

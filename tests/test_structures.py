@@ -7,6 +7,7 @@ from __future__ import annotations
 import dataclasses
 import warnings
 from importlib import resources
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -303,6 +304,12 @@ def test_unknown_names_and_sizes(tmp_path):
         load_structure("pavillion")
     with pytest.raises(SpecError, match=r"no such spec file"):
         load_structure(tmp_path / "nope.toml")
+    # an existing folder or device is not "no such file": say what it is
+    with pytest.raises(SpecError, match=r"is a directory, not a spec or mesh file; give the file inside it"):
+        load_structure(tmp_path)
+    if Path("/dev/null").exists():
+        with pytest.raises(SpecError, match=r"/dev/null: not a regular file; give an existing .toml spec"):
+            load_structure("/dev/null")
     with pytest.raises(OptionError, match=r"size must be an integer vertex count >= 10, got 3"):
         load_structure("arch", size=3)
     with pytest.raises(OptionError, match=r"got 100\.5"):
