@@ -453,6 +453,12 @@ def main(argv=None) -> int:
     except NumericalBreakdown as exc:
         sys.stderr.write(f"formfind: numerical breakdown: {exc}\n")
         return 1
+    except OSError as exc:   # a full disk, a read-only file system, ...: one line, not a traceback (and, as the
+        # folders are written atomically, nothing half-written: the previous result or none)
+        where = f"{exc.filename}: " if exc.filename else ""
+        sys.stderr.write(f"formfind: error: {where}{exc.strerror or exc}; check the path, its permissions and the "
+                         f"free disk space (nothing half-written was left)\n")
+        return 2
     except MemoryError as exc:   # e.g. --size 1e12: numpy's "Unable to allocate 7.28 TiB", not a traceback
         # CONTRACT.md: exit 1 promises a saved state, which there is not; the fix is the input's (exit 2)
         detail = " ".join(str(exc).split()) or "an allocation failed"

@@ -5,6 +5,7 @@ import json
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -110,6 +111,32 @@ def test_out_of_memory_is_one_line_exit_2(tmp_path, capsys, monkeypatch):
     err = capsys.readouterr().err
     assert err.startswith("formfind: error: out of memory: Unable to allocate 7.28 TiB") and "smaller --size" in err
     assert err.count("\n") == 1 and "Traceback" not in err and not out.exists()
+
+
+def test_a_full_disk_is_one_line_and_the_previous_result_stays(tmp_path, capsys, monkeypatch):
+    """A write that fails (here: no space left while forces.csv is written) ended in a raw OSError traceback;
+    now one line naming the file and the likely causes, exit 2, and the previous result folder whole."""
+    import errno
+
+    import formfind.output as O
+
+    out = tmp_path / "run"
+    assert main(["solve", "pavilion-vault", "--size", "100", "-o", str(out), "--quiet", "--no-pictures"]) == 0
+    before = sorted(p.name for p in out.iterdir())
+    real_write = O.atomic_write_text
+
+    def full_disk(path, text):
+        if Path(path).name == "forces.csv":
+            raise OSError(errno.ENOSPC, "No space left on device", str(path))
+        return real_write(path, text)
+    monkeypatch.setattr(O, "atomic_write_text", full_disk)
+    capsys.readouterr()
+    assert main(["solve", "pavilion-vault", "--size", "100", "-o", str(out), "--no-pictures"]) == 2
+    err = capsys.readouterr().err.splitlines()
+    assert err[-1].startswith("formfind: error: ") and err[-1].endswith(
+        "forces.csv: No space left on device; check the path, its permissions and the free disk space (nothing "
+        "half-written was left)") and not any("Traceback" in line for line in err)
+    assert sorted(p.name for p in out.iterdir()) == before and not list(tmp_path.glob(".run.*"))
 
 
 def test_render_show_without_a_display_is_one_line_exit_2(tmp_path, capsys, monkeypatch):
