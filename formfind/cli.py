@@ -436,7 +436,7 @@ def main(argv=None) -> int:
     global _WARNING_LINES
     try:
         if getattr(args, "out", None):      # every -o/--out is an output folder: refuse one that cannot be made
-            check_output_dir(args.out)      # before the run, not after it
+            check_output_dir(args.out, replaces=args.command != "sweep")   # before the run, not after it
         with warnings.catch_warnings():
             _WARNING_LINES = warnings.showwarning = _WarningLines(getattr(args, "quiet", False), warnings.showwarning)
             try:

@@ -522,6 +522,7 @@ def test_atomic_write_failure_leaves_old_file(tmp_path):
 def test_atomic_output_dir_success_replaces_whole(tmp_path):
     out = tmp_path / "result"
     out.mkdir()
+    (out / "result.json").write_text("{\"old\": 1}")   # a folder formfind wrote: replaced whole
     (out / "stale.csv").write_text("old")
     (out / "sub").mkdir()
     (out / "sub" / "x").write_text("old")
@@ -529,7 +530,7 @@ def test_atomic_output_dir_success_replaces_whole(tmp_path):
         assert tmp.parent == tmp_path and tmp.name.startswith(".result.tmp-")
         assert (out / "stale.csv").exists()  # the previous result stays until the new one is complete
         (tmp / "result.json").write_text("{}")
-    assert sorted(x.name for x in out.iterdir()) == ["result.json"]
+    assert sorted(x.name for x in out.iterdir()) == ["result.json"] and (out / "result.json").read_text() == "{}"
     assert sorted(x.name for x in tmp_path.iterdir()) == ["result"]
 
 
@@ -539,13 +540,13 @@ def test_atomic_output_dir_exception_leaves_nothing_new(tmp_path, exc, previous)
     out = tmp_path / "result"
     if previous:
         out.mkdir()
-        (out / "old.json").write_text("old")
+        (out / "result.json").write_text("old")
     with pytest.raises(exc):
         with atomic_output_dir(out) as tmp:
             (tmp / "partial.json").write_text("{")
             raise exc()
     if previous:
-        assert sorted(x.name for x in out.iterdir()) == ["old.json"]
+        assert sorted(x.name for x in out.iterdir()) == ["result.json"]
         assert sorted(x.name for x in tmp_path.iterdir()) == ["result"]
     else:
         assert not out.exists()
@@ -599,6 +600,47 @@ def test_an_output_folder_that_cannot_be_made_is_refused_before_the_run(tmp_path
         check_output_dir(locked / "new" / "run")
     assert main(["solve", "pavilion-vault", "--size", "100", "-o", str(locked / "run"), "--quiet"]) == 2
     assert check_output_dir(tmp_path / "new" / "run") == tmp_path / "new" / "run" and not (tmp_path / "new").exists()
+
+
+def test_a_folder_formfind_did_not_write_is_never_replaced(tmp_path, monkeypatch):
+    """``-o ~/project`` (the folder of the input mesh) replaced the whole folder by the result: the input and
+    everything beside it deleted. A non-empty folder without a formfind record, the current folder and its
+    parents are refused before the run (exit 2, the folder untouched); an empty folder and one that formfind
+    wrote (any command's record) are replaced; a sweep adds to its folder and is not refused."""
+    from formfind import formats as F
+    from formfind.cli import main
+    from formfind.io import OUTPUT_MARKERS, check_output_dir
+    from formfind.structures import load_structure
+
+    project = tmp_path / "project"
+    project.mkdir()
+    mesh = load_structure("pavilion-vault", size=100).mesh
+    vault = F.write_any(project / "vault.obj", mesh, mesh.vertices)
+    (project / "notes.txt").write_text("precious")
+    assert main(["solve", str(vault), "-o", str(project), "--quiet"]) == 2
+    assert sorted(p.name for p in project.iterdir()) == ["notes.txt", "vault.obj"]
+    with pytest.raises(OptionError, match=r"project holds 2 entries that formfind did not write \(first: notes.txt; "
+                                          r"no result.json or other formfind record\), .* would be deleted; choose a "
+                                          r"new or empty folder \(-o/--out OUTDIR\)$"):
+        check_output_dir(project)
+    with pytest.raises(OptionError):
+        with atomic_output_dir(project):      # the Python entry points (write_result_folder, ...) refuse it too
+            pass  # pragma: no cover
+    assert check_output_dir(project, replaces=False) == project            # a sweep adds, deletes nothing
+    monkeypatch.chdir(project)
+    for here in (".", "..", str(project)):
+        with pytest.raises(OptionError, match="is the current folder or holds it"):
+            check_output_dir(here)
+    assert main(["demo", "-o", ".", "--quiet"]) == 2 and (project / "notes.txt").read_text() == "precious"
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    assert check_output_dir(empty) == empty
+    for name in OUTPUT_MARKERS:                                            # each command's own folder
+        own = tmp_path / f"own-{name}"
+        own.mkdir()
+        (own / name).write_text("{}")
+        (own / "forces.csv").write_text("")
+        assert check_output_dir(own) == own
 
 
 def test_atomic_output_dir_creates_parent(tmp_path):
