@@ -130,10 +130,10 @@ OUTPUT_MARKERS = ("result.json", "param.json", "assess.json", "comparison.json",
 def check_output_dir(outdir, option: str = "-o/--out OUTDIR", replaces: bool = True) -> Path:
     """Refuse, before any work, an output folder that could not be written: ``outdir`` exists and is not a
     directory, a part of its path is a file (``-o results.csv/run``), or its nearest existing folder is not
-    writable. With ``replaces`` (every command but ``sweep``, which adds to its folder), also one that the new
-    result would wrongly replace whole: the current folder or one holding it, or a non-empty folder that holds
-    none of :data:`OUTPUT_MARKERS` (``-o .`` or ``-o ~/project`` deleted the input mesh and everything beside
-    it). Returns ``Path(outdir)``; creates nothing.
+    writable; and a folder formfind did not write: a non-empty one that holds none of :data:`OUTPUT_MARKERS`
+    (``-o ~/project`` deleted the input mesh and everything beside it) and, with ``replaces`` (every command
+    but ``sweep``, which adds to its folder), the current folder or one holding it (``-o .``). Returns
+    ``Path(outdir)``; creates nothing.
 
     Raises
     ------
@@ -165,26 +165,31 @@ def check_output_dir(outdir, option: str = "-o/--out OUTDIR", replaces: bool = T
     if not os.access(existing, os.W_OK | os.X_OK):
         raise OptionError(f"output folder {outdir} cannot be made: no permission to write in {existing}; choose "
                           f"another {option}")
-    if replaces and outdir.is_dir():
-        _refuse_to_replace_a_foreign_folder(outdir, option)
+    if outdir.is_dir():
+        _refuse_a_foreign_folder(outdir, option, replaces)
     return outdir
 
 
-def _refuse_to_replace_a_foreign_folder(outdir: Path, option: str) -> None:
-    """:func:`check_output_dir`'s guard: an existing folder is replaced whole only when formfind wrote it (one of
-    :data:`OUTPUT_MARKERS`) or it is empty, and never when it is (or holds) the current folder."""
-    target, here = outdir.resolve(), Path.cwd().resolve()
-    if target == here or target in here.parents:
-        raise OptionError(f"output folder {outdir} is the current folder or holds it, and a result replaces its "
-                          f"folder whole; choose a new folder below it ({option})")
+def _refuse_a_foreign_folder(outdir: Path, option: str, replaces: bool) -> None:
+    """:func:`check_output_dir`'s guard: an existing folder is written to only when formfind wrote it (one of
+    :data:`OUTPUT_MARKERS`) or it is empty; with ``replaces`` (the result replaces it whole), never when it is
+    (or holds) the current folder."""
+    target = outdir.resolve()
+    if replaces:
+        here = Path.cwd().resolve()
+        if target == here or target in here.parents:
+            raise OptionError(f"output folder {outdir} is the current folder or holds it, and a result replaces "
+                              f"its folder whole; choose a new folder below it ({option})")
     if any((target / name).is_file() for name in OUTPUT_MARKERS):
         return
     with os.scandir(target) as entries:
         names = sorted(entry.name for entry in entries)
     if names:
+        fate = ("a result replaces its folder whole, so they would be deleted" if replaces else
+                "a sweep writes its table, plots and variants there, over files of the same names")
         raise OptionError(f"output folder {outdir} holds {len(names)} entries that formfind did not write (first: "
-                          f"{names[0]}; no result.json or other formfind record), and a result replaces its folder "
-                          f"whole, so they would be deleted; choose a new or empty folder ({option})")
+                          f"{names[0]}; no result.json or other formfind record), and {fate}; choose a new or empty "
+                          f"folder ({option})")
 
 
 @contextlib.contextmanager

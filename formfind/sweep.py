@@ -1285,7 +1285,7 @@ def run_sweep(spec, outdir, client=None, workers: int | None = None, scheduler: 
     t0 = time.perf_counter()
     spec = read_sweep_spec(spec)
     variants = expand_variants(spec)
-    outdir = check_output_dir(outdir, replaces=False)   # a sweep adds to its folder (resumes), replaces nothing
+    outdir = check_output_dir(outdir, replaces=False)   # a sweep adds to its own folder (resumes), replaces nothing
     command = command if command is not None else f"formfind sweep {spec.source}"
     records: dict[str, dict] = {}
     pending = []

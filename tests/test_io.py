@@ -606,7 +606,7 @@ def test_a_folder_formfind_did_not_write_is_never_replaced(tmp_path, monkeypatch
     """``-o ~/project`` (the folder of the input mesh) replaced the whole folder by the result: the input and
     everything beside it deleted. A non-empty folder without a formfind record, the current folder and its
     parents are refused before the run (exit 2, the folder untouched); an empty folder and one that formfind
-    wrote (any command's record) are replaced; a sweep adds to its folder and is not refused."""
+    wrote (any command's record) are replaced; a sweep adds to its own folder only."""
     from formfind import formats as F
     from formfind.cli import main
     from formfind.io import OUTPUT_MARKERS, check_output_dir
@@ -626,7 +626,15 @@ def test_a_folder_formfind_did_not_write_is_never_replaced(tmp_path, monkeypatch
     with pytest.raises(OptionError):
         with atomic_output_dir(project):      # the Python entry points (write_result_folder, ...) refuse it too
             pass  # pragma: no cover
-    assert check_output_dir(project, replaces=False) == project            # a sweep adds, deletes nothing
+    with pytest.raises(OptionError, match=r"notes.txt; .*a sweep writes its table, plots and variants there"):
+        check_output_dir(project, replaces=False)                          # a sweep would write over them
+    spec = Path(__file__).resolve().parent.parent / "examples" / "sweep_vaults.toml"
+    assert main(["sweep", str(spec), "-o", str(project), "--quiet"]) == 2
+    assert sorted(p.name for p in project.iterdir()) == ["notes.txt", "vault.obj"]
+    sweep_dir = tmp_path / "sweep"
+    sweep_dir.mkdir()
+    (sweep_dir / "sweep.json").write_text("{}")
+    assert check_output_dir(sweep_dir, replaces=False) == sweep_dir        # its own folder: resumed
     monkeypatch.chdir(project)
     for here in (".", "..", str(project)):
         with pytest.raises(OptionError, match="is the current folder or holds it"):
