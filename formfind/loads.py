@@ -81,6 +81,11 @@ class LoadCase:
     self_weight: bool = True
     given: np.ndarray | None = field(default=None)  # (n,) explicit per-vertex loads (NaN = compute)
 
+    def __post_init__(self):
+        # refused where it is made (a notebook cell's own line), not at the solve: the per-vertex lengths are
+        # checked against the mesh there (check_loads with n)
+        check_loads(self)
+
     def __repr__(self) -> str:
         """The fields as the dataclass prints them, with each per-vertex array summarised (its length and total)
         instead of listed."""
@@ -121,12 +126,14 @@ def _numbers(name: str, value) -> np.ndarray:
     return a.astype(np.float64, copy=False)
 
 
-def check_loads(case: LoadCase, n: int) -> None:
+def check_loads(case: LoadCase, n: int | None = None) -> None:
     """Raise :class:`LoadError` for negative or non-finite thickness, unit weight or loads, for values that are
-    not numbers (text, booleans), and for a ``self_weight`` that is not True or False."""
+    not numbers (text, booleans), and for a ``self_weight`` that is not True or False; with ``n`` (the mesh's
+    vertex count) also for per-vertex arrays of another length (``LoadCase()`` checks without, the solve with)."""
     t = _numbers("thickness", case.thickness)
-    if t.ndim and t.shape != (n,):
-        raise LoadError(f"thickness has shape {t.shape}; give a number or one value per vertex ({n})")
+    if t.ndim > 1 or (t.ndim and n is not None and t.shape != (n,)):
+        raise LoadError(f"thickness has shape {t.shape}; give a number or one value per vertex"
+                        f"{'' if n is None else f' ({n})'}")
     bad = ~np.isfinite(t) | (t < 0)
     if bad.any():
         where = "" if t.ndim == 0 else f" at vertex {int(np.flatnonzero(bad)[0])}"
@@ -143,9 +150,9 @@ def check_loads(case: LoadCase, n: int) -> None:
         if arr is None:
             continue
         a = _numbers(name, arr)
-        if a.shape != (n,):
-            raise LoadError(f"{name} has shape {a.shape}; give one value per vertex ({n})")
-        bad = (a < 0) | np.isinf(a) | (np.isnan(a) if name == "point_loads" else np.zeros(n, dtype=bool))
+        if a.ndim != 1 or (n is not None and a.shape != (n,)):
+            raise LoadError(f"{name} has shape {a.shape}; give one value per vertex{'' if n is None else f' ({n})'}")
+        bad = (a < 0) | np.isinf(a) | (np.isnan(a) if name == "point_loads" else np.zeros(a.shape, dtype=bool))
         if bad.any():
             i = int(np.flatnonzero(bad)[0])
             raise LoadError(f"{name} at vertex {i} is {a[i]}; loads must be finite and >= 0 (downward positive)")

@@ -180,10 +180,10 @@ def test_failing_variants_are_rows_and_leave_the_others_intact(serial):
     assert res.n_variants == 12 and res.n_run == 12 and res.n_skipped == 0 and not res.interrupted
     assert res.n_failed == 12 - N_OK
     for r in res.rows:
-        if r["supports"] == "bogus-rule":  # the supports are resolved before the loads are checked
-            assert r["status"] == "error" and r["error"].startswith("OptionError: unknown support rule 'bogus-rule'")
-        elif r["thickness"] < 0:
+        if r["thickness"] < 0:  # a LoadCase refuses it where it is made, before the supports are resolved
             assert r["status"] == "error" and r["error"].startswith("LoadError: thickness must be")
+        elif r["supports"] == "bogus-rule":
+            assert r["status"] == "error" and r["error"].startswith("OptionError: unknown support rule 'bogus-rule'")
         else:
             assert r["converged"] and r["status"] == "converged" and r["error"] == ""
             assert r["residual_max_rel"] < 1e-9

@@ -290,6 +290,28 @@ def test_plain_steps_after_a_jump_estimate_their_distance():
     assert np.linalg.norm(r.vertices - tight.vertices, axis=1).max() / net.mesh.bbox_diagonal <= 1e-6
 
 
+def test_a_load_case_refuses_bad_values_where_it_is_made():
+    """``LoadCase(thickness=-1)`` was accepted and failed only at the solve, away from the cell that made the
+    mistake; each field is checked where the case is made (the lengths of per-vertex arrays at the solve)."""
+    import dataclasses
+    for fields, match in (({"thickness": -1.0}, r"thickness must be a finite number >= 0 \(m\), got -1.0"),
+                          ({"unit_weight": float("nan")}, "unit_weight must be a finite number >= 0, got nan"),
+                          ({"live_load": "2"}, "live_load must be a number, got text"),
+                          ({"point_loads": np.ones((2, 2))}, r"point_loads has shape \(2, 2\); give one value per "
+                                                              r"vertex$"),
+                          ({"given": np.array([np.nan, -1.0])}, "given loads at vertex 1 is -1.0"),
+                          ({"self_weight": 1}, "self_weight must be True or False, got 1"),
+                          ({"line_load_per": "area"}, "line_load_per must be 'length' or 'plan'")):
+        with pytest.raises(LoadError, match=match):
+            LoadCase(**fields)
+    with pytest.raises(LoadError, match="thickness must be"):
+        dataclasses.replace(LoadCase(), thickness=-0.1)
+    case = LoadCase(thickness=np.full(7, 0.1), given=np.array([np.nan, 2.0]))   # lengths: checked at the solve
+    net = grid_vault(n=5)
+    with pytest.raises(LoadError, match=r"thickness has shape \(7,\); give a number or one value per vertex \(25\)"):
+        form_find(ThrustNetwork(net.mesh, net.supports, case))
+
+
 def test_bad_input_errors():
     net = grid_vault(n=5)
     with pytest.raises(LoadError, match="total load is zero"):
