@@ -66,7 +66,8 @@ def check_mesh(mesh, what: str = "mesh") -> None:
     """MeshError unless ``mesh`` is a :class:`PolygonMesh` (``None`` or a raw array would fail deep inside)."""
     if not isinstance(mesh, PolygonMesh):
         raise MeshError(f"{what} must be a PolygonMesh, not {type(mesh).__name__}: read one with "
-                        f"formfind.io.read_mesh(path) or build it with PolygonMesh.from_faces(vertices, faces)")
+                        f"formfind.read_mesh_file(path).mesh (every format formfind solve reads; a thrust network: "
+                        f"ThrustNetwork.from_file(path)) or build it with PolygonMesh.from_faces(vertices, faces)")
 
 
 def faces_to_offsets(faces) -> tuple[np.ndarray, np.ndarray]:

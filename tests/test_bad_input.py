@@ -255,6 +255,9 @@ def test_all_vertices_supported(tmp_path, capsys):
     (lambda: ThrustNetwork(PolygonMesh.from_faces(V, F), np.ones(5, dtype=bool)), SupportError,
      r"a boolean support mask must have shape \(16,\)"),
     (lambda: ThrustNetwork(None, [0]), MeshError, "mesh must be a PolygonMesh, not NoneType"),
+    (lambda: ThrustNetwork("vault.obj", [0]), MeshError, r"mesh must be a PolygonMesh, not str: read one with "
+                                                         r"formfind.read_mesh_file\(path\).mesh .*"
+                                                         r"ThrustNetwork.from_file\(path\)"),
     (lambda: ThrustNetwork(PolygonMesh.from_faces(V, F), [0], {"thickness": 0.1}), LoadError,
      "loads must be a LoadCase, not dict"),
     (lambda: form_find(network(thickness="0.1")), LoadError, "thickness must be a number, got text such as '0.1'"),
