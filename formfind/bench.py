@@ -54,6 +54,7 @@ from pathlib import Path
 
 from .errors import OptionError
 from .io import check_output_dir
+from .options import did_you_mean
 from .options import parse_sizes as _parse_sizes
 
 __all__ = ["add_arguments", "main", "run_bench", "run_case", "parse_sizes", "STRUCTURES"]
@@ -100,7 +101,8 @@ def _parse_structures(text: str) -> list[str]:
     names = [s.strip() for s in str(text).split(",") if s.strip()]
     bad = [s for s in names if s not in STRUCTURES]
     if bad or not names:
-        raise _UsageError(f"--structures: unknown {', '.join(bad) or '(empty)'}; choose from "
+        hint = did_you_mean(bad[0], STRUCTURES) if bad else ""
+        raise _UsageError(f"--structures: unknown {', '.join(bad) or '(empty)'}{hint}; choose from "
                           f"{', '.join(STRUCTURES)}")
     return names
 

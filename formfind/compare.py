@@ -72,7 +72,8 @@ import time
 from pathlib import Path
 
 from .errors import FormfindInputError, OptionError
-from .options import LENGTH_UNITS, UP_AXES, add_mesh_file_arguments, parse_sizes, positive_number, whole_number
+from .options import (LENGTH_UNITS, UP_AXES, add_mesh_file_arguments, did_you_mean, parse_sizes, positive_number,
+                      whole_number)
 
 __all__ = ["compare", "add_arguments", "main", "run_variant", "METHODS", "CSV_FIELDS", "variants"]
 
@@ -399,8 +400,8 @@ def _check_structures(structures) -> list[str]:
     known = {i.name for i in list_structures()}
     bad = [s for s in names if s not in known and not Path(s).is_file()]
     if bad:
-        raise OptionError(f"unknown structure {bad[0]!r}; choose catalogue names from {', '.join(sorted(known))} "
-                          f"or give the path of a .toml spec or of a mesh file")
+        raise OptionError(f"unknown structure {bad[0]!r}{did_you_mean(bad[0], known)}; choose catalogue names from "
+                          f"{', '.join(sorted(known))} or give the path of a .toml spec or of a mesh file")
     return names
 
 

@@ -1,6 +1,7 @@
 """Option handling shared by every method and command: frozen option dataclasses and size lists."""
 from __future__ import annotations
 
+import difflib
 import math
 import numbers
 from dataclasses import asdict
@@ -65,13 +66,26 @@ def callable_or_none(name: str, value) -> None:
         raise OptionError(f"{name} must be a function (or None), got {type(value).__name__} {value!r}")
 
 
+def did_you_mean(name, valid) -> str:
+    """`` (did you mean 'x'?)`` for the valid name closest to a mistyped ``name`` (difflib, ratio >= 0.6), or
+    ``""``: the hint the errors for unknown options, fields, parameters and structures put after the name.
+
+    >>> did_you_mean("thicknes", ["thickness", "unit_weight"])
+    " (did you mean 'thickness'?)"
+    >>> did_you_mean("colour", ["thickness"])
+    ''
+    """
+    close = difflib.get_close_matches(str(name), [str(v) for v in valid], n=1)
+    return f" (did you mean '{close[0]}'?)" if close else ""
+
+
 def make_options(cls, options=None, **kwargs):
     """Build a frozen options dataclass from an instance and/or keyword arguments; unknown names raise."""
     names = set(cls.__dataclass_fields__)
     unknown = sorted(set(kwargs) - names)
     if unknown:
-        raise OptionError(f"unknown option(s) {', '.join(unknown)} for {cls.__name__}; valid: "
-                          f"{', '.join(sorted(names))}")
+        raise OptionError(f"unknown option(s) {', '.join(unknown)}{did_you_mean(unknown[0], names)} for "
+                          f"{cls.__name__}; valid: {', '.join(sorted(names))}")
     base = asdict(options) if options is not None else {}
     base.update(kwargs)
     return cls(**base)

@@ -45,7 +45,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from .errors import FormfindInputError, MeshError, NumericalBreakdown, OptionError
-from .options import add_mesh_file_arguments, flag, positive_number, vertex_count, whole_number
+from .options import add_mesh_file_arguments, did_you_mean, flag, positive_number, vertex_count, whole_number
 from .mesh import PolygonMesh, check_mesh
 
 __all__ = ["ParamOptions", "ParamMap", "ParamResult", "parameterize", "boundary_positions", "harmonic_map",
@@ -222,7 +222,8 @@ def _options(options, kwargs) -> ParamOptions:
     names = set(ParamOptions.__dataclass_fields__)
     unknown = sorted(set(kwargs) - names)
     if unknown:
-        raise OptionError(f"unknown option(s) {', '.join(unknown)} for parameterize; valid: "
+        hint = did_you_mean(unknown[0], names | {"boundary", "method", "compare"})
+        raise OptionError(f"unknown option(s) {', '.join(unknown)}{hint} for parameterize; valid: "
                           f"boundary, method, compare, {', '.join(sorted(names))}")
     base = asdict(options) if options is not None else {}
     base.update(kwargs)

@@ -44,6 +44,7 @@ import tomllib
 from pathlib import Path
 
 from .errors import SpecError
+from .options import did_you_mean
 from .results import SCHEMA_VERSION
 
 __all__ = [
@@ -429,7 +430,8 @@ def _check(value, schema: dict, path: str, root: dict, out: list) -> None:
             else:
                 extra = s.get("additionalProperties", True)
                 if extra is False:
-                    out.append((_join(path, key), f"is not a known field; valid fields: {', '.join(props)}"))
+                    out.append((_join(path, key), f"is not a known field{did_you_mean(key, props)}; valid fields: "
+                                                  f"{', '.join(props)}"))
                 elif isinstance(extra, dict):
                     _check(val, extra, _join(path, key), root, out)
     if isinstance(value, (list, tuple)) and isinstance(s.get("items"), dict):

@@ -53,6 +53,7 @@ import numpy as np
 
 from .errors import MeshError, OptionError, SpecError, SupportError
 from .mesh import PolygonMesh
+from .options import did_you_mean
 from .supports import resolve_supports
 
 __all__ = [
@@ -769,7 +770,8 @@ def _validate_spec(raw: dict, where: str) -> dict:
 
     unknown = [k for k in raw if k not in _TOP_FIELDS]
     if unknown:
-        raise err(unknown[0], f"is not a spec field; valid fields: {', '.join(_TOP_FIELDS)}")
+        raise err(unknown[0], f"is not a spec field{did_you_mean(unknown[0], _TOP_FIELDS)}; valid fields: "
+                              f"{', '.join(_TOP_FIELDS)}")
     missing = [k for k in _REQUIRED if k not in raw]
     if missing:
         raise err(missing[0], f"is missing; a spec needs {', '.join(_REQUIRED)}")
@@ -807,7 +809,8 @@ def _validate_spec(raw: dict, where: str) -> dict:
     accepted = {k: p.default for k, p in signature.parameters.items() if p.kind is inspect.Parameter.KEYWORD_ONLY}
     for key, value in params.items():
         if key not in accepted:
-            raise err(f"parameters.{key}", f"is not a parameter of generator '{gen}'; it accepts "
+            raise err(f"parameters.{key}", f"is not a parameter of generator '{gen}'{did_you_mean(key, accepted)}; "
+                                           f"it accepts "
                                            f"{', '.join(f'{k} (default {v!r})' for k, v in accepted.items())}")
         default = accepted[key]
         if isinstance(default, float) and not _is_number(value):
@@ -915,8 +918,8 @@ def _locate(name_or_path):
         raise SpecError(f"a structure is named by a catalogue name or a spec path, got {_describe(name_or_path)}")
     entries = _catalogue_entries()
     if name_or_path not in entries:
-        raise SpecError(f"unknown structure '{name_or_path}'; the catalogue has {', '.join(sorted(entries))} "
-                        f"(or give the path of a .toml spec)")
+        raise SpecError(f"unknown structure '{name_or_path}'{did_you_mean(name_or_path, entries)}; the catalogue has "
+                        f"{', '.join(sorted(entries))} (or give the path of a .toml spec)")
     entry = entries[name_or_path]
     base = Path(str(entry)).parent if Path(str(entry)).exists() else None
     return entry, f"catalogue spec {entry.name}", base, True

@@ -106,7 +106,7 @@ import numpy as np
 from . import __version__
 from .errors import FormfindInputError, NumericalBreakdown, OptionError, SpecError
 from .io import atomic_write_bytes, atomic_write_text, check_output_dir
-from .options import LENGTH_UNITS, UP_AXES
+from .options import LENGTH_UNITS, UP_AXES, did_you_mean
 
 __all__ = [
     "SweepSpec",
@@ -322,7 +322,8 @@ def _check_method_value(where: str, fieldname: str, key: str, value, fields_: di
 def _typed_method_value(where: str, fieldname: str, key: str, value, fields_: dict):
     """The type check of :func:`_check_method_value`."""
     if key not in fields_:
-        raise _err(where, fieldname, f"is not a form_find option; valid: {', '.join(fields_)}")
+        raise _err(where, fieldname, f"is not a form_find option{did_you_mean(key, fields_)}; valid: "
+                                     f"{', '.join(fields_)}")
     default = fields_[key].default
     if key in ("rise", "time_limit"):
         if not _is_number(value):
@@ -622,7 +623,8 @@ def read_sweep_spec(source, base_dir=None) -> SweepSpec:
         raise SpecError(f"{where}: a sweep spec is a table of fields, got {_describe(raw)}")
     unknown = [k for k in raw if k not in _TOP_FIELDS]
     if unknown:
-        raise _err(where, unknown[0], f"is not a sweep spec field; valid: {', '.join(_TOP_FIELDS)}")
+        raise _err(where, unknown[0], f"is not a sweep spec field{did_you_mean(unknown[0], _TOP_FIELDS)}; valid: "
+                                      f"{', '.join(_TOP_FIELDS)}")
     name = raw.get("name", default_name)
     description = raw.get("description", "")
     for key, val in (("name", name), ("description", description)):
@@ -635,7 +637,9 @@ def read_sweep_spec(source, base_dir=None) -> SweepSpec:
     sampling = raw.get("sampling", {})
     bad = [k for k in sampling if k not in ("mode", "samples", "seed")]
     if bad:
-        raise _err(where, f"sampling.{bad[0]}", "is not a sampling field; valid: mode, samples, seed")
+        raise _err(where, f"sampling.{bad[0]}", f"is not a sampling field"
+                                                f"{did_you_mean(bad[0], ('mode', 'samples', 'seed'))}; valid: mode, "
+                                                f"samples, seed")
     mode = sampling.get("mode", "grid")
     if mode not in ("grid", "random"):
         raise _err(where, "sampling.mode", f"must be 'grid' or 'random', got {_describe(mode)}")
@@ -653,7 +657,8 @@ def read_sweep_spec(source, base_dir=None) -> SweepSpec:
     base = raw.get("base", {})
     bad = [k for k in base if k not in _BASE_FIELDS]
     if bad:
-        raise _err(where, f"base.{bad[0]}", f"is not a base field; valid: {', '.join(_BASE_FIELDS)}")
+        raise _err(where, f"base.{bad[0]}", f"is not a base field{did_you_mean(bad[0], _BASE_FIELDS)}; valid: "
+                                            f"{', '.join(_BASE_FIELDS)}")
     base_size = base.get("size")
     if base_size is not None and (not isinstance(base_size, int) or isinstance(base_size, bool) or base_size < 10):
         raise _err(where, "base.size", f"must be an integer vertex count >= 10, got {_describe(base_size)}")
@@ -724,10 +729,12 @@ def read_sweep_spec(source, base_dir=None) -> SweepSpec:
             for k, v in enumerate(d.values or ()):
                 _check_method_value(where, f"parameters.{pname}[{k}]", key, v, fields_)
         elif pname.startswith("method."):
-            raise _err(where, f"parameters.{pname}", f"is not a form_find option; valid: "
-                                                     f"{', '.join('method.' + k for k in fields_)}")
+            raise _err(where, f"parameters.{pname}", f"is not a form_find option"
+                                                     f"{did_you_mean(pname, ['method.' + k for k in fields_])}; "
+                                                     f"valid: {', '.join('method.' + k for k in fields_)}")
         else:
-            raise _err(where, f"parameters.{pname}", f"is not a sweep parameter; valid: "
+            raise _err(where, f"parameters.{pname}", f"is not a sweep parameter"
+                                                     f"{did_you_mean(pname, PARAMETER_NAMES)}; valid: "
                                                      f"{', '.join(PARAMETER_NAMES)}, generator.<name>, "
                                                      f"method.<name>")
         domains.append(d)
@@ -760,7 +767,8 @@ def read_sweep_spec(source, base_dir=None) -> SweepSpec:
                 key = d.name[len("generator."):]
                 if key not in accepted:
                     raise _err(where, f"parameters.{d.name}", f"is not a parameter of generator '{gen}' (structure "
-                                                              f"{label}); it accepts {', '.join(accepted)}")
+                                                              f"{label}){did_you_mean(key, accepted)}; it accepts "
+                                                              f"{', '.join(accepted)}")
     if not generated and (base_size is not None or any(d.name == "size" for d in domains)):
         raise _err(where, "base.size" if base_size is not None else "parameters.size",
                    f"sets the vertex count of generated structures; {meshes[0]} is a mesh file, used as it is: "
@@ -777,7 +785,8 @@ def read_sweep_spec(source, base_dir=None) -> SweepSpec:
     output = dict(_OUTPUT_DEFAULTS)
     for key, value in raw.get("output", {}).items():
         if key not in _OUTPUT_DEFAULTS:
-            raise _err(where, f"output.{key}", f"is not an output field; valid: {', '.join(_OUTPUT_DEFAULTS)}")
+            raise _err(where, f"output.{key}", f"is not an output field{did_you_mean(key, _OUTPUT_DEFAULTS)}; "
+                                               f"valid: {', '.join(_OUTPUT_DEFAULTS)}")
         default = _OUTPUT_DEFAULTS[key]
         if isinstance(default, bool) and not isinstance(value, bool):
             raise _err(where, f"output.{key}", f"must be true or false, got {_describe(value)}")
@@ -792,7 +801,8 @@ def read_sweep_spec(source, base_dir=None) -> SweepSpec:
     plot = copy.deepcopy(_PLOT_DEFAULTS)
     for key, value in raw.get("plot", {}).items():
         if key not in _PLOT_DEFAULTS:
-            raise _err(where, f"plot.{key}", f"is not a plot field; valid: {', '.join(_PLOT_DEFAULTS)}")
+            raise _err(where, f"plot.{key}", f"is not a plot field{did_you_mean(key, _PLOT_DEFAULTS)}; valid: "
+                                             f"{', '.join(_PLOT_DEFAULTS)}")
         if key == "metrics":
             numeric = set(_NUMERIC_COLUMNS) | {m for m in EXTRA_METRICS if m not in ("message", "method", "backend")}
             if not isinstance(value, list) or not value or not all(isinstance(m, str) and m in numeric

@@ -263,7 +263,8 @@ def test_file_support_rule_is_relative_to_the_spec(tmp_path):
     (lambda t: t.replace('generator = "pavilion-vault"', 'generator = "blob"'),
      r"field 'generator' names an unknown generator 'blob'; available: arch, barrel-vault"),
     (lambda t: t.replace("rise = 2.5", "rise = 2.5\nspam = 1.0"),
-     r"field 'parameters\.spam' is not a parameter of generator 'pavilion-vault'; it accepts span"),
+     r"field 'parameters\.spam' is not a parameter of generator 'pavilion-vault' \(did you mean 'span'\?\); "
+     r"it accepts span"),
     (lambda t: t.replace("rise = 2.5", 'rise = "high"'), r"field 'parameters\.rise' must be a number, got str"),
     (lambda t: t.replace('profile = "parabolic"', 'profile = "gothic"'),
      r"custom\.toml: field 'parameters\.profile' must be one of 'parabolic', 'circular', got 'gothic'"),
@@ -300,8 +301,11 @@ def test_support_rule_selecting_nothing_names_the_spec(tmp_path):
 
 
 def test_unknown_names_and_sizes(tmp_path):
-    with pytest.raises(SpecError, match=r"unknown structure 'pavillion'; the catalogue has arch, .*pavilion-vault"):
+    with pytest.raises(SpecError, match=r"unknown structure 'pavillion' \(did you mean 'pavilion-vault'\?\); the "
+                                        r"catalogue has arch, .*pavilion-vault"):
         load_structure("pavillion")
+    with pytest.raises(SpecError, match=r"unknown structure 'zzz'; the catalogue has"):   # nothing near: no guess
+        load_structure("zzz")
     with pytest.raises(SpecError, match=r"no such spec file"):
         load_structure(tmp_path / "nope.toml")
     # an existing folder or device is not "no such file": say what it is

@@ -163,6 +163,32 @@ def test_random_sampling_is_seeded():
     assert [v.key for v in expand_variants(read_sweep_spec(raw))] != [v.key for v in a]
 
 
+@pytest.mark.parametrize("change,needle", [
+    (lambda d: d["parameters"].__setitem__("thicknes", [0.1]),
+     "field 'parameters.thicknes' is not a sweep parameter (did you mean 'thickness'?); valid: structure"),
+    (lambda d: d["method"].__setitem__("max_iter", 10),
+     "field 'method.max_iter' is not a form_find option (did you mean 'max_iters'?); valid:"),
+    (lambda d: d["parameters"].__setitem__("method.tols", [1e-6]),
+     "field 'parameters.method.tols' is not a form_find option (did you mean 'method.tol'?)"),
+    (lambda d: d["base"].__setitem__("sturcture", "arch"), "field 'base.sturcture' is not a base field (did you "
+                                                           "mean 'structure'?)"),
+    (lambda d: d.__setitem__("metric", ["rise"]), "field 'metric' is not a sweep spec field (did you mean "
+                                                  "'metrics'?)"),
+    (lambda d: d["output"].__setitem__("vtk", False), "field 'output.vtk' is not an output field (did you mean "
+                                                      "'vtp'?)"),
+    (lambda d: d.__setitem__("parameters", {"generator.rsie": [1.0, 2.0]}), "field 'parameters.generator.rsie' is "
+     "not a parameter of generator 'cross-vault' (structure cross-vault) (did you mean 'rise'?)"),
+])
+def test_a_mistyped_name_gets_the_nearest_valid_one(change, needle):
+    """A typo in a field, parameter or option name is named with the valid names, and the nearest of them."""
+    import copy
+    spec = copy.deepcopy(SPEC)
+    change(spec)
+    with pytest.raises(SpecError) as info:
+        expand_variants(read_sweep_spec(spec))
+    assert needle in str(info.value), str(info.value)
+
+
 def test_option_errors_before_anything_is_written(tmp_path):
     with pytest.raises(OptionError, match="workers must be an integer >= 0"):
         run_sweep(SPEC, tmp_path / "o", workers=-1)
