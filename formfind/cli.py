@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 import shlex
 import sys
 import warnings
@@ -16,7 +17,7 @@ from pathlib import Path
 from . import __version__
 from .errors import FormfindInputError, FormfindWarning, NumericalBreakdown
 from .io import check_output_dir
-from .options import add_mesh_file_arguments, vertex_count
+from .options import add_mesh_file_arguments, did_you_mean, vertex_count
 
 EXAMPLES = {
     "demo": "formfind demo -o out/demo",
@@ -48,9 +49,35 @@ PLUGINS = {
 
 
 class _Parser(argparse.ArgumentParser):
-    def error(self, message):  # usage errors: one line, exit 2
-        sys.stderr.write(f"formfind: error: {message} (see formfind --help)\n")
+    def error(self, message):  # usage errors: one line, exit 2, with the nearest valid name for a typo
+        sys.stderr.write(f"formfind: error: {message}{_usage_hint(self, message)} (see formfind --help)\n")
         raise SystemExit(2)
+
+
+def _option_strings(parser: argparse.ArgumentParser) -> list[str]:
+    """Every option string of ``parser`` and of its subcommands' parsers."""
+    out = []
+    for action in parser._actions:
+        out += [o for o in action.option_strings if o.startswith("--")]
+        if isinstance(action, argparse._SubParsersAction):
+            for sub in action.choices.values():
+                out += _option_strings(sub)
+    return sorted(set(out))
+
+
+def _usage_hint(parser: argparse.ArgumentParser, message: str) -> str:
+    """`` (did you mean ...?)`` for argparse's "invalid choice" (a subcommand or an option's value) and
+    "unrecognized arguments" (an option name) errors, or ``""``."""
+    choice = re.search(r"invalid choice: '([^']*)' \(choose from (.*)\)", message)
+    if choice:
+        return did_you_mean(choice.group(1), re.findall(r"'([^']*)'", choice.group(2)))
+    if message.startswith("unrecognized arguments:"):
+        for token in message.split(":", 1)[1].split():
+            if token.startswith("--"):
+                hint = did_you_mean(token.split("=", 1)[0], _option_strings(parser))
+                if hint:
+                    return hint
+    return ""
 
 
 def _common(p, solver=True, units=True):

@@ -257,6 +257,22 @@ def test_usage_error_is_exit_2():
     assert p.returncode == 2 and "error" in p.stderr
 
 
+@pytest.mark.parametrize("argv,hint", [
+    (["solv", "pavilion-vault"], "invalid choice: 'solv' (choose from 'demo', "),
+    (["solve", "pavilion-vault", "--thinkness", "0.2"], "unrecognized arguments: --thinkness 0.2 (did you mean "
+                                                        "'--thickness'?)"),
+    (["solve", "pavilion-vault", "--accel", "andersen"], "(did you mean 'anderson'?)"),
+    (["bench", "--sises", "1e3"], "(did you mean '--sizes'?)"),
+])
+def test_a_mistyped_command_option_or_choice_gets_the_nearest(argv, hint, capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(argv)
+    err = capsys.readouterr().err
+    assert exc.value.code == 2 and err.count("\n") == 1 and hint in err, err
+    if argv[0] == "solv":
+        assert err.endswith("(did you mean 'solve'?) (see formfind --help)\n")
+
+
 def test_perfect_on_a_planar_mesh(tmp_path):
     from formfind.io import write_obj
     V = np.array([[0, 0, 0], [2, 0, 0], [2, 2, 0], [0, 2, 0], [1, 1.2, 0]], dtype=float)
