@@ -187,9 +187,10 @@ def _refuse_a_foreign_folder(outdir: Path, option: str, replaces: bool) -> None:
     if names:
         fate = ("a result replaces its folder whole, so they would be deleted" if replaces else
                 "a sweep writes its table, plots and variants there, over files of the same names")
-        raise OptionError(f"output folder {outdir} holds {len(names)} entries that formfind did not write (first: "
-                          f"{names[0]}; no result.json or other formfind record), and {fate}; choose a new or empty "
-                          f"folder ({option})")
+        what = "1 entry" if len(names) == 1 else f"{len(names)} entries"
+        raise OptionError(f"output folder {outdir} holds {what} that formfind did not write (first: {names[0]}; "
+                          f"no result.json or other formfind record), and {fate}; choose a new or empty folder "
+                          f"({option})")
 
 
 @contextlib.contextmanager
