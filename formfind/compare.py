@@ -399,6 +399,11 @@ def _check_structures(structures) -> list[str]:
                           "a mesh file)")
     known = {i.name for i in list_structures()}
     bad = [s for s in names if s not in known and not Path(s).is_file()]
+    paths = [s for s in bad if Path(s).suffix or "/" in s or os.sep in s]
+    if paths:   # a file name, not a mistyped catalogue name: say so, as solve does
+        what = "is a directory, not a mesh file or spec" if Path(paths[0]).is_dir() else "no such file"
+        raise OptionError(f"{paths[0]}: {what}; check the path (a mesh file or a .toml spec), or give a catalogue "
+                          f"name such as pavilion-vault")
     if bad:
         raise OptionError(f"unknown structure {bad[0]!r}{did_you_mean(bad[0], known)}; choose catalogue names from "
                           f"{', '.join(sorted(known))} or give the path of a .toml spec or of a mesh file")

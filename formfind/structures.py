@@ -827,7 +827,8 @@ def _validate_spec(raw: dict, where: str) -> dict:
         raise err("loads", f"must be a table ([loads]), got {_describe(loads)}")
     bad = [k for k in loads if k not in _LOAD_FIELDS]
     if bad:
-        raise err(f"loads.{bad[0]}", f"is not a load field; valid: {', '.join(_LOAD_FIELDS)}")
+        raise err(f"loads.{bad[0]}", f"is not a load field{did_you_mean(bad[0], _LOAD_FIELDS)}; valid: "
+                                     f"{', '.join(_LOAD_FIELDS)}")
     for key, default, unit in (("thickness", 0.1, "m"), ("unit_weight", 20.0, "kN/m3"), ("live_load", 0.0, "kN/m2"),
                                ("line_load", 0.0, "kN/m")):
         value = loads.get(key, default)

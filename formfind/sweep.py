@@ -657,6 +657,10 @@ def read_sweep_spec(source, base_dir=None) -> SweepSpec:
     base = raw.get("base", {})
     bad = [k for k in base if k not in _BASE_FIELDS]
     if bad:
+        from .structures import _LOAD_FIELDS
+        if bad[0] in _LOAD_FIELDS:      # a load given flat in [base]: it belongs in [base.loads]
+            raise _err(where, f"base.{bad[0]}", f"is a load: write it under [base.loads] ({bad[0]} = ...), or sweep "
+                                                f"it under [parameters]")
         raise _err(where, f"base.{bad[0]}", f"is not a base field{did_you_mean(bad[0], _BASE_FIELDS)}; valid: "
                                             f"{', '.join(_BASE_FIELDS)}")
     base_size = base.get("size")

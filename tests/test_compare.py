@@ -104,6 +104,11 @@ def test_tna_row_skipped_when_compas_tna_missing(monkeypatch):
 
 @pytest.mark.parametrize("kwargs, match", [
     ({"structures": ["no-such-structure"]}, "unknown structure"),
+    ({"structures": ["pavilion-vualt"]}, r"unknown structure 'pavilion-vualt' \(did you mean 'pavilion-vault'\?\)"),
+    # a path that is not there is a missing file, not an unknown catalogue name
+    ({"structures": ["arch", "designs/vault.obj"]}, r"^designs/vault.obj: no such file; check the path \(a mesh file "
+                                                    r"or a .toml spec\), or give a catalogue name"),
+    ({"structures": ["/"]}, r"^/: is a directory, not a mesh file or spec"),
     ({"structures": ["arch"], "methods": ("update", "newton")}, "unknown method"),
     ({"structures": ["arch"], "sizes": [5]}, "sizes"),
     ({"structures": ["arch"], "time_limit": -1}, "time limit"),

@@ -270,6 +270,8 @@ def test_file_support_rule_is_relative_to_the_spec(tmp_path):
      r"custom\.toml: field 'parameters\.profile' must be one of 'parabolic', 'circular', got 'gothic'"),
     (lambda t: t.replace("rise = 2.5", "rise = -1.0"), r"field 'parameters\.rise' must be a positive number"),
     (lambda t: "colour = 'red'\n" + t, r"field 'colour' is not a spec field; valid fields: name"),
+    (lambda t: t.replace("[loads]", "[loads]\nthicknes = 0.2"), r"field 'loads.thicknes' is not a load field \(did you "
+                                                                  r"mean 'thickness'\?\); valid: thickness"),
     (lambda t: t.replace("size = 1024", "size = 12.5"), r"field 'size' must be an integer vertex count >= 10"),
     (lambda t: t.replace('tags = [', 'tags = [1, '), r"field 'tags' must be a list of strings"),
     (lambda t: t.replace('units = "m"', 'units = "ft"'), r"field 'units' must be one of 'm', 'cm', 'mm'"),

@@ -172,6 +172,8 @@ def test_random_sampling_is_seeded():
      "field 'parameters.method.tols' is not a form_find option (did you mean 'method.tol'?)"),
     (lambda d: d["base"].__setitem__("sturcture", "arch"), "field 'base.sturcture' is not a base field (did you "
                                                            "mean 'structure'?)"),
+    (lambda d: d["base"].__setitem__("thickness", 0.2),
+     "field 'base.thickness' is a load: write it under [base.loads] (thickness = ...), or sweep it under [parameters]"),
     (lambda d: d.__setitem__("metric", ["rise"]), "field 'metric' is not a sweep spec field (did you mean "
                                                   "'metrics'?)"),
     (lambda d: d["output"].__setitem__("vtk", False), "field 'output.vtk' is not an output field (did you mean "
