@@ -38,7 +38,7 @@ from typing import Callable
 import numpy as np
 
 from .errors import NumericalBreakdown, OptionError
-from .options import positive_number, whole_number
+from .options import did_you_mean, positive_number, whole_number
 
 __all__ = ["IterationOptions", "Evaluation", "IterationOutcome", "iterate_weights", "AndersonMemory", "ACCEL_METHODS"]
 
@@ -67,7 +67,8 @@ def check_iteration_options(opts) -> None:
     if not opts.weight_floor < 1e-6:
         raise OptionError(f"weight_floor must be in (0, 1e-6), got {opts.weight_floor}")
     if opts.accel not in ACCEL_METHODS:
-        raise OptionError(f"unknown accel {opts.accel!r}; choose one of {', '.join(ACCEL_METHODS)}")
+        raise OptionError(f"unknown accel {opts.accel!r}{did_you_mean(opts.accel, ACCEL_METHODS)}; "
+                          f"choose one of {', '.join(ACCEL_METHODS)}")
 
 
 @dataclass(frozen=True)

@@ -53,6 +53,7 @@ import scipy.sparse.linalg as spla
 
 from .errors import LoadError, MeshError, OptionError, SupportError
 from .metrics import RESIDUAL_TARGET, active_edge_mask, residual_max_rel
+from .options import did_you_mean
 
 __all__ = [
     "BaselineOutcome",
@@ -512,9 +513,9 @@ def ipopt_form_find(mesh, target, fixed, loads, *, mode="all", coordinate_weight
 
     # ---------------------------------------------------------------- validation
     if mode not in MODES:
-        raise OptionError(f"unknown mode {mode!r}; use one of {', '.join(MODES)}")
+        raise OptionError(f"unknown mode {mode!r}{did_you_mean(mode, MODES)}; use one of {', '.join(MODES)}")
     if start not in STARTS:
-        raise OptionError(f"unknown start {start!r}; use one of {', '.join(STARTS)}")
+        raise OptionError(f"unknown start {start!r}{did_you_mean(start, STARTS)}; use one of {', '.join(STARTS)}")
     target, fixed, loads, free = _check_common(mesh, target, fixed, loads)
     n = mesh.n_vertices
     c = np.asarray(coordinate_weights, dtype=np.float64).ravel()

@@ -305,7 +305,8 @@ def run_variant(spec: dict) -> dict:
                                                    "tna_version", "timings") if k in result.extra}
         row["tna"]["options"] = result.options
     else:
-        raise OptionError(f"unknown method {method!r}; choose from {', '.join(METHODS)}")
+        raise OptionError(f"unknown method {method!r}{did_you_mean(method, METHODS)}; choose from "
+                          f"{', '.join(METHODS)}")
     row.update(_result_row(result, net))
     row["time_s"] = float(result.time_s)
     if method == "update":
@@ -471,7 +472,8 @@ def _check_methods(methods) -> list[str]:
         raise OptionError(f"--methods is empty; give a comma list of {', '.join(METHODS)}")
     bad = [m for m in methods if m not in METHODS]
     if bad:
-        raise OptionError(f"unknown method {bad[0]!r}; choose from {', '.join(METHODS)} (comma list)")
+        raise OptionError(f"unknown method {bad[0]!r}{did_you_mean(bad[0], METHODS)}; choose from "
+                          f"{', '.join(METHODS)} (comma list)")
     return list(dict.fromkeys(methods))
 
 

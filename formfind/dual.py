@@ -88,6 +88,7 @@ from scipy.sparse.csgraph import breadth_first_order, connected_components
 from .errors import FormfindInputError, MeshError, OptionError, SupportError
 from .mesh import PolygonMesh, check_mesh
 from .metrics import active_edge_mask
+from .options import did_you_mean
 
 __all__ = [
     "ForceDiagram",
@@ -534,7 +535,8 @@ def force_diagram(mesh: PolygonMesh, vertices, weights, fixed, convention: str =
         See the class; ``dual_closure_max`` is the closure check (expect ``<= 1e-9`` at equilibrium).
     """
     if convention not in CONVENTIONS:
-        raise OptionError(f"unknown convention {convention!r}; use one of {', '.join(CONVENTIONS)}")
+        raise OptionError(f"unknown convention {convention!r}{did_you_mean(convention, CONVENTIONS)}; "
+                          f"use one of {', '.join(CONVENTIONS)}")
     ig = _integrate(mesh, vertices, weights, fixed)
     return _force_from(mesh, ig, np.asarray(vertices, dtype=np.float64), convention, forces)
 
@@ -1118,7 +1120,8 @@ def write_diagrams(outdir, mesh: PolygonMesh, vertices, weights, fixed, forces=N
         ``dual_closure_max``.
     """
     if convention not in CONVENTIONS:
-        raise OptionError(f"unknown convention {convention!r}; use one of {', '.join(CONVENTIONS)}")
+        raise OptionError(f"unknown convention {convention!r}{did_you_mean(convention, CONVENTIONS)}; "
+                          f"use one of {', '.join(CONVENTIONS)}")
     outdir = Path(outdir)
     outdir.mkdir(parents=True, exist_ok=True)
     ig = _integrate(mesh, vertices, weights, fixed)

@@ -20,7 +20,7 @@ from .errors import NumericalBreakdown, OptionError, SupportError
 from .laplacian import LaplacianSystem
 from .mesh import PolygonMesh, check_mesh
 # make_options is re-exported (formfind.perfect.make_options)
-from .options import callable_or_none, flag, make_options, start_log_weights  # noqa: F401
+from .options import callable_or_none, did_you_mean, flag, make_options, start_log_weights  # noqa: F401
 from .results import PerfectResult
 from .supports import vertex_selection
 
@@ -66,7 +66,8 @@ class PerfectOptions:
         flag("normalise", self.normalise, allow_none=True)
         flag("check_existence", self.check_existence, allow_none=True)
         if self.steady not in STEADY_MODES:
-            raise OptionError(f"unknown steady {self.steady!r}; choose one of {', '.join(STEADY_MODES)}")
+            raise OptionError(f"unknown steady {self.steady!r}{did_you_mean(self.steady, STEADY_MODES)}; "
+                              f"choose one of {', '.join(STEADY_MODES)}")
 
     def iteration(self, rescue_after: int | None = None) -> IterationOptions:
         return IterationOptions(tol=self.tol, max_iters=self.max_iters, accel=self.accel, memory=self.memory,

@@ -23,6 +23,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from .errors import NumericalBreakdown, OptionError
+from .options import did_you_mean
 
 __all__ = ["Factorization", "make_factorization", "available_backends", "BACKENDS"]
 
@@ -305,7 +306,8 @@ def check_backend(backend) -> str:
     if backend == "auto":
         return backend
     if backend not in _CLASSES:
-        raise OptionError(f"unknown solver backend {backend!r}; choose one of auto, {', '.join(BACKENDS)}")
+        raise OptionError(f"unknown solver backend {backend!r}{did_you_mean(backend, ('auto', *BACKENDS))}; choose "
+                          f"one of auto, {', '.join(BACKENDS)}")
     if backend not in available_backends():
         hint = {"pardiso": "pip install pypardiso", "cholmod": "apt-get install libsuitesparse-dev && "
                 "pip install 'formfind[cholmod]'", "qdldl": "pip install qdldl", "cholespy": "pip install cholespy"}

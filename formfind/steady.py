@@ -39,7 +39,7 @@ import scipy.sparse as sp
 
 from . import metrics
 from .errors import OptionError
-from .options import positive_number
+from .options import did_you_mean, positive_number
 
 __all__ = ["SteadyState", "SteadyStateProgram", "clarabel_available"]
 
@@ -163,7 +163,8 @@ class SteadyStateProgram:
         densities come out to about 1e-6 (the interior point's multipliers); :meth:`refine` makes them exact.
         """
         if solver not in ("interior", "clarabel"):
-            raise OptionError(f"unknown steady-state solver {solver!r}; choose interior or clarabel")
+            raise OptionError(f"unknown steady-state solver {solver!r}"
+                              f"{did_you_mean(solver, ('interior', 'clarabel'))}; choose interior or clarabel")
         positive_number("c (the thrust scale)", c)    # c <= 0 used to solve the program of |c| (same l^2)
         loads_free = np.asarray(loads_free, dtype=np.float64)
         f_max = float(loads_free.max()) if loads_free.size else 0.0

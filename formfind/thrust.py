@@ -38,7 +38,7 @@ from .laplacian import LaplacianSystem
 from .loads import LoadCase, vertex_loads
 from .mesh import PolygonMesh, check_mesh
 from .metrics import RESIDUAL_TARGET
-from .options import callable_or_none, flag, make_options, positive_number, start_log_weights
+from .options import callable_or_none, did_you_mean, flag, make_options, positive_number, start_log_weights
 from .perfect import STEADY_MODES, PerfectOptions, flipped_faces, perfect_laplacian
 from .results import ThrustResult
 from .steady import CONTINUE_MAX_SOLVES, SteadyState, SteadyStateProgram
@@ -264,10 +264,12 @@ class ThrustOptions:
 
     def __post_init__(self):
         if self.method not in ("update", "ipopt"):
-            raise OptionError(f"unknown method {self.method!r}; choose update or ipopt")
+            raise OptionError(f"unknown method {self.method!r}{did_you_mean(self.method, ('update', 'ipopt'))}; "
+                              f"choose update or ipopt")
         check_iteration_options(self)     # here too: the ipopt method never builds IterationOptions
         if self.steady not in STEADY_MODES:
-            raise OptionError(f"unknown steady {self.steady!r}; choose one of {', '.join(STEADY_MODES)}")
+            raise OptionError(f"unknown steady {self.steady!r}{did_you_mean(self.steady, STEADY_MODES)}; "
+                              f"choose one of {', '.join(STEADY_MODES)}")
         positive_number("rise", self.rise, allow_none=True, unit="metres")
         positive_number("ridge", self.ridge)
         for name in ("record_iterates", "update_loads", "fixed_plan"):

@@ -54,7 +54,7 @@ import numpy as np
 
 from . import metrics
 from .errors import LoadError, MeshError, OptionError, SupportError
-from .options import positive_number, whole_number
+from .options import did_you_mean, positive_number, whole_number
 from .results import ThrustResult
 
 __all__ = ["tna_form_find", "tna_available", "check_tna_options", "TESTED_VERSION", "HORIZONTAL"]
@@ -89,7 +89,8 @@ def check_tna_options(rise=None, alpha=100.0, kmax=500, vertical_kmax=200, xtol=
     """OptionError for an option of :func:`tna_form_find` of the wrong kind or out of range (without needing
     compas_tna installed: ``formfind compare`` checks its ``--tna-*`` options before the first variant)."""
     if horizontal not in HORIZONTAL:
-        raise OptionError(f"unknown horizontal solver {horizontal!r}; choose one of {', '.join(HORIZONTAL)}")
+        raise OptionError(f"unknown horizontal solver {horizontal!r}{did_you_mean(horizontal, HORIZONTAL)}; "
+                          f"choose one of {', '.join(HORIZONTAL)}")
     if (isinstance(alpha, bool) or not isinstance(alpha, numbers.Real)
             or not (math.isfinite(alpha) and 0.0 <= alpha <= 100.0)):
         raise OptionError(f"alpha must be in [0, 100] (100 keeps the plan), got {alpha!r}")

@@ -42,6 +42,7 @@ from typing import Mapping, NamedTuple, Sequence
 import numpy as np
 
 from .errors import FormfindInputError, OptionError
+from .options import did_you_mean
 
 __all__ = [
     "Rendered",
@@ -170,13 +171,14 @@ def _points(name: str, a, n: int | None = None) -> np.ndarray:
 
 def _check_view(view: str) -> tuple[float, float]:
     if view not in VIEWS:
-        raise OptionError(f"unknown view {view!r}; use one of {', '.join(VIEWS)}")
+        raise OptionError(f"unknown view {view!r}{did_you_mean(view, VIEWS)}; use one of {', '.join(VIEWS)}")
     return VIEWS[view]
 
 
 def _check_backend(backend: str) -> None:
     if backend not in _BACKENDS:
-        raise OptionError(f"unknown backend {backend!r}; use one of {', '.join(_BACKENDS)}")
+        raise OptionError(f"unknown backend {backend!r}{did_you_mean(backend, _BACKENDS)}; "
+                          f"use one of {', '.join(_BACKENDS)}")
 
 
 def _force_cmap():

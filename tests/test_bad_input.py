@@ -448,7 +448,8 @@ def test_unknown_option_names(tmp_path, capsys):
         form_find(net, bogus=3)
     with pytest.raises(OptionError, match=r"unknown option\(s\) frobnicate for PerfectOptions; valid: accel"):
         perfect_laplacian(net.mesh, frobnicate=True)
-    with pytest.raises(OptionError, match=r"unknown accel 'andersen'; choose one of auto, anderson, newton, none"):
+    with pytest.raises(OptionError, match=r"unknown accel 'andersen' \(did you mean 'anderson'\?\); choose one of "
+                                          r"auto, anderson, newton, none"):
         form_find(net, accel="andersen")
     with pytest.raises(OptionError, match=r"unknown method 'newton'; choose update or ipopt"):
         form_find(net, method="newton")

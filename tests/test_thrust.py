@@ -312,6 +312,16 @@ def test_a_load_case_refuses_bad_values_where_it_is_made():
         form_find(ThrustNetwork(net.mesh, net.supports, case))
 
 
+@pytest.mark.parametrize("option, value, nearest", [
+    ("accel", "andersen", "anderson"), ("method", "updte", "update"), ("backend", "pardisso", "pardiso"),
+    ("steady", "atuo", "auto"),
+])
+def test_a_mistyped_choice_gets_the_nearest(option, value, nearest):
+    net = grid_vault(n=5)
+    with pytest.raises(OptionError, match=rf"unknown .*'{value}' \(did you mean '{nearest}'\?\); choose"):
+        form_find(net, **{option: value})
+
+
 def test_bad_input_errors():
     net = grid_vault(n=5)
     with pytest.raises(LoadError, match="total load is zero"):
