@@ -85,16 +85,13 @@ def parse_sizes(text: str) -> list[int]:
     return _parse_sizes(text, example="1e3,1e4", error=_UsageError)
 
 
-def _check_sizes_fit(sizes, error) -> None:
-    """Refuse (``error``, before the first case) a size whose run cannot fit in this machine's memory
+def _check_sizes_fit(sizes) -> None:
+    """Refuse (:class:`OptionError`, before the first case) a size whose run cannot fit in this machine's memory
     (:func:`formfind.structures.check_size_fits`; the planar grid of 1e9 vertices was generated until the kernel
     killed its case)."""
     from .structures import check_size_fits
     for size in sizes:
-        try:
-            check_size_fits(int(size), "--sizes")
-        except OptionError as exc:
-            raise error(str(exc)) from None
+        check_size_fits(int(size), "--sizes")
 
 
 def _parse_structures(text: str) -> list[str]:
@@ -555,7 +552,7 @@ def run_bench(sizes=(1000, 10000, 100000, 1000000), structures=("vault", "dome",
     traceback tail, one indented line each."""
     if int(repeats) < 1:
         raise ValueError(f"repeats must be >= 1, got {repeats}")
-    _check_sizes_fit(sizes, OptionError)
+    _check_sizes_fit(sizes)
     env, note = _case_env(keep_openblas_env)
     info = machine_info(note)
     options = {"sizes": list(sizes), "structures": list(structures), "peers": bool(peers), "tol": tol,
@@ -762,7 +759,7 @@ def main(args) -> int:
         if len(plain_max) != 1:
             raise _UsageError(f"--plain-max-size takes one vertex count (e.g. 1e4), got {args.plain_max_size!r}")
         plain_max = plain_max[0]
-        _check_sizes_fit(sizes, _UsageError)
+        _check_sizes_fit(sizes)
         if not (args.tol > 0 and math.isfinite(args.tol)):
             raise _UsageError(f"--tol must be a positive number, got {args.tol}")
         if args.max_iters < 1 or args.plain_max_iters < 1:
@@ -771,10 +768,7 @@ def main(args) -> int:
             raise _UsageError(f"--time-limit must be positive seconds, got {args.time_limit}")
         if args.repeats < 1:
             raise _UsageError(f"--repeats must be >= 1, got {args.repeats}")
-        try:
-            check_output_dir(args.out)
-        except OptionError as exc:
-            raise _UsageError(str(exc)) from None
+        check_output_dir(args.out)
         from .solvers import BACKENDS, available_backends
         if args.backend != "auto":
             if args.backend not in BACKENDS:
@@ -782,7 +776,7 @@ def main(args) -> int:
             if args.backend not in available_backends():
                 raise _UsageError(f"--backend {args.backend} is not installed here; installed: "
                                   f"{', '.join(available_backends())}")
-    except _UsageError as exc:
+    except (_UsageError, OptionError) as exc:     # ours, and the shared checks' (sizes, output folder)
         print(f"formfind bench: error: {exc}", file=sys.stderr)
         return 2
     progress = None if args.quiet else (lambda line: print(line, file=sys.stderr, flush=True))

@@ -122,9 +122,13 @@ def atomic_write_text(path, text: str) -> Path:
     return atomic_write_bytes(path, text.encode("utf-8"))
 
 
-#: The files that mark a folder as formfind's own output (solve / perfect / demo, param, assess, compare, sweep,
-#: bench): only such a folder, or an empty one, is replaced whole by a new result.
-OUTPUT_MARKERS = ("result.json", "param.json", "assess.json", "comparison.json", "sweep.json", "bench.json")
+#: The main file of the folders the commands other than solve / perfect write (a result folder reader may be
+#: pointed at one), and the command that writes it.
+OTHER_FOLDERS = (("param.json", "param"), ("assess.json", "assess"), ("comparison.json", "compare"),
+                 ("sweep.json", "sweep"), ("bench.json", "bench"))
+#: The files that mark a folder as formfind's own output (a result folder's result.json, or one of
+#: :data:`OTHER_FOLDERS`): only such a folder, or an empty one, is replaced whole by a new result.
+OUTPUT_MARKERS = ("result.json", *(name for name, _ in OTHER_FOLDERS))
 
 
 def check_output_dir(outdir, option: str = "-o/--out OUTDIR", replaces: bool = True) -> Path:

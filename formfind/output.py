@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import FileFormatError, OptionError
-from .io import atomic_output_dir, atomic_write_text, read_obj, write_obj
+from .io import OTHER_FOLDERS, atomic_output_dir, atomic_write_text, read_obj, write_obj
 from .results import FormFindingResult, ThrustResult, check_result
 
 __all__ = ["write_result_folder", "read_result_folder", "versions", "file_sha256", "forces_csv"]
@@ -299,9 +299,6 @@ def _pictures(result, tmp: Path, summary: dict) -> None:
         summary["warnings"].append(f"pictures incomplete: {exc}")
 
 
-#: the main file of the folders the other commands write, which a result folder reader may be pointed at
-OTHER_FOLDERS = (("param.json", "param"), ("assess.json", "assess"), ("comparison.json", "compare"),
-                 ("sweep.json", "sweep"), ("bench.json", "bench"))
 
 
 def _npz_arrays(path: Path, names, fix: str) -> dict:

@@ -858,11 +858,10 @@ def main(args) -> int:
     """
     from .io import check_output_dir
     from .structures import input_mesh
-    check_output_dir(args.out or "out/param")
+    outdir = check_output_dir(args.out or "out/param")
     mesh = input_mesh(args.input, size=args.size, units=args.units, up=args.up)
     res = parameterize(mesh, boundary=args.boundary, method=args.method, compare=not args.no_compare,
                        weight_floor=args.weight_floor, tol=args.tol, max_iters=args.max_iters, backend=args.backend)
-    outdir = args.out or "out/param"
     argv = getattr(args, "argv", None)
     command = "formfind param " + " ".join(argv[1:] if argv and argv[0] == "param" else (argv or []))
     write_param_folder(res, outdir, pictures=not args.no_pictures, command=command, input_path=args.input)

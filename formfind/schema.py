@@ -44,7 +44,7 @@ import tomllib
 from pathlib import Path
 
 from .errors import SpecError
-from .options import did_you_mean
+from .options import LENGTH_UNITS, UP_AXES, did_you_mean
 from .results import SCHEMA_VERSION
 
 __all__ = [
@@ -239,9 +239,9 @@ def _result_schema() -> dict:
             "bbox_diagonal": _num(0, "m"),
             "units": {"type": "object", "additionalProperties": {"type": "string"},
                       "description": "units of the reported figures (length m, force kN, ...)"},
-            "input_units": {"type": "string", "enum": ["mm", "cm", "m"],
+            "input_units": {"type": "string", "enum": list(LENGTH_UNITS),
                             "description": "the unit the input's coordinates were read in (command line)"},
-            "input_up": {"type": "string", "enum": ["z", "y"],
+            "input_up": {"type": "string", "enum": list(UP_AXES),
                          "description": "the input file's up axis (--up; turned z up on reading)"},
             "total_thrust": _num(0, "kN"), "max_horizontal_reaction": _num(0, "kN"),
             "dual_closure_max": nn(),

@@ -28,7 +28,6 @@ say how to fix it.
 """
 from __future__ import annotations
 
-import difflib
 import math
 import re
 from pathlib import Path
@@ -37,6 +36,7 @@ import numpy as np
 
 from .errors import OptionError, SupportError
 from .mesh import PolygonMesh, as_index_array
+from .options import did_you_mean
 
 __all__ = ["RULE_NAMES", "RULE_SYNTAX", "resolve_supports", "check_supports", "support_mask", "vertex_selection"]
 
@@ -207,8 +207,7 @@ def _resolve_one(mesh: PolygonMesh, part: str, base_dir) -> np.ndarray:
         raise OptionError(f"support rule '{part}' is not understood; valid rules: {RULE_SYNTAX}")
     name, arg = m.group(1).lower(), m.group(2)
     if name not in RULE_NAMES:
-        close = difflib.get_close_matches(name, RULE_NAMES, n=1)
-        hint = f" (did you mean '{close[0]}'?)" if close else ""
+        hint = did_you_mean(name, RULE_NAMES)
         within = f" in '{part}'" if part.strip() != m.group(1) else ""
         raise OptionError(f"unknown support rule '{m.group(1)}'{within}{hint}; valid rules: {RULE_SYNTAX}")
     if name in ("outer", "boundary-all") and arg is not None:
