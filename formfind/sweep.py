@@ -1227,6 +1227,24 @@ def _lost_task(exc: BaseException) -> dict:
             "input_error": False, "host": "", "worker": "", "wall_s": None}
 
 
+def _open_client_of(address: str):
+    """The running default Dask client of this process when it is connected to the scheduler at ``address``
+    (``tcp://`` assumed where no protocol is given), else None."""
+    try:
+        from distributed import default_client
+        client = default_client()
+    except (ImportError, ValueError):     # no distributed, or no client in this process
+        return None
+
+    def canonical(a):
+        return str(a) if "://" in str(a) else f"tcp://{a}"
+    try:
+        same = canonical(client.scheduler.address) == canonical(address)
+    except AttributeError:
+        return None
+    return client if same and client.status == "running" else None
+
+
 def _make_client(client, workers, scheduler, n_pending):
     """(client, cluster, own_client): the Dask client to use (None for a serial run)."""
     if client is not None:
@@ -1245,6 +1263,9 @@ def _make_client(client, workers, scheduler, n_pending):
         raise OptionError("parallel sweeps need Dask: pip install \"formfind[sweep]\" (dask[distributed]), or "
                           "run serially with --workers 0") from None
     if scheduler is not None:
+        existing = _open_client_of(scheduler)
+        if existing is not None:     # one client per scheduler in a process (Dask's advice; a second one's
+            return existing, None, False     # as_completed once never heard of finished tasks): left open
         try:
             return Client(scheduler, timeout="20s"), None, True
         except (OSError, TimeoutError) as exc:
@@ -1347,7 +1368,9 @@ def run_sweep(spec, outdir, client=None, workers: int | None = None, scheduler: 
                                      pure=False)
                 futures[fut.key] = (fut, v)
             try:
-                ac = as_completed([f for f, _ in futures.values()], with_results=True, raise_errors=False)
+                # on the sweep client's own loop, not the process's default client's (Dask #4357)
+                ac = as_completed([f for f, _ in futures.values()], loop=client_.loop, with_results=True,
+                                  raise_errors=False)
                 for fut, ret in ac:
                     v = futures[fut.key][1]
                     if isinstance(ret, BaseException):

@@ -447,6 +447,12 @@ def test_local_cluster_gives_the_same_rows_as_serial(serial, tmp_path):
         out2 = tmp_path / "dask2"
         run_sweep({**FAST, "parameters": {**FAST["parameters"], "size": [60]}}, out2, workers=0, plots=False)
         res2 = run_sweep(FAST, out2, scheduler=cluster.scheduler_address, plots=False)
+        # that address is the open client's scheduler: the sweep used that client (one per scheduler in a process)
+        # rather than a second one, and left it open
+        from formfind.sweep import _open_client_of
+        assert _open_client_of(cluster.scheduler_address) is client and client.status == "running"
+        assert _open_client_of(cluster.scheduler_address.replace("tcp://", "")) is client
+        assert _open_client_of("tcp://127.0.0.1:1") is None
     assert res.n_run == 12 and res.n_failed == 12 - N_OK
     _rows_equal(res.rows, serial.rows)
     assert res2.n_skipped == 6 and res2.n_run == 6
