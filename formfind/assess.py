@@ -51,6 +51,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 import time
 from dataclasses import dataclass, field, replace
 
@@ -1409,7 +1410,6 @@ def main(args) -> int:
     """Run ``formfind assess``; exit 0 when every state is an exact certificate (residual <= 1e-9, bounds to
     1e-9, or a solved infeasibility verdict), 1 when a solve failed; bad input raises FormfindInputError (2)."""
     import shlex
-    import sys
     if not (args.thickness > 0 and np.isfinite(args.thickness)):
         raise OptionError(f"--thickness must be a positive number of metres, got {args.thickness}")
     if args.time_limit is not None and not args.time_limit > 0:
@@ -1423,7 +1423,8 @@ def main(args) -> int:
     for spec in args.load_case:
         load_case_loads(vault, spec)  # validate before any work
     states = assess(vault, args.load_case, opts)
-    command = "formfind assess " + " ".join(shlex.quote(a) for a in sys.argv[2:]) if len(sys.argv) > 1 else None
+    argv = getattr(args, "argv", None)     # ["assess", ...] from formfind.cli.main and _module_main
+    command = "formfind " + " ".join(shlex.quote(a) for a in argv) if argv else None
     rows = []
     for key, (label, st, _) in states.items():
         r = st.summary()
@@ -1442,7 +1443,15 @@ def main(args) -> int:
     return 0 if ok else 1
 
 
+def _module_main(argv=None) -> int:
+    """``python -m formfind.assess [ARGS]``: the same options, messages and exit codes as ``formfind assess``."""
+    parser = argparse.ArgumentParser(prog="python -m formfind.assess")
+    add_arguments(parser)
+    from .cli import run_command      # the command line's error contract, as `formfind assess` has it
+    args = parser.parse_args(argv)
+    args.argv = ["assess", *(sys.argv[1:] if argv is None else argv)]
+    return run_command(main, args, prog="formfind assess")
+
+
 if __name__ == "__main__":  # pragma: no cover
-    _p = argparse.ArgumentParser(prog="python -m formfind.assess")
-    add_arguments(_p)
-    raise SystemExit(main(_p.parse_args()))
+    raise SystemExit(_module_main())

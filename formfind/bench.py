@@ -826,5 +826,15 @@ def _parser() -> argparse.ArgumentParser:
     return add_arguments(p)
 
 
+def _module_main(argv=None) -> int:
+    """``python -m formfind.bench [ARGS]`` (and a worker's ``--run-case``): the same options, messages and exit
+    codes as ``formfind bench``."""
+    args = _parser().parse_args(argv)
+    if args.run_case:    # a worker of a running bench: its parent checked the output folder (-o is not passed)
+        return main(args)
+    from .cli import run_command      # the command line's error contract, as `formfind bench` has it
+    return run_command(main, args, prog="formfind bench")
+
+
 if __name__ == "__main__":
-    raise SystemExit(main(_parser().parse_args()))
+    raise SystemExit(_module_main())

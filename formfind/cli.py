@@ -460,10 +460,22 @@ def main(argv=None) -> int:
         handler = importlib.import_module(PLUGINS[args.command][0]).main
     else:
         handler = handlers[args.command]
+    return run_command(handler, args, replaces=args.command != "sweep")
+
+
+def run_command(handler, args, prog: str = "formfind", replaces: bool = True) -> int:
+    """Run one parsed subcommand, ``handler(args) -> exit code``, under the command line's contract
+    (CONTRACT.md): an output folder ``args.out`` that cannot be made, or is a folder formfind did not write, is
+    refused before the run (``replaces``: the result replaces the folder whole, as every command but ``sweep``
+    does); FormfindWarnings are shown as one ``warning:`` line each; bad input (FormfindInputError), a missing
+    file, a failed write (OSError) and an exhausted memory are one ``{prog}: error: ...`` line on stderr and exit
+    2; a numerical breakdown is exit 1; Ctrl-C is exit 130. ``formfind COMMAND`` and every ``python -m
+    formfind.COMMAND`` run through it, so both give the same messages and codes.
+    """
     global _WARNING_LINES
     try:
         if getattr(args, "out", None):      # every -o/--out is an output folder: refuse one that cannot be made
-            check_output_dir(args.out, replaces=args.command != "sweep")   # before the run, not after it
+            check_output_dir(args.out, replaces=replaces)   # before the run, not after it
         with warnings.catch_warnings():
             _WARNING_LINES = warnings.showwarning = _WarningLines(getattr(args, "quiet", False), warnings.showwarning)
             try:
@@ -472,28 +484,28 @@ def main(argv=None) -> int:
                 _WARNING_LINES = None
     except FormfindInputError as exc:
         msg = " ".join(str(exc).split())
-        sys.stderr.write(f"formfind: error: {msg}\n")
+        sys.stderr.write(f"{prog}: error: {msg}\n")
         return 2
     except FileNotFoundError as exc:
-        sys.stderr.write(f"formfind: error: {exc.filename or exc}: no such file; check the path\n")
+        sys.stderr.write(f"{prog}: error: {exc.filename or exc}: no such file; check the path\n")
         return 2
     except NumericalBreakdown as exc:
-        sys.stderr.write(f"formfind: numerical breakdown: {exc}\n")
+        sys.stderr.write(f"{prog}: numerical breakdown: {exc}\n")
         return 1
     except OSError as exc:   # a full disk, a read-only file system, ...: one line, not a traceback (and, as the
         # folders are written atomically, nothing half-written: the previous result or none)
         where = f"{exc.filename}: " if exc.filename else ""
-        sys.stderr.write(f"formfind: error: {where}{exc.strerror or exc}; check the path, its permissions and the "
+        sys.stderr.write(f"{prog}: error: {where}{exc.strerror or exc}; check the path, its permissions and the "
                          f"free disk space (nothing half-written was left)\n")
         return 2
     except MemoryError as exc:   # e.g. --size 1e12: numpy's "Unable to allocate 7.28 TiB", not a traceback
         # CONTRACT.md: exit 1 promises a saved state, which there is not; the fix is the input's (exit 2)
         detail = " ".join(str(exc).split()) or "an allocation failed"
-        sys.stderr.write(f"formfind: error: out of memory: {detail}; the input is too large for this machine's "
+        sys.stderr.write(f"{prog}: error: out of memory: {detail}; the input is too large for this machine's "
                          f"memory: give a smaller --size or a coarser mesh\n")
         return 2
     except KeyboardInterrupt:
-        sys.stderr.write("formfind: interrupted\n")
+        sys.stderr.write(f"{prog}: interrupted\n")
         return 130
 
 

@@ -71,7 +71,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from .errors import FormfindInputError, OptionError
+from .errors import OptionError
 from .options import (LENGTH_UNITS, UP_AXES, add_mesh_file_arguments, did_you_mean, parse_sizes, positive_number,
                       whole_number)
 
@@ -898,15 +898,15 @@ def _parser() -> argparse.ArgumentParser:
     return add_arguments(p)
 
 
+def _module_main(argv=None) -> int:
+    """``python -m formfind.compare [ARGS]`` (and a worker's ``--run-case``): the same options, messages and exit
+    codes as ``formfind compare``."""
+    args = _parser().parse_args(argv)
+    if not args.run_case:
+        args.argv = ["compare", *(sys.argv[1:] if argv is None else argv)]
+    from .cli import run_command      # the command line's error contract, as `formfind compare` has it
+    return run_command(main, args)
+
+
 if __name__ == "__main__":  # pragma: no cover - exercised through subprocesses
-    _args = _parser().parse_args()
-    if not _args.run_case:
-        _args.argv = ["compare"] + sys.argv[1:]
-    try:
-        raise SystemExit(main(_args))
-    except FormfindInputError as exc:
-        sys.stderr.write(f"formfind: error: {' '.join(str(exc).split())}\n")
-        raise SystemExit(2)
-    except KeyboardInterrupt:
-        sys.stderr.write("formfind: interrupted\n")
-        raise SystemExit(130)
+    raise SystemExit(_module_main())

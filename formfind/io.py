@@ -156,6 +156,23 @@ def check_output_dir(outdir, option: str = "-o/--out OUTDIR", replaces: bool = T
     ...
     formfind.errors.OptionError: output folder ... cannot be made: ....txt is a file, not a folder; choose ...
     """
+    outdir = check_writable_dir(outdir, option)
+    if outdir.is_dir():
+        _refuse_a_foreign_folder(outdir, option, replaces)
+    return outdir
+
+
+def check_writable_dir(outdir, option: str = "-o/--out OUTDIR") -> Path:
+    """The first half of :func:`check_output_dir`, for a folder that files are added to by name (``formfind
+    schema --write DIR``), where other files beside them are fine: refuse ``outdir`` when it exists and is not a
+    directory, a part of its path is a file, or its nearest existing folder is not writable. Returns
+    ``Path(outdir)``; creates nothing.
+
+    Raises
+    ------
+    OptionError
+        Naming the offending path and ``option``.
+    """
     outdir = Path(outdir)
     if outdir.exists() and not outdir.is_dir():
         raise OptionError(f"output folder {outdir} exists and is not a directory; choose another {option} "
@@ -169,8 +186,6 @@ def check_output_dir(outdir, option: str = "-o/--out OUTDIR", replaces: bool = T
     if not os.access(existing, os.W_OK | os.X_OK):
         raise OptionError(f"output folder {outdir} cannot be made: no permission to write in {existing}; choose "
                           f"another {option}")
-    if outdir.is_dir():
-        _refuse_a_foreign_folder(outdir, option, replaces)
     return outdir
 
 

@@ -44,7 +44,7 @@ from pathlib import Path
 import numpy as np
 import scipy.sparse as sp
 
-from .errors import FormfindInputError, MeshError, NumericalBreakdown, OptionError
+from .errors import MeshError, NumericalBreakdown, OptionError
 from .options import add_mesh_file_arguments, did_you_mean, flag, positive_number, vertex_count, whole_number
 from .mesh import PolygonMesh, check_mesh
 
@@ -880,27 +880,16 @@ def main(args) -> int:
     return 0 if ok else 1
 
 
-def _cli(argv=None) -> int:
+def _module_main(argv=None) -> int:
+    """``python -m formfind.param [ARGS]``: the same options, messages and exit codes as ``formfind param``."""
     parser = argparse.ArgumentParser(prog="python -m formfind.param",
                                      description="Flip-free parameterization by the perfect Laplacian (Section 6)")
     add_arguments(parser)
     args = parser.parse_args(argv)
     args.argv = list(sys.argv[1:] if argv is None else argv)
-    try:
-        return main(args)
-    except FormfindInputError as exc:
-        sys.stderr.write(f"formfind param: error: {' '.join(str(exc).split())}\n")
-        return 2
-    except FileNotFoundError as exc:
-        sys.stderr.write(f"formfind param: error: {exc.filename or exc}: no such file; check the path\n")
-        return 2
-    except NumericalBreakdown as exc:
-        sys.stderr.write(f"formfind param: numerical breakdown: {exc}\n")
-        return 1
-    except KeyboardInterrupt:
-        sys.stderr.write("formfind param: interrupted\n")
-        return 130
+    from .cli import run_command      # the command line's error contract, as `formfind param` has it
+    return run_command(main, args, prog="formfind param")
 
 
 if __name__ == "__main__":  # pragma: no cover
-    raise SystemExit(_cli())
+    raise SystemExit(_module_main())

@@ -546,10 +546,17 @@ def _read_spec_document(path: Path) -> dict:
 
 
 def write_schemas(outdir) -> list[Path]:
-    """Write ``spec.schema.json`` and ``result.schema.json`` into ``outdir`` (created if needed), atomically."""
-    from .io import atomic_write_text
+    """Write ``spec.schema.json`` and ``result.schema.json`` into ``outdir`` (created if needed), atomically.
+    Other files in ``outdir`` are left alone; these two are replaced.
 
-    outdir = Path(outdir)
+    Raises
+    ------
+    OptionError
+        When ``outdir`` is a file, sits below a file, or cannot be written (:func:`formfind.io.check_writable_dir`).
+    """
+    from .io import atomic_write_text, check_writable_dir
+
+    outdir = check_writable_dir(outdir, "--write DIR")
     outdir.mkdir(parents=True, exist_ok=True)
     out = []
     for name, schema in (("spec.schema.json", _spec_schema()), ("result.schema.json", _result_schema())):
@@ -626,7 +633,13 @@ def main(args) -> int:
     return status
 
 
+def _module_main(argv=None) -> int:
+    """``python -m formfind.schema [ARGS]``: the same options, messages and exit codes as ``formfind schema``."""
+    parser = argparse.ArgumentParser(prog="python -m formfind.schema")
+    add_arguments(parser)
+    from .cli import run_command      # the command line's error contract, as `formfind schema` has it
+    return run_command(main, parser.parse_args(argv), prog="formfind schema")
+
+
 if __name__ == "__main__":
-    _parser = argparse.ArgumentParser(prog="python -m formfind.schema")
-    add_arguments(_parser)
-    sys.exit(main(_parser.parse_args()))
+    sys.exit(_module_main())

@@ -1579,11 +1579,8 @@ def _module_main(argv=None) -> int:
     add_arguments(parser)
     args = parser.parse_args(argv)
     args.argv = ["sweep", *(sys.argv[1:] if argv is None else argv)]
-    try:
-        return main(args)
-    except FormfindInputError as exc:
-        sys.stderr.write(f"formfind sweep: error: {' '.join(str(exc).split())}\n")
-        return 2
+    from .cli import run_command      # the command line's error contract, as `formfind sweep` has it
+    return run_command(main, args, prog="formfind sweep", replaces=False)
 
 
 if __name__ == "__main__":

@@ -464,3 +464,63 @@ def test_up_y_solves_a_y_up_file_as_the_z_up_one(tmp_path, capsys):
     for command in (["solve", "pavilion-vault"], ["compare", "pavilion-vault"]):
         assert main([*command, "--up", "y", "-o", str(tmp_path / "never")]) == 2
         assert "drop --up" in capsys.readouterr().err and not (tmp_path / "never").exists()
+
+
+_MODULE_ARGV = {"param": ["dome-tri"], "sweep": ["sweep.toml"], "compare": ["arch"], "schema": ["--write", "DIR"],
+                "assess": ["arch", "--thickness", "0.3"], "bench": []}
+
+
+@pytest.mark.parametrize("module", sorted(_MODULE_ARGV))
+@pytest.mark.parametrize("fault, code, needle", [
+    (OSError(28, "No space left on device", "x/forces.csv"), 2,
+     "error: x/forces.csv: No space left on device; check the path"),
+    (MemoryError("Unable to allocate 7.28 TiB"), 2, "error: out of memory: Unable to allocate 7.28 TiB"),
+    (KeyboardInterrupt(), 130, "interrupted"),
+])
+def test_every_python_m_entry_point_keeps_the_commands_contract(module, fault, code, needle, tmp_path, capsys,
+                                                                 monkeypatch):
+    """``python -m formfind.schema --write FILE`` ended in a raw FileExistsError traceback (exit 1), and
+    ``python -m formfind.param / sweep / compare / assess`` turned only bad input into one line: a failed write,
+    an exhausted memory or (for some) Ctrl-C was a traceback. Every ``python -m formfind.X`` now runs through
+    ``formfind.cli.run_command``, as ``formfind X`` does: the same one-line messages and exit codes."""
+    import importlib
+    mod = importlib.import_module(f"formfind.{module}")
+
+    def failing_main(args):
+        raise fault
+    monkeypatch.setattr(mod, "main", failing_main)
+    argv = [str(tmp_path / "schema") if a == "DIR" else a for a in _MODULE_ARGV[module]]
+    if module != "schema":
+        argv += ["-o", str(tmp_path / "out")]
+    capsys.readouterr()
+    assert mod._module_main(argv) == code
+    err = capsys.readouterr().err
+    assert err.startswith("formfind") and needle in err and err.count("\n") == 1 and "Traceback" not in err
+    assert not (tmp_path / "out").exists()
+
+
+def test_python_m_schema_write_onto_a_file_is_one_line(tmp_path):
+    """``--write`` naming a file (or a folder below one) was a raw FileExistsError / NotADirectoryError
+    traceback from ``python -m formfind.schema`` and a generic "File exists" line from ``formfind schema``;
+    now both name the file and the option, exit 2; a folder holding other files is written into, beside them."""
+    afile = tmp_path / "notes.txt"
+    afile.write_text("mine")
+    for target, needle in ((afile, "exists and is not a directory; choose another --write DIR"),
+                           (afile / "schema", "notes.txt is a file, not a folder; choose another --write DIR")):
+        proc = subprocess.run([sys.executable, "-m", "formfind.schema", "--write", str(target)], capture_output=True,
+                              text=True, timeout=120)
+        assert proc.returncode == 2 and proc.stderr.startswith("formfind schema: error: ")
+        assert needle in proc.stderr and proc.stderr.count("\n") == 1 and "Traceback" not in proc.stderr
+    assert afile.read_text() == "mine"
+    assert main(["schema", "--write", str(tmp_path), "--quiet"]) == 0
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["notes.txt", "result.schema.json", "spec.schema.json"]
+
+
+def test_python_m_assess_records_its_whole_command(tmp_path):
+    """``python -m formfind.assess arch ...`` recorded ``formfind assess --thickness ...`` in assess.json: it
+    sliced ``sys.argv[2:]``, which drops the structure there (and records pytest's argv in-process)."""
+    from formfind.assess import _module_main
+    out = tmp_path / "a"
+    argv = ["arch", "--thickness", "0.3", "--pattern", "fixed", "-o", str(out), "--no-pictures", "--quiet"]
+    assert _module_main(argv) == 0
+    assert json.loads((out / "assess.json").read_text())["command"] == "formfind assess " + " ".join(argv)
