@@ -357,6 +357,18 @@ def read_iterates(outdir, mesh) -> np.ndarray | None:
     return iterates
 
 
+def nested_result_folders(folder) -> list[Path]:
+    """The result folders (each with its ``result.json``) that a folder of ``formfind assess`` (one per state:
+    ``feasible/``, ``min_thrust/``, ...) or ``formfind sweep`` (``variants/<key>/``) holds, sorted; [] for any
+    other folder."""
+    folder = Path(folder)
+    if (folder / "assess.json").is_file():
+        return sorted(p.parent for p in folder.glob("*/result.json"))
+    if (folder / "sweep.json").is_file():
+        return sorted(p.parent for p in folder.glob("variants/*/result.json"))
+    return []
+
+
 def read_result_folder(outdir) -> dict:
     """Read a result folder back: ``result`` (the JSON), ``vertices`` (n, 3), ``weights`` (m,) in edge order.
 
@@ -377,6 +389,13 @@ def read_result_folder(outdir) -> dict:
     try:
         summary = json.loads(path.read_text(encoding="utf-8"))
     except FileNotFoundError:
+        nested = nested_result_folders(outdir)
+        if nested:      # an assess or sweep folder: name the result folders it holds, one of which was meant
+            names = ", ".join(str(p.relative_to(outdir)) for p in nested[:4]) + (", ..." if len(nested) > 4 else "")
+            command = "assess" if (outdir / "assess.json").is_file() else "sweep"
+            raise FileFormatError(outdir, f"is the folder of formfind {command}, "
+                                          f"which holds {len(nested)} result folder{'s' if len(nested) > 1 else ''} "
+                                          f"({names}): give one of them, e.g. {nested[0]}") from None
         for name, command in OTHER_FOLDERS:
             if (outdir / name).is_file():
                 raise FileFormatError(outdir, f"is the folder of formfind {command} ({name}), not of formfind solve "

@@ -514,17 +514,13 @@ def result_files_of(path) -> list[Path]:
         A folder with none of these (a comparison, parameterization or benchmark folder has no result.json: its
         own JSON is named), or an assess or sweep folder without any result folder yet.
     """
-    from .output import OTHER_FOLDERS
+    from .output import OTHER_FOLDERS, nested_result_folders
     path = Path(path)
     if not path.is_dir() or (path / "result.json").exists():
         return [path]
-    nested = []
-    if (path / "assess.json").is_file():
-        nested = sorted(path.glob("*/result.json"))
-    elif (path / "sweep.json").is_file():
-        nested = sorted(path.glob("variants/*/result.json"))
+    nested = nested_result_folders(path)
     if nested:
-        return nested
+        return [folder / "result.json" for folder in nested]
     for name, command in OTHER_FOLDERS:
         if (path / name).is_file():
             what = "holds no result folder yet" if command in ("assess", "sweep") else (

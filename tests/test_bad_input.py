@@ -706,6 +706,14 @@ def test_damaged_result_folder_is_a_file_error(tmp_path, capsys):
         change(folder)
         return folder
 
+    def holding(name, record, results):
+        folder = tmp_path / name
+        folder.mkdir()
+        (folder / record).write_text("{}")
+        for sub in results:
+            shutil.copytree(good, folder / sub)
+        return folder
+
     cases = [
         (damaged("json", lambda f: (f / "result.json").write_text('{"kind": "thrust",\n oops}')),
          r"json/result\.json:2: not valid JSON"),
@@ -718,6 +726,13 @@ def test_damaged_result_folder_is_a_file_error(tmp_path, capsys):
         (tmp_path / "missing", "no such result folder"),
         (damaged("param", lambda f: ((f / "result.json").unlink(), (f / "param.json").write_text("{}"))),
          r"param: is the folder of formfind param \(param\.json\), not of formfind solve or perfect"),
+        # an assess or sweep folder holds result folders: they are named, one of them was meant (it said only
+        # "not of formfind solve or perfect")
+        (holding("assess", "assess.json", ["min_thrust", "feasible"]), r"assess: is the folder of formfind assess, "
+         r"which holds 2 result folders \(feasible, min_thrust\): give one of them, e\.g\. .*assess/feasible$"),
+        (holding("sweep", "sweep.json", ["variants/c248a93c"]), r"sweep: is the folder of formfind sweep, which "
+         r"holds 1 result folder \(variants/c248a93c\): give one of them, e\.g\. .*sweep/variants/c248a93c$"),
+        (holding("early", "assess.json", []), r"early: is the folder of formfind assess \(assess\.json\), not of"),
     ]
     for folder, message in cases:
         with pytest.raises(FileFormatError, match=message):
