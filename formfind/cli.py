@@ -262,6 +262,33 @@ def _warn_given_loads(args, path, net):
         warnings.warn(f"{path}: {note}", FormfindWarning, stacklevel=2)
 
 
+def _warn_marks_not_held(path, mesh, marked, fixed):
+    """``formfind perfect`` holds every boundary vertex by default (CONTRACT.md), not the supports a file marks
+    (``.sss`` pinned, COMPAS ``is_support``, ``.vtp`` ``fixed``), which ``formfind solve`` holds: say so where the
+    two differ at a referenced vertex (an unreferenced one is inert either way), with the fix (``--fixed``)."""
+    import numpy as np
+    held = np.zeros(mesh.n_vertices, dtype=bool)
+    if fixed is not None:
+        held[np.asarray(fixed, dtype=np.int64)] = True
+    marks = np.zeros(mesh.n_vertices, dtype=bool)
+    marks[np.asarray(marked, dtype=np.int64)] = True
+    free_marked = np.flatnonzero(marks & ~held & mesh.referenced)
+    held_unmarked = np.flatnonzero(held & ~marks & mesh.referenced)
+    if not (free_marked.size or held_unmarked.size):
+        return
+    n_marked = int((marks & mesh.referenced).sum())
+    parts = []
+    if held_unmarked.size:
+        parts.append(f"{held_unmarked.size} unmarked boundary vertices held (first: {int(held_unmarked[0])})")
+    if free_marked.size:
+        parts.append(f"{free_marked.size} marked vertices left free (first: {int(free_marked[0])})")
+    indices = ",".join(str(int(i)) for i in np.flatnonzero(marks & mesh.referenced)[:3])
+    warnings.warn(f"{path}: the file marks {n_marked} vertices as supports (formfind solve holds them), while "
+                  f"perfect holds every boundary vertex by default (CONTRACT.md): {' and '.join(parts)}; to hold "
+                  f"the file's supports instead give --fixed with their indices ({indices},...) or --fixed file:PATH "
+                  f"(one index a line)", FormfindWarning, stacklevel=2)
+
+
 def _keep_command_warnings(result):
     """The FormfindWarnings the command raised outside the solver (reading the input: a declared unit overridden,
     a .sss file's loads replacing the load options, ...) join ``result.warnings`` ahead of the solver's own, so
@@ -358,9 +385,11 @@ def cmd_structures(args):
 def cmd_perfect(args):
     from .perfect import perfect_laplacian
     from .supports import resolve_supports
-    from .structures import input_mesh
-    mesh = input_mesh(args.input, size=args.size, units=args.units, up=args.up)
+    from .structures import input_mesh_and_marks
+    mesh, marked = input_mesh_and_marks(args.input, size=args.size, units=args.units, up=args.up)
     fixed = resolve_supports(mesh, args.fixed or "boundary-all") if args.fixed or mesh.boundary_loops else None
+    if marked is not None and not args.fixed:
+        _warn_marks_not_held(args.input, mesh, marked, fixed)
     w0 = _resume_weights(args, mesh)
     cb, bar = _progress(args, args.max_iters)
     try:

@@ -16,7 +16,7 @@ import scipy.sparse as sp
 
 from . import metrics
 from .accel import Evaluation, IterationOptions, check_iteration_options, iterate_weights, resolve_accel
-from .errors import NumericalBreakdown, OptionError, SupportError
+from .errors import MeshError, NumericalBreakdown, OptionError, SupportError
 from .laplacian import LaplacianSystem
 from .mesh import PolygonMesh, check_mesh
 # make_options is re-exported (formfind.perfect.make_options)
@@ -311,8 +311,9 @@ def perfect_laplacian(mesh: PolygonMesh, fixed=None, rhs="auto", w0=None, option
     ----------
     mesh : PolygonMesh (planar or in space; faces of any degree).
     fixed : (n,) bool mask or index array of held vertices; default every boundary vertex (all loops).
-    rhs : ``"auto"`` (planar: 0; spatial: :func:`mean_curvature_normal` of the input, eq. 10), ``"zero"``,
-        or an (n, 3) array ``g`` of ``sum_j w_ij (x_j - x_i) = g_i``.
+    rhs : ``"auto"`` (planar: 0; spatial: :func:`mean_curvature_normal` of the input, eq. 10, which needs faces:
+        a mesh in space with line edges only is a MeshError), ``"zero"``, or an (n, 3) array ``g`` of
+        ``sum_j w_ij (x_j - x_i) = g_i``.
     w0 : (m,) initial weights (default 1, the paper's choice).
     options : :class:`PerfectOptions`; keyword arguments override its fields (unknown names raise OptionError).
     callback : ``callback(info) -> bool`` after each iteration (True stops).
@@ -343,6 +344,13 @@ def perfect_laplacian(mesh: PolygonMesh, fixed=None, rhs="auto", w0=None, option
     check_mesh(mesh)
     callable_or_none("callback", callback)
     callable_or_none("observe", observe)
+    if isinstance(rhs, str) and rhs == "auto" and not mesh.n_faces and not is_planar(mesh.vertices[mesh.referenced]):
+        # no faces, no mean-curvature normal: the target would be 0 and the network would collapse onto its
+        # fixed vertices (a result's network.vtp, a line network, gave deviation 0.72 and "converged")
+        raise MeshError(f"the mesh lies in space and has no faces ({mesh.n_edges} line edges only, as a result's "
+                        f"network.vtp): the perfect Laplacian of a mesh in space is the input's mean-curvature "
+                        f"normal (eq. 9-10), which needs faces; give the mesh with its faces (a result's "
+                        f"network.obj), or in Python rhs='zero' for L x = 0 (a collapse onto the fixed vertices)")
     t0 = time.perf_counter()
     n = mesh.n_vertices
     if fixed is None:

@@ -1086,13 +1086,24 @@ def check_input_options(source, size: int | None = None, units: str | None = Non
 
 
 def input_mesh(source, size: int | None = None, units: str | None = None, up: str | None = None) -> PolygonMesh:
+    """:func:`input_mesh_and_marks` without the marks."""
+    return input_mesh_and_marks(source, size=size, units=units, up=up)[0]
+
+
+def input_mesh_and_marks(source, size: int | None = None, units: str | None = None,
+                         up: str | None = None) -> tuple[PolygonMesh, np.ndarray | None]:
     """The mesh of a command's input (``formfind perfect`` / ``param``): a mesh file in any format
     :mod:`formfind.formats` reads (its lengths in ``units``; ``None``: metres, ``--units``' default in
     CONTRACT.md, with a warning where the file declares another unit),
     or a catalogue name or spec ``.toml`` (its generated mesh at ``size``; positions and faces, not its supports
     or loads). ``up``: the file's up axis (:func:`formfind.formats.read_mesh_file`). A ``size`` with a mesh file,
-    or ``units`` or ``up`` with a catalogue name raise :class:`OptionError` (:func:`check_input_options`)."""
+    or ``units`` or ``up`` with a catalogue name raise :class:`OptionError` (:func:`check_input_options`).
+
+    Returns ``(mesh, marked)``: ``marked`` (s,) int64 are the vertices a mesh file marks as supported (``.sss``
+    pinned, COMPAS ``is_support``/``is_fixed``, a formfind ``.vtp``'s ``fixed``), None for a catalogue name or
+    spec and for a file that marks none."""
     if check_input_options(source, size, units, up):
         from .formats import read_mesh_file
-        return read_mesh_file(source, units=units or "m", up=up).mesh
-    return load_structure(source, size=size).mesh
+        read = read_mesh_file(source, units=units or "m", up=up)
+        return read.mesh, read.supports
+    return load_structure(source, size=size).mesh, None

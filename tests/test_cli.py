@@ -524,3 +524,35 @@ def test_python_m_assess_records_its_whole_command(tmp_path):
     argv = ["arch", "--thickness", "0.3", "--pattern", "fixed", "-o", str(out), "--no-pictures", "--quiet"]
     assert _module_main(argv) == 0
     assert json.loads((out / "assess.json").read_text())["command"] == "formfind assess " + " ".join(argv)
+
+
+def test_perfect_says_when_it_does_not_hold_the_supports_a_file_marks(tmp_path, capsys):
+    """``formfind perfect`` holds every boundary vertex by default (CONTRACT.md) and silently left free the
+    supports a file marks (COMPAS ``is_support``, ``.sss`` pinned, ``.vtp`` ``fixed``), which ``formfind solve``
+    holds: a barrel vault's form diagram, solved on two sides, was read back by perfect with all four held and no
+    word. Now a warning says which differ and how to hold them (it reaches result.json); none where the file's
+    marks are the boundary or ``--fixed`` is given."""
+    barrel, square = tmp_path / "barrel", tmp_path / "square"
+    for out, extra in ((barrel, ["--supports", "box:-5,-5,-1,5,-4.9,1+box:-5,4.9,-1,5,5,1"]), (square, [])):
+        assert main(["solve", "pavilion-vault", "--size", "64", *extra, "-o", str(out), "--no-pictures",
+                     "--quiet"]) == 0
+    capsys.readouterr()
+    again = tmp_path / "again"
+    quick = ["--max-iters", "20", "--no-pictures"]      # the warning, not the perfect Laplacian, is tested here
+    assert main(["perfect", str(barrel / "form_diagram.compas.json"), "-o", str(again), *quick]) in (0, 1)
+    err = capsys.readouterr().err
+    assert ("form_diagram.compas.json: the file marks 16 vertices as supports (formfind solve holds them), while "
+            "perfect holds every boundary vertex by default (CONTRACT.md): 12 unmarked boundary vertices held "
+            "(first: 8); to hold the file's supports instead give --fixed with their indices (0,1,2,...)") in err
+    assert "--fixed file:PATH" in err and err.count("the file marks") == 1
+    assert any("the file marks 16 vertices" in w for w in json.loads((again / "result.json").read_text())["warnings"])
+    for argv in (["perfect", str(square / "form_diagram.compas.json")],
+                 ["perfect", str(barrel / "form_diagram.compas.json"), "--fixed", "boundary-all"]):
+        assert main([*argv, "-o", str(tmp_path / "quiet"), *quick]) in (0, 1)
+        assert "the file marks" not in capsys.readouterr().err
+    import os
+    shared = Path(os.environ.get("FORMFIND_SHARED") or Path(__file__).resolve().parents[2] / "shared")
+    pillar = shared / "corpus" / "selfsupporting-sss" / "vault-pillar.sss"
+    if pillar.is_file():     # 16 pinned of 40 boundary vertices
+        assert main(["perfect", str(pillar), "-o", str(tmp_path / "pillar"), *quick]) in (0, 1)
+        assert "the file marks 16 vertices as supports" in capsys.readouterr().err

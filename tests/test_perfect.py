@@ -290,3 +290,34 @@ def test_unknown_option_raises():
         perfect_laplacian(T.planar_grid(3), bogus=1)
     with pytest.raises(OptionError, match="accel"):
         perfect_laplacian(T.planar_grid(3), accel="magic")
+
+
+def test_a_line_network_in_space_is_refused_where_a_planar_one_solves(tmp_path, capsys):
+    """A mesh in space without faces (a result's network.vtp: its edges as lines) has no mean-curvature normal
+    (eq. 9-10): the target became 0, the network collapsed onto its fixed vertices and the run said "converged"
+    with deviation 0.72. It is a MeshError naming the fix now (CLI: exit 2, one line, no folder); a planar line
+    network is a Tutte embedding of a graph and still solves, and rhs="zero" still asks for the collapse."""
+    from formfind.cli import main
+    from formfind.errors import MeshError
+    from formfind.io import write_obj
+    V = np.array([[x, y, 0.0] for y in range(5) for x in range(5)], dtype=float)
+    edges = [(5 * j + i, 5 * j + i + 1) for j in range(5) for i in range(4)]
+    edges += [(5 * j + i, 5 * j + i + 5) for j in range(4) for i in range(5)]
+    rim = [i for i in range(25) if i % 5 in (0, 4) or i // 5 in (0, 4)]
+    flat = PolygonMesh.from_faces(V, [], lines=edges)
+    r = perfect_laplacian(flat, fixed=rim, tol=1e-10)
+    assert r.converged and np.abs(r.vertices - V).max() < 1e-8        # the grid is its own Tutte embedding
+    V3 = V.copy()
+    V3[[6, 7, 8, 11, 12, 13, 16, 17, 18], 2] = 1.0
+    raised = PolygonMesh.from_faces(V3, [], lines=edges)
+    with pytest.raises(MeshError, match=r"lies in space and has no faces \(40 line edges only.*network\.obj"):
+        perfect_laplacian(raised, fixed=rim)
+    assert perfect_laplacian(raised, fixed=rim, rhs="zero", tol=1e-10).converged
+    path = tmp_path / "lines.obj"
+    write_obj(path, raised)
+    capsys.readouterr()
+    out = tmp_path / "out"
+    assert main(["perfect", str(path), "--fixed", ",".join(map(str, rim)), "-o", str(out), "--no-pictures"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("formfind: error: the mesh lies in space and has no faces") and err.count("\n") == 1
+    assert not out.exists()
