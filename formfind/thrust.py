@@ -321,6 +321,61 @@ def _prepare(network: ThrustNetwork):
     return supp
 
 
+def _supports_in_a_line_warnings(mesh, supp: np.ndarray) -> list[str]:
+    """A warning for each connected component whose supports stand on one straight line (or at one point) in plan
+    while a free vertex of it lies off that line. With vertical loads (eq. 12) and force densities > 0, a free
+    vertex's plan position is a strict mean of its neighbours' (the horizontal part of eq. 4), so every free
+    vertex lies in the plan hull of its component's supports: no equilibrium with finite forces keeps one off
+    their line, and the update folds the network into their vertical plane while its force densities grow
+    without bound. ``supp`` (n,) bool. Vectorised over the vertices (per-component sums by ``np.bincount``)."""
+    diag = mesh.bbox_diagonal
+    ref = mesh.referenced
+    if not diag > 0:
+        return []
+    n_comp, labels = mesh.component_labels
+    p = mesh.vertices[:, :2]
+    s = supp & ref
+    count = np.bincount(labels[s], minlength=n_comp).astype(np.float64)
+    has = count > 0
+    mean = np.zeros((n_comp, 2))
+    mean[has] = np.column_stack([np.bincount(labels[s], weights=p[s, k], minlength=n_comp)[has] for k in (0, 1)]) \
+        / count[has, None]
+    d = p - mean[labels]                                        # (n, 2) from its component's support centroid
+    cov = np.zeros((n_comp, 3))                                 # xx, xy, yy of the supports per component
+    for k, (a, b) in enumerate(((0, 0), (0, 1), (1, 1))):
+        cov[:, k] = np.bincount(labels[s], weights=d[s, a] * d[s, b], minlength=n_comp)
+    # principal direction of each component's supports (any unit vector where they stand at one point)
+    angle = 0.5 * np.arctan2(2 * cov[:, 1], cov[:, 0] - cov[:, 2])
+    direction = np.column_stack([np.cos(angle), np.sin(angle)])
+    spread = np.hypot(cov[:, 0] - cov[:, 2], 2 * cov[:, 1])
+    point = (cov[:, 0] + cov[:, 2] + spread) <= (1e-9 * diag) ** 2 * np.maximum(count, 1)   # one point in plan
+    off = np.abs(d[:, 0] * direction[labels, 1] - d[:, 1] * direction[labels, 0])         # distance to the line
+    off = np.where(point[labels], np.hypot(d[:, 0], d[:, 1]), off)
+    support_off = np.zeros(n_comp)
+    np.maximum.at(support_off, labels[s], off[s])
+    in_line = has & (support_off <= 1e-9 * diag)
+    free = ref & ~supp & in_line[labels] & (off > 1e-6 * diag)
+    if not free.any():
+        return []
+    out = []
+    worst = np.zeros(n_comp)
+    np.maximum.at(worst, labels[free], off[free])
+    for c in np.flatnonzero(worst > 0)[:3]:        # at most three components named: the fix is the same
+        members = np.flatnonzero(s & (labels == c))
+        far = np.flatnonzero(free & (labels == c))
+        k = int(far[np.argmax(off[far])])
+        where = (f"at one point in plan (vertex {int(members[0])})" if point[c] else
+                 f"on one straight line in plan (through vertices {int(members[0])} and {int(members[-1])})")
+        what = "support" if len(members) == 1 else f"{len(members)} supports"
+        stand = "stands" if len(members) == 1 else "stand"
+        shape = "hangs as a vertical chain" if point[c] else "folds into their vertical plane"
+        out.append(f"the {what} of {'the network' if n_comp == 1 else f'component {int(c)}'} {stand} {where} and "
+                   f"free vertex {k} is {float(off[k]):.3g} m off it: with vertical loads every free vertex ends in "
+                   f"the plan hull of its supports, so the network {shape} and its force densities grow without "
+                   f"bound; add supports off that line (--supports)")
+    return out
+
+
 def _solve_scale(z_h, z_p, z_hat_free, supp_z_min, rise):
     """Thrust parameter t (heights z = z_h + t z_p, (n_free,) each) from the height fit to ``z_hat_free``
     (input heights of the free vertices) or the rise."""
@@ -446,6 +501,8 @@ def form_find(network: ThrustNetwork, options: ThrustOptions | None = None, call
         raise OptionError("the input is flat (a form diagram in plan): give the target rise with --rise H (m; "
                           "rise=H in Python, rise = H under [method] in a sweep spec)")
     warnings_ = list(mesh.validation_warnings)
+    if not opts.fixed_plan:      # the fixed plan's QP reports such a plan infeasible itself
+        warnings_ += _supports_in_a_line_warnings(mesh, supp)
     if opts.fixed_plan:
         return _fixed_plan(network, opts, t0, loads0, flat)
     if flat:
@@ -1399,7 +1456,8 @@ def _flat_moving_plan(network, opts, t0, loads, callback, w0=None):
              "rejected_steps": pres.extra.get("rejected_steps", 0), "plan_weights": canon,
              "plan_steady_state": pres.extra.get("steady_state", {}), "update_loads": bool(opts.update_loads),
              **load_info}
-    warnings_ = list(pres.warnings) + ([canon_warning] if canon_warning else [])
+    warnings_ = (_supports_in_a_line_warnings(mesh, supp) + list(pres.warnings)
+                 + ([canon_warning] if canon_warning else []))
     res = _result_from_state(network, opts, t0, x, w, loads, held, status, message, pres.iterations,
                              pres.history, extra, warnings_, pres.method)
     res.iterates = pres.iterates

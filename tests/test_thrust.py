@@ -498,6 +498,39 @@ def test_a_result_is_its_own_fixed_point(tmp_path, name):
     assert again.deviation["deviation_max"] <= 1e-9
 
 
+def test_supports_on_one_line_in_plan_are_warned_before_the_network_folds():
+    """A pavilion vault held along one side only folded into that side's vertical plane (every free vertex moved
+    up to 10 m) with force densities of 4.4e16 kN/m; the run's only words were the general force-spread warning.
+    With vertical loads every free vertex ends in the plan hull of its supports, so supports on one line (or at
+    one point) with a free vertex off it get their own warning, naming the line and the farthest vertex; an arch
+    (its two supports and every vertex in one vertical plane) and two sides of a barrel vault get none."""
+    from formfind.supports import resolve_supports
+    from formfind.thrust import _supports_in_a_line_warnings
+    st = load_structure("pavilion-vault", size=64)
+    base = ThrustNetwork.from_structure(st)
+    side = resolve_supports(st.mesh, "box:-5,-5,-1,5,-4.9,1")
+    res = form_find(ThrustNetwork(st.mesh, side, base.loads))
+    (warning,) = [w for w in res.warnings if "on one straight line in plan" in w]
+    far = int(np.argmax(np.abs(st.mesh.vertices[:, 1] + 5)))
+    assert warning.startswith(f"the 8 supports of the network stand on one straight line in plan (through vertices "
+                              f"{side.min()} and {side.max()}) and free vertex ")
+    assert f"is {np.abs(st.mesh.vertices[far, 1] + 5):.3g} m off it" in warning and "--supports" in warning
+    assert np.ptp(res.vertices[:, 1]) < 1e-9 * st.mesh.bbox_diagonal     # it did fold, as the warning says
+    # a flat form diagram on one line of supports: the moving plan folds just the same
+    flat = ThrustNetwork(st.mesh.with_vertices(st.mesh.vertices * [1, 1, 0]), side, base.loads)
+    assert any("on one straight line in plan" in w for w in form_find(flat, rise=2.0, max_iters=50).warnings)
+    one = np.zeros(st.mesh.n_vertices, dtype=bool)
+    one[0] = True
+    (point,) = _supports_in_a_line_warnings(st.mesh, one)
+    assert point.startswith("the support of the network stands at one point in plan (vertex 0)")
+    assert "hangs as a vertical chain" in point
+    for name in ("arch", "barrel-vault", "pavilion-vault"):
+        net = ThrustNetwork.from_structure(load_structure(name))
+        assert _supports_in_a_line_warnings(net.mesh, net.support_mask) == [], name
+    two = ThrustNetwork(st.mesh, resolve_supports(st.mesh, "box:-5,-5,-1,5,-4.9,1+box:-5,4.9,-1,5,5,1"), base.loads)
+    assert _supports_in_a_line_warnings(two.mesh, two.support_mask) == []
+
+
 def test_forces_far_beyond_the_total_load_are_warned():
     """A pavilion vault held at its four corners only: its straight free edges must carry their load with a sag
     of almost nothing, so the run converges to forces of ~900 times the total load (2.2e5 kN on a 237 kN vault)
