@@ -373,9 +373,17 @@ def perfect_laplacian(mesh: PolygonMesh, fixed=None, rhs="auto", w0=None, option
         else:
             raise OptionError(f"rhs must be 'auto', 'zero' or an (n, 3) array, got {rhs!r}")
     else:
-        g = np.asarray(rhs, dtype=np.float64)
+        try:
+            g = np.asarray(rhs, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise OptionError(f"rhs must be 'auto', 'zero' or a ({n}, 3) array of numbers, got "
+                              f"{type(rhs).__name__} that is not numbers") from None
         if g.shape != (n, 3):
             raise OptionError(f"rhs has shape {g.shape}, expected ({n}, 3)")
+        bad = np.flatnonzero(~np.isfinite(g).all(axis=1) & ~held)
+        if bad.size:     # it reached the first solve as "non-finite positions (singular system?)"
+            raise OptionError(f"rhs must be finite at the free vertices: vertex {int(bad[0])} has "
+                              f"{g[bad[0]].tolist()} ({bad.size} such vertices)")
     g = np.where(held[:, None], 0.0, g)
     normalise = planar and not np.any(g) if opts.normalise is None else bool(opts.normalise)
     if normalise and np.any(g):

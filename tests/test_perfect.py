@@ -321,3 +321,21 @@ def test_a_line_network_in_space_is_refused_where_a_planar_one_solves(tmp_path, 
     err = capsys.readouterr().err
     assert err.startswith("formfind: error: the mesh lies in space and has no faces") and err.count("\n") == 1
     assert not out.exists()
+
+
+def test_a_right_hand_side_that_is_not_finite_numbers_is_an_option_error():
+    """``perfect_laplacian(mesh, rhs=...)`` with NaN at a free vertex reached the first solve and ended as a
+    NumericalBreakdown ("non-finite positions (singular system?)"); text ended in numpy's raw ValueError. Both
+    are OptionErrors naming the vertex or the type now; a non-finite value at a held vertex (zeroed) is fine."""
+    V = np.array([[x, y, 0.1 * x * y] for y in range(4) for x in range(4)], dtype=float)
+    faces = [[4 * j + i, 4 * j + i + 1, 4 * j + i + 5, 4 * j + i + 4] for j in range(3) for i in range(3)]
+    mesh = PolygonMesh.from_faces(V, faces)
+    g = np.zeros((16, 3))
+    g[5] = [0.0, np.nan, 0.0]
+    with pytest.raises(OptionError, match=r"rhs must be finite at the free vertices: vertex 5 has \[0\.0, nan, 0\.0\]"):
+        perfect_laplacian(mesh, rhs=g)
+    g[5] = 0.0
+    g[0] = np.inf                       # vertex 0 is on the boundary, held: its right-hand side is not used
+    assert perfect_laplacian(mesh, rhs=g, tol=1e-10).converged
+    with pytest.raises(OptionError, match=r"a \(16, 3\) array of numbers, got list"):
+        perfect_laplacian(mesh, rhs=[["a", "b", "c"]] * 16)
