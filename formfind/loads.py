@@ -8,6 +8,7 @@
 """
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -149,6 +150,11 @@ def check_loads(case: LoadCase, n: int | None = None) -> None:
     for name, arr in (("point_loads", case.point_loads), ("given loads", case.given)):
         if arr is None:
             continue
+        if isinstance(arr, Mapping):       # {vertex: kN}: numpy made an object scalar of it, then AttributeError
+            fill = "p = np.zeros(mesh.n_vertices);" if name == "point_loads" else (
+                "p = np.full(mesh.n_vertices, np.nan) (NaN: computed);")
+            raise LoadError(f"{name} is one value per vertex ((n,) kN), not a mapping; for loads at a few vertices "
+                            f"fill an array: {fill} p[[5, 9]] = 10.0; LoadCase({name.split()[0]}=p)")
         a = _numbers(name, arr)
         if a.ndim != 1 or (n is not None and a.shape != (n,)):
             raise LoadError(f"{name} has shape {a.shape}; give one value per vertex{'' if n is None else f' ({n})'}")

@@ -36,7 +36,12 @@ _KIND_NAMES = {"U": "text", "S": "text", "b": "booleans", "c": "complex numbers"
 
 def describe_values(a: np.ndarray) -> str:
     """``"text such as '0.1'"``: what an array that should hold numbers holds instead (for error messages)."""
-    first = a.ravel()[0].item() if a.size else None
+    first = a.ravel()[0] if a.size else None
+    if isinstance(first, np.generic):
+        first = first.item()
+    if a.dtype.kind == "O" and a.ndim == 0 and not isinstance(first, str):
+        # an object numpy wrapped whole (None, a set, a dict; .item() of it was an AttributeError): its own type
+        return "None" if first is None else f"{type(first).__name__} {first!r}"[:120]
     return f"{_KIND_NAMES.get(a.dtype.kind, str(a.dtype))} such as {first!r}"
 
 

@@ -301,7 +301,13 @@ def test_a_load_case_refuses_bad_values_where_it_is_made():
                                                               r"vertex$"),
                           ({"given": np.array([np.nan, -1.0])}, "given loads at vertex 1 is -1.0"),
                           ({"self_weight": 1}, "self_weight must be True or False, got 1"),
-                          ({"line_load_per": "area"}, "line_load_per must be 'length' or 'plan'")):
+                          ({"line_load_per": "area"}, "line_load_per must be 'length' or 'plan'"),
+                          # these ended in a raw AttributeError ('dict' object has no attribute 'item')
+                          ({"point_loads": {5: 10.0}}, r"point_loads is one value per vertex \(\(n,\) kN\), not a "
+                                                       r"mapping; .* p = np\.zeros\(mesh\.n_vertices\); p\[\[5, 9\]\]"),
+                          ({"given": {5: 10.0}}, r"not a mapping; .* np\.full\(mesh\.n_vertices, np\.nan\)"),
+                          ({"unit_weight": None}, "unit_weight must be a number, got None$"),
+                          ({"thickness": {0.1, 0.2}}, r"thickness must be a number, got set \{0\.1, 0\.2\}$")):
         with pytest.raises(LoadError, match=match):
             LoadCase(**fields)
     with pytest.raises(LoadError, match="thickness must be"):
