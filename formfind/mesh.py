@@ -99,9 +99,14 @@ def faces_to_offsets(faces) -> tuple[np.ndarray, np.ndarray]:
     if len(faces) == 0:
         return offsets, np.zeros(0, dtype=np.int64)
     try:
-        indices = np.concatenate([np.asarray(face).ravel() for face in faces])
+        arrays = [np.asarray(face) for face in faces]
+        indices = np.concatenate([a.ravel() for a in arrays])
     except (TypeError, ValueError) as exc:
         raise MeshError(f"faces must be sequences of integer vertex indices ({exc}); fix the face list") from None
+    if indices.size != offsets[-1]:      # a face nested one level too deep ([[[0, 1, 2]]]) was flattened
+        k = next(i for i, a in enumerate(arrays) if a.ndim != 1)
+        raise MeshError(f"face {k} is not a flat sequence of vertex indices (shape {arrays[k].shape}); give each face "
+                        f"as a list of indices, e.g. [0, 1, 2]")
     return offsets, as_index_array(indices, "faces")
 
 

@@ -594,6 +594,8 @@ def read_sweep_spec(source, base_dir=None) -> SweepSpec:
     """
     if isinstance(source, SweepSpec):
         return source
+    if not isinstance(source, (dict, str, os.PathLike)):     # None gave a raw TypeError from pathlib
+        raise SpecError(f"a sweep spec is a .toml / .json path, a dict or a SweepSpec, not {type(source).__name__}")
     if isinstance(source, dict):
         raw = _plain(source)     # numpy arrays and scalars of a script (np.linspace(...)) as lists and numbers
         where = "sweep spec"

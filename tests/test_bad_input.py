@@ -25,6 +25,7 @@ from formfind.perfect import perfect_laplacian
 from formfind.structures import load_structure
 from formfind.supports import resolve_supports
 from formfind.thrust import ThrustNetwork, form_find
+from formfind.sweep import run_sweep
 
 
 # ---------------------------------------------------------------------------------------------------- fixtures
@@ -241,6 +242,10 @@ def test_all_vertices_supported(tmp_path, capsys):
      "faces must be integer vertex indices, got text such as '0'"),
     (lambda: PolygonMesh.from_faces(V, [[True, False, True]]), MeshError, "got booleans such as True"),
     (lambda: PolygonMesh.from_faces(V, 3), MeshError, "faces must be a list of faces"),
+    # a face nested one level deep was flattened, then "face offsets are inconsistent ... build the mesh with
+    # from_faces" (it was built with from_faces)
+    (lambda: PolygonMesh.from_faces(V, [[0, 1, 5, 4], [[1, 2, 6, 5]]]), MeshError,
+     r"face 1 is not a flat sequence of vertex indices \(shape \(1, 4\)\); give each face as a list of indices"),
     (lambda: PolygonMesh.from_faces([["a", "b", "c"]] * 3, [[0, 1, 2]]), MeshError,
      "vertices must be numbers \\(m\\), got text such as 'a'"),
     (lambda: PolygonMesh.from_faces([[0, 0, 0], [1, 0]], [[0, 1, 2]]), MeshError,
@@ -269,6 +274,9 @@ def test_all_vertices_supported(tmp_path, capsys):
     (lambda: form_find(network(), callback=3), OptionError, "callback must be a function"),
     (lambda: perfect_laplacian(network().mesh, callback="print"), OptionError, "callback must be a function"),
     (lambda: perfect_laplacian(network().mesh, fixed=[0, 1.5, 3]), SupportError, r"fixed must be integer .*got 1\.5"),
+    # a raw TypeError from pathlib before
+    (lambda: run_sweep(None, "never"), SpecError, "a sweep spec is a .toml / .json path, a dict or a SweepSpec, not "
+                                                  "NoneType"),
 ])
 def test_python_inputs_of_the_wrong_kind(build, error, message):
     """Meshes, supports, loads and callbacks built in Python are checked for their kind, not only their values:
