@@ -394,7 +394,13 @@ def _check_structures(structures) -> list[str]:
     """Catalogue names, spec ``.toml`` files and mesh files (any format :func:`formfind.formats.read_mesh_file`
     reads, or ``.sss``), each once (:func:`_check_network_options` then reads the mesh files)."""
     from .structures import list_structures
-    names = list(dict.fromkeys(str(s) for s in structures))     # each once, in the order given
+    if isinstance(structures, (str, os.PathLike)):     # one structure: compare("arch") iterated 'a', 'r', ...
+        structures = [structures]
+    try:
+        names = list(dict.fromkeys(str(s) for s in structures))     # each once, in the order given
+    except TypeError:
+        raise OptionError(f"structures must be a list of catalogue names, .toml specs or mesh files, not "
+                          f"{type(structures).__name__}") from None
     if not names:
         raise OptionError("give at least one structure (a catalogue name such as pavilion-vault, a .toml spec or "
                           "a mesh file)")
@@ -467,7 +473,12 @@ def _refuse_file_options_without_files(any_file: bool, options: dict, cli: bool)
 
 
 def _check_methods(methods) -> list[str]:
-    methods = [str(m).strip() for m in methods if str(m).strip()]
+    if isinstance(methods, str):          # "update,ipopt" as --methods takes it (it iterated 'u', 'p', ...)
+        methods = methods.split(",")
+    try:
+        methods = [str(m).strip() for m in methods if str(m).strip()]
+    except TypeError:
+        raise OptionError(f"methods must be a list of {', '.join(METHODS)}, not {type(methods).__name__}") from None
     if not methods:
         raise OptionError(f"--methods is empty; give a comma list of {', '.join(METHODS)}")
     bad = [m for m in methods if m not in METHODS]
@@ -571,8 +582,18 @@ def compare(structures, sizes=None, methods=("update", "ipopt"), time_limit=None
     names = _check_structures(structures)
     methods = _check_methods(methods)
     if sizes is not None:
+        if isinstance(sizes, str):        # "150,1e3" as --sizes takes it (it iterated '1', '5', ...)
+            sizes = parse_sizes(sizes, example="150,1e3", option="sizes")
+        elif isinstance(sizes, numbers.Real):
+            sizes = [sizes]
+        try:
+            sizes = list(sizes)
+        except TypeError:
+            raise OptionError(f"sizes must be a list of vertex counts, not {type(sizes).__name__}") from None
+        for s in sizes:      # int() truncated 150.5 to 150 and read True as 1; text was a raw ValueError
+            whole_number("sizes", s, minimum=10)
         sizes = list(dict.fromkeys(int(s) for s in sizes))
-        if not sizes or any(s < 10 for s in sizes):
+        if not sizes:
             raise OptionError(f"sizes must be vertex counts >= 10, got {sizes!r}")
         for size in sizes:
             check_size_fits(size, "--sizes")

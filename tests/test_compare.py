@@ -147,6 +147,24 @@ def test_a_structure_or_size_given_twice_runs_once():
     assert [(r["structure"], r["size_requested"], r["method"]) for r in res["rows"]] == [("arch", 25, "update")]
 
 
+def test_one_string_is_one_structure_one_method_list_or_the_sizes_notation():
+    """``compare("arch", sizes="25", methods="update")`` iterated each string by character ("unknown structure
+    'a'", "sizes ... got [2, 5]", "unknown method 'u'"); a string now reads as the command line reads it, and a
+    size that is not a whole number (150.5 was truncated to 150, True read as 1) or a container that is not one is
+    an OptionError naming it."""
+    from formfind.errors import OptionError
+    res = cmp.compare("arch", sizes="25", methods="update", warm_up=False)
+    assert [(r["structure"], r["size_requested"], r["method"]) for r in res["rows"]] == [("arch", 25, "update")]
+    for kwargs, match in (({"structures": None}, "structures must be a list of catalogue names.*not NoneType"),
+                          ({"sizes": [150.5]}, r"sizes must be a whole number >= 10, got 150\.5"),
+                          ({"sizes": [True]}, "sizes must be a whole number >= 10, got True"),
+                          ({"sizes": "abc"}, "sizes: 'abc' is not a number"),
+                          ({"methods": None}, "methods must be a list of update, ipopt, tna, not NoneType"),
+                          ({"methods": "update,ipot"}, r"unknown method 'ipot' \(did you mean 'ipopt'\?\)")):
+        with pytest.raises(OptionError, match=match):
+            cmp.compare(**{"structures": ["arch"], **kwargs})
+
+
 def test_mesh_files_are_compared_as_they_are(tmp_path):
     """A comparison study of a designer's own meshes: a mesh file (outer supports, 0.1 m x 20 kN/m3) and a .sss
     file (its own supports) run once each, at their own vertex count, whatever --sizes; before, each variant was
