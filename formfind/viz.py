@@ -108,8 +108,14 @@ class NoDisplayError(OptionError, RuntimeError):
 # ---------------------------------------------------------------------------------------------- small helpers
 @contextlib.contextmanager
 def _atomic_target(path):
-    """Yield a temporary ``.png`` path next to ``path``; on success move it onto ``path`` with :func:`os.replace`."""
+    """Yield a temporary ``.png`` path next to ``path``; on success move it onto ``path`` with :func:`os.replace`.
+    Every picture is a PNG: a ``path`` with another suffix (``.svg``, ``.jpg``: a PNG under that name) is an
+    :class:`~formfind.errors.OptionError` before anything is drawn."""
     path = Path(path)
+    if path.suffix.lower() not in ("", ".png"):
+        raise OptionError(f"{path.name}: the pictures are PNG images; give a .png path (a {path.suffix} name would "
+                          f"hold PNG data; the force diagram's vector drawing is force_diagram.svg of a result "
+                          f"folder, formfind.dual)")
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.stem}.{uuid.uuid4().hex}.tmp.png")
     try:

@@ -402,3 +402,19 @@ def test_import_is_light():
             "print(','.join(heavy))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == ""
+
+
+def test_a_picture_path_with_another_suffix_is_refused(tmp_path):
+    """``render_network("net.svg", ...)`` (or .jpg, or plot_convergence to .pdf) wrote PNG data under that name;
+    every picture is a PNG, so another suffix is an OptionError before anything is drawn (no file left)."""
+    m = grid_mesh()
+    x = m.vertices
+    forces = np.ones(m.n_edges)
+    for name in ("net.svg", "net.jpg"):
+        with pytest.raises(OptionError, match=rf"{name}: the pictures are PNG images; give a \.png path"):
+            viz.render_network(tmp_path / name, m, x, forces, [0], backend="matplotlib")
+    with pytest.raises(OptionError, match=r"conv\.pdf: the pictures are PNG images"):
+        viz.plot_convergence(tmp_path / "conv.pdf", {"update": {"change": [1.0, 0.1], "residual": [1.0, 0.1]}})
+    assert not list(tmp_path.iterdir())
+    r = viz.render_network(tmp_path / "NET.PNG", m, x, forces, [0], backend="matplotlib")
+    assert r.path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
