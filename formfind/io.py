@@ -1397,6 +1397,21 @@ def _floats(prefix: str, arr: np.ndarray) -> str:
     return ((lead + " ".join(["%r"] * d) + "\n") * n) % tuple(arr.ravel().tolist())
 
 
+#: Suffixes of the mesh formats formfind reads or writes (formfind.formats): a writer of one format refuses the others'.
+_FORMAT_SUFFIXES = (".obj", ".off", ".ply", ".sss", ".stl", ".vtk", ".vtu", ".vtp", ".json", ".3dm", ".dxf")
+
+
+def _refuse_another_format(path, own: str, writer: str) -> None:
+    """OptionError where ``path`` names another mesh format than the ``own`` one ``writer`` writes:
+    ``write_obj("mesh.ply", ...)`` wrote OBJ text under a .ply name, which every reader then read as PLY and
+    refused. Other suffixes (``.txt``, none) are left to the caller."""
+    suffix = Path(path).suffix.lower()
+    if suffix in _FORMAT_SUFFIXES and suffix != own:
+        raise OptionError(f"{Path(path).name}: {writer} writes {own[1:].upper()}, not {suffix[1:].upper()}; give a "
+                          f"{own} path, or formfind.formats.write_any(path, mesh), which writes the format the "
+                          f"suffix names")
+
+
 def write_obj(path, mesh_or_vertices_faces, vertices=None, uv=None) -> Path:
     """Write a Wavefront OBJ file atomically: ``v`` records, 1-based ``f`` faces, ``l`` line edges.
 
@@ -1419,6 +1434,7 @@ def write_obj(path, mesh_or_vertices_faces, vertices=None, uv=None) -> Path:
     Floats are written with :func:`repr`, so :func:`read_obj` gives back bit-identical coordinates and the same
     faces in the same order. The header comment records the units (metres).
     """
+    _refuse_another_format(path, ".obj", "write_obj")
     v, off, idx, lines = _coerce(mesh_or_vertices_faces, vertices)
     parts = [f"# formfind {__version__} OBJ, units: m, {len(v)} vertices, {len(off) - 1} faces, "
              f"{len(lines)} lines\n", _floats("v", v)]
@@ -1459,6 +1475,7 @@ def write_off(path, mesh_or_vertices_faces, vertices=None) -> Path:
     polyline of two vertices), which :func:`read_off` reads back as lines. The edge count in the header is 0.
     No comment is written (some readers expect the counts on the second line); coordinates are in metres.
     """
+    _refuse_another_format(path, ".off", "write_off")
     v, off, idx, lines = _coerce(mesh_or_vertices_faces, vertices)
     nf = len(off) - 1
     parts = ["OFF\n", f"{len(v)} {nf + len(lines)} 0\n",
@@ -1502,6 +1519,7 @@ def write_ply(path, mesh_or_vertices_faces, vertices=None) -> Path:
     Face-less line edges go into an ``edge`` element (``vertex1``, ``vertex2``), written only when there are
     lines. The list count type is ``uchar`` unless a face has more than 255 vertices (then ``int``).
     """
+    _refuse_another_format(path, ".ply", "write_ply")
     v, off, idx, lines = _coerce(mesh_or_vertices_faces, vertices)
     nf = len(off) - 1
     degs = np.diff(off)

@@ -656,3 +656,19 @@ def test_atomic_output_dir_creates_parent(tmp_path):
     with atomic_output_dir(out) as tmp:
         (tmp / "x").write_text("1")
     assert (out / "x").read_text() == "1"
+
+
+def test_a_writer_refuses_the_suffix_of_another_format(tmp_path):
+    """``write_obj("mesh.ply", mesh)`` wrote OBJ text under a .ply name, which every reader then read as PLY and
+    refused; each of write_obj / write_off / write_ply refuses another mesh format's suffix (pointing to
+    write_any), and writes its own (in any case) or a name of no mesh format."""
+    mesh = PolygonMesh.from_faces([[0, 0, 0], [1, 0, 0], [1, 1, 0.5], [0, 1, 0]], [[0, 1, 2, 3]])
+    for writer, name, match in ((write_obj, "m.ply", "write_obj writes OBJ, not PLY; give a .obj path, or "
+                                                     r"formfind\.formats\.write_any"),
+                                (write_off, "m.obj", "write_off writes OFF, not OBJ"),
+                                (write_ply, "m.vtp", "write_ply writes PLY, not VTP")):
+        with pytest.raises(OptionError, match=rf"{name}: {match}"):
+            writer(tmp_path / name, mesh)
+    assert not list(tmp_path.iterdir())
+    assert read_ply(write_ply(tmp_path / "m.PLY", mesh)).n_faces == 1
+    assert write_obj(tmp_path / "m.txt", mesh).read_text().startswith("# formfind")
