@@ -72,12 +72,29 @@ def _usage_hint(parser: argparse.ArgumentParser, message: str) -> str:
     if choice:
         return did_you_mean(choice.group(1), re.findall(r"'([^']*)'", choice.group(2)))
     if message.startswith("unrecognized arguments:"):
+        # the options of the subcommand run, not of them all: `sweep --no-pictures` was told "did you mean
+        # '--no-pictures'?", an option of solve
+        commands = _subcommand_parsers(parser)
+        command = getattr(parser, "formfind_command", None)
+        own = commands.get(command, parser)
         for token in message.split(":", 1)[1].split():
             if token.startswith("--"):
-                hint = did_you_mean(token.split("=", 1)[0], _option_strings(parser))
+                name = token.split("=", 1)[0]
+                hint = did_you_mean(name, _option_strings(own))
                 if hint:
                     return hint
+                others = [c for c, p in commands.items() if c != command and name in _option_strings(p)]
+                if own is not parser and others:
+                    return f" ({name} is an option of {', '.join(others)}, not of {command})"
     return ""
+
+
+def _subcommand_parsers(parser: argparse.ArgumentParser) -> dict:
+    """``{name: parser}`` of ``parser``'s subcommands ({} for a subcommand's own parser)."""
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            return dict(action.choices)
+    return {}
 
 
 def _common(p, solver=True, units=True):
@@ -176,6 +193,7 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
         if name == command:  # import the module (and its dependencies) only when it is the command run
             import importlib
             importlib.import_module(module).add_arguments(p)
+    parser.formfind_command = command     # the subcommand run, for the typo hints of its options (_usage_hint)
     return parser
 
 

@@ -263,6 +263,10 @@ def test_usage_error_is_exit_2():
                                                         "'--thickness'?)"),
     (["solve", "pavilion-vault", "--accel", "andersen"], "(did you mean 'anderson'?)"),
     (["bench", "--sises", "1e3"], "(did you mean '--sizes'?)"),
+    # the subcommand's own options: sweep was told "(did you mean '--no-pictures'?)" for --no-pictures itself
+    (["sweep", "s.toml", "-o", "x", "--no-pictures"], "--no-pictures (did you mean '--no-plots'?)"),
+    (["solve", "arch", "--no-plots"], "--no-plots (did you mean '--no-pictures'?)"),
+    (["structures", "--tol", "1"], "--tol 1 (--tol is an option of demo, perfect, solve"),
 ])
 def test_a_mistyped_command_option_or_choice_gets_the_nearest(argv, hint, capsys):
     with pytest.raises(SystemExit) as exc:
