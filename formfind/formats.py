@@ -531,6 +531,11 @@ def read_compas_json(path, units: str | None = None, validate: bool = True) -> M
     if not isinstance(doc, dict):
         raise FileFormatError(path, "is JSON but not a COMPAS mesh document (expected an object at the top)")
     data = doc.get("data", doc.get("value", doc))
+    if "schema_version" in doc and "kind" in doc and "vertex" not in doc:     # a formfind result.json (or record)
+        raise FileFormatError(path, f"is a formfind result record, not a mesh: give the geometry its folder holds "
+                                    f"({path.parent / 'network.obj'}; form_diagram.compas.json keeps the force "
+                                    f"densities and supports too), or start from its force densities with --resume "
+                                    f"{path.parent}")
     if not isinstance(data, dict) or "vertex" not in data or "face" not in data:
         raise FileFormatError(path, "is JSON but not a COMPAS mesh: it has no 'vertex' and 'face' tables (expected "
                                     "the output of Mesh.to_json / FormDiagram.to_json)")

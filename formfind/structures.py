@@ -769,6 +769,11 @@ def _validate_spec(raw: dict, where: str) -> dict:
         return SpecError(f"{where}: field '{fieldname}' {msg}")
 
     unknown = [k for k in raw if k not in _TOP_FIELDS]
+    if unknown and "generator" not in raw and ("base" in raw or "parameters" in raw and "name" not in raw):
+        # a sweep spec ([base] / [parameters], as formfind schema tells them apart): it said "field 'base' is not
+        # a spec field"
+        raise SpecError(f"{where} is a sweep spec ([base] / [parameters]), not a structure spec: run it with "
+                        f"formfind sweep {where} -o OUTDIR (Python: formfind.run_sweep)")
     if unknown:
         raise err(unknown[0], f"is not a spec field{did_you_mean(unknown[0], _TOP_FIELDS)}; valid fields: "
                               f"{', '.join(_TOP_FIELDS)}")

@@ -560,3 +560,24 @@ def test_perfect_says_when_it_does_not_hold_the_supports_a_file_marks(tmp_path, 
     if pillar.is_file():     # 16 pinned of 40 boundary vertices
         assert main(["perfect", str(pillar), "-o", str(tmp_path / "pillar"), *quick]) in (0, 1)
         assert "the file marks 16 vertices as supports" in capsys.readouterr().err
+
+
+def test_a_sweep_spec_or_a_result_record_given_to_solve_says_what_it_is(tmp_path, capsys):
+    """``formfind solve sweep.toml`` said "field 'base' is not a spec field"; ``formfind solve OUT/result.json``
+    said "is JSON but not a COMPAS mesh". Each now says what the file is and what to run instead (exit 2)."""
+    spec = tmp_path / "sweep.toml"
+    spec.write_text('[base]\nstructure = "cross-vault"\nsize = 60\n[parameters]\nthickness = [0.1, 0.2]\n')
+    out = tmp_path / "run"
+    assert main(["solve", "pavilion-vault", "--size", "64", "-o", str(out), "--no-pictures", "--quiet"]) == 0
+    capsys.readouterr()
+    for argv, needle in (
+            (["solve", str(spec)], f"{spec} is a sweep spec ([base] / [parameters]), not a structure spec: run it "
+                                   f"with formfind sweep {spec} -o OUTDIR"),
+            (["perfect", str(spec)], "is a sweep spec"),
+            (["solve", str(out / "result.json")], f"result.json: is a formfind result record, not a mesh: give the "
+                                                  f"geometry its folder holds ({out / 'network.obj'};"),
+            (["solve", str(out / "result.json")], f"--resume {out}")):
+        assert main([*argv, "-o", str(tmp_path / "never"), "--no-pictures"]) == 2
+        err = capsys.readouterr().err
+        assert needle in err and err.count("\n") == 1, err
+    assert not (tmp_path / "never").exists()
