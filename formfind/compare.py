@@ -435,6 +435,13 @@ def _check_network_options(names, sizes, supports, units, loads, up=None) -> lis
     if bad:
         raise OptionError(f"unknown load option {bad[0]!r}; use {', '.join(LOAD_FIELDS)}")
     check_all = supports is not None or bool(loads)
+    if not check_all:       # a spec file is built once per size: a bad spec (a field, a generator parameter, a
+        from .structures import list_structures, load_structure    # sweep spec) was an error row per variant,
+        catalogue = {info.name for info in list_structures()}      # with exit 0
+        for name in names:
+            if name not in files and name not in catalogue:
+                for size in (sizes or [None]):
+                    load_structure(name, size=size)
     notes = []
     for name in (names if check_all else files):
         for size in (sizes if sizes and name not in files else [None]):

@@ -624,6 +624,14 @@ def read_sweep_spec(source, base_dir=None) -> SweepSpec:
     if not isinstance(raw, dict):
         raise SpecError(f"{where}: a sweep spec is a table of fields, got {_describe(raw)}")
     unknown = [k for k in raw if k not in _TOP_FIELDS]
+    if unknown and "base" not in raw:       # another kind of file: say which ("field 'source' is not a sweep
+        if "generator" in raw:              # spec field" for a structure spec)
+            raise SpecError(f"{where} is a structure spec (it has 'generator'), not a sweep spec: solve it with "
+                            f"formfind solve {where}, or sweep it from a sweep spec whose [base] has "
+                            f"structure = \"{where}\"")
+        if "schema_version" in raw and "kind" in raw:
+            raise SpecError(f"{where} is a formfind result record, not a sweep spec: a sweep spec has [base] (the "
+                            f"structure) and [parameters] (the values to sweep)")
     if unknown:
         raise _err(where, unknown[0], f"is not a sweep spec field{did_you_mean(unknown[0], _TOP_FIELDS)}; valid: "
                                       f"{', '.join(_TOP_FIELDS)}")

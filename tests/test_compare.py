@@ -332,3 +332,28 @@ def test_cli_method_and_verbose(tmp_path):
     p = subprocess.run([sys.executable, "-m", "formfind", "compare", "arch", "--quiet", "--verbose", "-o",
                         str(tmp_path / "y")], capture_output=True, text=True, timeout=120)
     assert p.returncode == 2 and "not allowed with argument" in p.stderr and not (tmp_path / "y").exists()
+
+
+def test_a_bad_spec_file_is_refused_before_the_first_run(tmp_path):
+    """A spec file with a bad generator parameter, or a sweep spec, given to compare ran every variant into an
+    error row and exited 0; each spec file is built once per size before the first run now (exit 2 on the
+    command line, the field named), as mesh files and the support and load options were."""
+    from formfind.errors import SpecError
+    from formfind.structures import _catalogue_entries
+    text = _catalogue_entries()["arch"].read_text(encoding="utf-8")
+    assert "rise = 3.0" in text
+    bad = tmp_path / "badarch.toml"
+    bad.write_text(text.replace("rise = 3.0", "rise = -1"))
+    with pytest.raises(SpecError, match=r"badarch\.toml: field 'parameters\.rise' must be a positive number"):
+        cmp.compare([str(bad), "arch"], sizes=[25], methods=("update",), warm_up=False)
+    sweep_spec = tmp_path / "sweep.toml"
+    sweep_spec.write_text('[base]\nstructure = "arch"\n[parameters]\nthickness = [0.1]\n')
+    out = tmp_path / "cmp"
+    p = subprocess.run([sys.executable, "-m", "formfind.compare", str(sweep_spec), "--methods", "update", "-o",
+                        str(out)], capture_output=True, text=True, timeout=120)
+    assert p.returncode == 2 and p.stderr.count("\n") == 1 and "is a sweep spec" in p.stderr, p.stderr
+    assert not out.exists()
+    good = tmp_path / "arch.toml"
+    good.write_text(text)
+    assert cmp.compare([str(good)], sizes=[25], methods=("update",), warm_up=False)["rows"][0]["status"] == \
+        "converged"

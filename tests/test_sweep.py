@@ -487,3 +487,19 @@ def test_main_and_module_entry(tmp_path):
     assert proc.returncode == 2
     assert proc.stderr.count("\n") == 1 and "parameters.thickness[0]' must be a number" in proc.stderr
     assert not (tmp_path / "b").exists()
+
+
+def test_a_structure_spec_or_a_result_record_is_named_as_such(tmp_path):
+    """``formfind sweep structures/arch.toml`` said "field 'source' is not a sweep spec field", and a result.json
+    "field 'schema_version' ..."; each now says what the file is and what a sweep spec holds."""
+    from formfind.structures import _catalogue_entries
+    arch = tmp_path / "arch.toml"
+    arch.write_text(_catalogue_entries()["arch"].read_text(encoding="utf-8"))
+    with pytest.raises(SpecError, match=r"arch\.toml is a structure spec \(it has 'generator'\), not a sweep spec: "
+                                        r"solve it with formfind solve .*arch\.toml, or sweep it from a sweep spec "
+                                        r"whose \[base\] has structure = "):
+        read_sweep_spec(arch)
+    record = tmp_path / "result.json"
+    record.write_text('{"schema_version": 3, "kind": "thrust", "status": "converged"}')
+    with pytest.raises(SpecError, match=r"result\.json is a formfind result record, not a sweep spec"):
+        read_sweep_spec(record)
