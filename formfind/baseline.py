@@ -71,6 +71,11 @@ NEGATIVE_WEIGHT_TOL = 1e-12
 BOUND_TOL = 1e-9
 """Tolerance (absolute, in kN/m for ``w_max`` and m for ``z_min``/``z_max``) for bounds of a converged state."""
 
+POLISH_MAX_MOVE = 1e3
+"""The exact polish (positions solved for IPOPT's force densities) is kept only where no vertex moves more than
+this many input bounding-box diagonals: cold IPOPT on the 100-vertex cross vault ended infeasible with force
+densities whose exact positions lay 5.9e14 diagonals (8.4e15 m) out, and that geometry was saved."""
+
 MODES = ("all", "heights")
 STARTS = ("input", "equilibrium")
 
@@ -742,9 +747,17 @@ def ipopt_form_find(mesh, target, fixed, loads, *, mode="all", coordinate_weight
                 w_p = balance_horizontal(mesh, w, x, fixed, w_max=w_max)
             x_p = equilibrium_positions(mesh, w_p, x, fixed, loads, coords=(0, 1, 2) if mode == "all" else (2,))
             res_p = residual_max_rel(x_p, w_p, edges, free, target_rhs)
-            message_parts.append(f"polished: residual {res:.3g} after IPOPT, {res_p:.3g} after the exact linear "
-                                 f"solve for {'x' if mode == 'all' else 'w (horizontal balance) and z'}")
-            x, w, res, polished = x_p, w_p, res_p, True
+            diagonal = float(np.linalg.norm(np.ptp(mesh.vertices[mesh.referenced], axis=0)))
+            moved = float(np.abs(x_p - mesh.vertices).max()) / diagonal if diagonal > 0 else 0.0
+            if not (np.isfinite(x_p).all() and moved <= POLISH_MAX_MOVE):
+                message_parts.append(f"polish rejected: the exact solve for positions with IPOPT's force densities "
+                                     f"moves vertices {moved:.3g} diagonals from the input (no equilibrium near it "
+                                     f"with these force densities), so the state is IPOPT's last iterate, "
+                                     f"residual {res:.3g}")
+            else:
+                message_parts.append(f"polished: residual {res:.3g} after IPOPT, {res_p:.3g} after the exact "
+                                     f"linear solve for {'x' if mode == 'all' else 'w (horizontal balance) and z'}")
+                x, w, res, polished = x_p, w_p, res_p, True
         except (np.linalg.LinAlgError, RuntimeError, ValueError) as exc:
             message_parts.append(f"polish failed ({exc}); residual {res:.3g} left as IPOPT returned it")
 

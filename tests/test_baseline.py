@@ -182,6 +182,29 @@ def test_iteration_limit_gives_a_polished_consistent_state():
         check_state(mesh, out, V, fixed, loads)
 
 
+def test_a_polish_that_throws_the_geometry_out_is_rejected(monkeypatch):
+    """Cold IPOPT on the 100-vertex cross vault ends infeasible with force densities whose exact positions lie
+    5.9e14 diagonals (8.4e15 m) out, and that geometry was saved as the polished state. A polish that moves a
+    vertex more than POLISH_MAX_MOVE diagonals is rejected now (said in the message): the state is IPOPT's last
+    iterate. Here the linear solve is made to throw the positions 1e6 diagonals out."""
+    import formfind.baseline as B
+    mesh, V, fixed, loads = quad_grid(8, 8, shape="sine")
+    real = B.equilibrium_positions
+    diagonal = float(np.linalg.norm(np.ptp(V, axis=0)))
+
+    def thrown_out(*args, **kwargs):
+        x = real(*args, **kwargs)
+        return np.where(fixed[:, None], x, x + 1e6 * diagonal)
+    monkeypatch.setattr(B, "equilibrium_positions", thrown_out)
+    out = ipopt_form_find(mesh, V, fixed, loads, mode="all", max_iter=1)
+    assert not out.converged and not out.polished
+    assert "polish rejected: the exact solve for positions with IPOPT's force densities moves vertices 1e+06" \
+        in out.message and "state is IPOPT's last iterate" in out.message
+    assert np.abs(out.vertices - V).max() < 10 * diagonal       # IPOPT's iterate, near the input
+    monkeypatch.setattr(B, "equilibrium_positions", real)
+    assert ipopt_form_find(mesh, V, fixed, loads, mode="all", max_iter=1).polished
+
+
 def test_equilibrium_start_converges_to_the_same_optimum():
     mesh, V, fixed, loads = quad_grid(7, 7, shape="sine")
     a = ipopt_form_find(mesh, V, fixed, loads, mode="heights")
