@@ -61,7 +61,7 @@ import scipy.sparse.linalg as spla
 from scipy.optimize import linprog
 
 from .errors import LoadError, NumericalBreakdown, OptionError, SupportError
-from .options import add_mesh_file_arguments, positive_number, vertex_count, whole_number
+from .options import add_mesh_file_arguments, did_you_mean, positive_number, vertex_count, whole_number
 from .mesh import PolygonMesh
 from .metrics import RESIDUAL_TARGET, active_edge_mask, residual_max_rel
 
@@ -1179,31 +1179,49 @@ def load_case_loads(vault: Vault, spec: str, base_loads=None) -> tuple[np.ndarra
         return q * 0.5 * (np.bincount(e[:, 0], weights=d, minlength=mesh.n_vertices)
                           + np.bincount(e[:, 1], weights=d, minlength=mesh.n_vertices))
 
-    try:
-        if kind == "self" and not arg:
-            label = "self-weight"
-        elif kind in ("asym", "snow"):
+    forms = {"self": "self (no value)", "asym": "asym:Q (Q kN/m2 of plan on the half x < x_mid, e.g. asym:2)",
+             "snow": "snow:Q (Q kN/m2 of plan over the whole vault, e.g. snow:1.5)",
+             "point": "point:X,Y:P (P kN at the free vertex nearest to the plan point X, Y in m, e.g. point:0,0:50)"}
+
+    def bad(detail=None):      # which part is wrong: it said only "bad load case" and listed the forms
+        if kind not in forms:
+            return OptionError(f"bad load case {spec!r}: unknown kind {kind!r}{did_you_mean(kind, forms)}; use one "
+                               f"of {', '.join(LOAD_CASES)} (kN, kN/m2, m)")
+        return OptionError(f"bad load case {spec!r}: {detail + '; ' if detail else ''}write it as {forms[kind]}")
+
+    if kind == "self":
+        if arg:
+            raise bad("self takes no value")
+        label = "self-weight"
+    elif kind in ("asym", "snow"):
+        try:
             q = float(arg)
-            if not (np.isfinite(q) and q >= 0):
-                raise ValueError
-            xm = 0.5 * (mesh.vertices[:, 0].min() + mesh.vertices[:, 0].max())
-            F = F + plan_share(q, xm if kind == "asym" else None)
-            label = f"{'asymmetric live' if kind == 'asym' else 'snow'} load {q:g} kN/m2"
-        elif kind == "point":
-            xy, _, p = arg.rpartition(":")
+        except ValueError:
+            raise bad(f"{arg!r} is not a number" if arg else "Q is missing") from None
+        if not (np.isfinite(q) and q >= 0):
+            raise bad(f"Q must be a finite number >= 0, got {q:g}")
+        xm = 0.5 * (mesh.vertices[:, 0].min() + mesh.vertices[:, 0].max())
+        F = F + plan_share(q, xm if kind == "asym" else None)
+        label = f"{'asymmetric live' if kind == 'asym' else 'snow'} load {q:g} kN/m2"
+    elif kind == "point":
+        xy, _, p = arg.rpartition(":")
+        try:
             X, Y = (float(v) for v in xy.split(","))
+        except ValueError:
+            raise bad(f"the plan point {xy!r} is not two numbers X,Y" if xy else "X,Y and P are missing") from None
+        try:
             P = float(p)
-            if not (np.isfinite(P) and P >= 0):
-                raise ValueError
-            d = np.linalg.norm(mesh.vertices[:, :2] - [X, Y], axis=1)
-            d[vault.held] = np.inf
-            k = int(np.argmin(d))
-            F[k] += P
-            label = f"point load {P:g} kN at vertex {k}"
-        else:
-            raise ValueError
-    except ValueError:
-        raise OptionError(f"bad load case {spec!r}; use one of {', '.join(LOAD_CASES)} (kN, kN/m2, m)") from None
+        except ValueError:
+            raise bad(f"the load {p!r} is not a number") from None
+        if not (np.isfinite(P) and P >= 0 and np.isfinite(X) and np.isfinite(Y)):
+            raise bad(f"X, Y must be finite and P a finite number >= 0, got {X:g},{Y:g}:{P:g}")
+        d = np.linalg.norm(mesh.vertices[:, :2] - [X, Y], axis=1)
+        d[vault.held] = np.inf
+        k = int(np.argmin(d))
+        F[k] += P
+        label = f"point load {P:g} kN at vertex {k}"
+    else:
+        raise bad()
     F[vault.held] = np.where(np.isfinite(F[vault.held]), F[vault.held], 0.0)
     return F, label
 

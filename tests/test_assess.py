@@ -114,6 +114,24 @@ def test_dome_states_exact():
     assert lo.thrust < hi.thrust
 
 
+@pytest.mark.parametrize("spec, message", [
+    # each said only "bad load case ...; use one of self, asym:Q, point:X,Y:P, snow:Q"
+    ("point:5:10", r"'point:5:10': the plan point '5' is not two numbers X,Y; write it as point:X,Y:P \(P kN"),
+    ("point:0,0:x", "the load 'x' is not a number; write it as point:X,Y:P"),
+    ("point:0,0:-3", "P a finite number >= 0, got 0,0:-3"),
+    ("snow", "'snow': Q is missing; write it as snow:Q"),
+    ("asym:-1", "Q must be a finite number >= 0, got -1; write it as asym:Q"),
+    ("self:3", "self takes no value"),
+    ("poitn:0,0:5", r"unknown kind 'poitn' \(did you mean 'point'\?\); use one of self, asym:Q"),
+])
+def test_a_bad_load_case_names_the_part_that_is_wrong(spec, message):
+    arch = A.semicircular_arch(20, 1.0, 0.2)
+    with pytest.raises(OptionError, match=rf"bad load case .*{message}"):
+        A.load_case_loads(arch, spec)
+    F, label = A.load_case_loads(arch, "point:0,0:50")
+    assert label.startswith("point load 50 kN at vertex") and F.sum() == pytest.approx(arch.loads.sum() + 50)
+
+
 def test_errors():
     arch = A.semicircular_arch(20, 1.0, 0.2)
     with pytest.raises(OptionError, match="load case"):
