@@ -401,12 +401,20 @@ def cmd_structures(args):
 
 
 def cmd_perfect(args):
+    import numpy as np
     from .perfect import perfect_laplacian
     from .supports import resolve_supports
     from .structures import input_mesh_and_marks
     mesh, marked = input_mesh_and_marks(args.input, size=args.size, units=args.units, up=args.up)
     fixed = resolve_supports(mesh, args.fixed or "boundary-all") if args.fixed or mesh.boundary_loops else None
-    if marked is not None and not args.fixed:
+    if marked is not None and not args.fixed and not mesh.boundary_loops:
+        # a closed mesh has no boundary to hold (CONTRACT.md's default): the supports the file marks, which it
+        # asked --fixed for, are held instead
+        fixed = np.asarray(marked, dtype=np.int64)
+        warnings.warn(f"{args.input}: the mesh is closed, with no boundary to hold (perfect's default, "
+                      f"CONTRACT.md): perfect holds the {fixed.size} vertices the file marks as supports; --fixed "
+                      f"chooses others", FormfindWarning, stacklevel=2)
+    elif marked is not None and not args.fixed:
         _warn_marks_not_held(args.input, mesh, marked, fixed)
     w0 = _resume_weights(args, mesh)
     cb, bar = _progress(args, args.max_iters)

@@ -581,3 +581,29 @@ def test_a_sweep_spec_or_a_result_record_given_to_solve_says_what_it_is(tmp_path
         err = capsys.readouterr().err
         assert needle in err and err.count("\n") == 1, err
     assert not (tmp_path / "never").exists()
+
+
+def test_perfect_on_a_closed_mesh_holds_the_supports_the_file_marks(tmp_path, capsys):
+    """A closed mesh has no boundary to hold (perfect's default, CONTRACT.md): ``formfind perfect`` asked for
+    ``--fixed`` even where the file marks supports. It holds those now, with a warning; ``--fixed`` still wins, and
+    a closed mesh that marks nothing still asks for it."""
+    pv = pytest.importorskip("pyvista")
+    sphere = pv.Sphere(radius=2.0, theta_resolution=16, phi_resolution=10).triangulate().clean()
+    bottom = sphere.points[:, 2] < -1.2
+    sphere.point_data["fixed"] = bottom.astype(np.uint8)
+    path = tmp_path / "closed.vtp"
+    sphere.save(str(path))
+    out = tmp_path / "held"
+    assert main(["perfect", str(path), "-o", str(out), "--no-pictures", "--max-iters", "20"]) in (0, 1)
+    err = capsys.readouterr().err
+    assert (f"closed.vtp: the mesh is closed, with no boundary to hold (perfect's default, CONTRACT.md): perfect "
+            f"holds the {int(bottom.sum())} vertices the file marks as supports") in err
+    state = np.load(out / "state.npz")
+    assert np.array_equal(np.flatnonzero(state["fixed"]), np.flatnonzero(bottom))
+    assert main(["perfect", str(path), "--fixed", "0", "-o", str(tmp_path / "one"), "--no-pictures",
+                 "--max-iters", "20"]) in (0, 1)
+    assert "the file marks" not in capsys.readouterr().err
+    del sphere.point_data["fixed"]
+    sphere.save(str(path))
+    assert main(["perfect", str(path), "-o", str(tmp_path / "none"), "--no-pictures"]) == 2
+    assert "no boundary" in capsys.readouterr().err
