@@ -706,7 +706,8 @@ def generate(generator: str, size: int, **parameters):
 _TOP_FIELDS = ("name", "description", "source", "tags", "generator", "parameters", "supports", "loads", "units",
                "size", "noise", "plan_noise")
 _REQUIRED = ("name", "description", "generator", "supports", "size")
-_LOAD_FIELDS = ("thickness", "unit_weight", "live_load", "line_load", "point_loads")
+#: The fields of a structure spec's ``[loads]`` table (a sweep's ``[base.loads]`` too).
+SPEC_LOAD_FIELDS = ("thickness", "unit_weight", "live_load", "line_load", "point_loads")
 _NOISE_FIELDS = ("amplitude", "seed")
 
 
@@ -830,10 +831,10 @@ def _validate_spec(raw: dict, where: str) -> dict:
     loads = spec.setdefault("loads", {})
     if not isinstance(loads, dict):
         raise err("loads", f"must be a table ([loads]), got {_describe(loads)}")
-    bad = [k for k in loads if k not in _LOAD_FIELDS]
+    bad = [k for k in loads if k not in SPEC_LOAD_FIELDS]
     if bad:
-        raise err(f"loads.{bad[0]}", f"is not a load field{did_you_mean(bad[0], _LOAD_FIELDS)}; valid: "
-                                     f"{', '.join(_LOAD_FIELDS)}")
+        raise err(f"loads.{bad[0]}", f"is not a load field{did_you_mean(bad[0], SPEC_LOAD_FIELDS)}; "
+                                     f"valid: {', '.join(SPEC_LOAD_FIELDS)}")
     for key, default, unit in (("thickness", 0.1, "m"), ("unit_weight", 20.0, "kN/m3"), ("live_load", 0.0, "kN/m2"),
                                ("line_load", 0.0, "kN/m")):
         value = loads.get(key, default)

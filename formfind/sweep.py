@@ -667,8 +667,8 @@ def read_sweep_spec(source, base_dir=None) -> SweepSpec:
     base = raw.get("base", {})
     bad = [k for k in base if k not in _BASE_FIELDS]
     if bad:
-        from .structures import _LOAD_FIELDS
-        if bad[0] in _LOAD_FIELDS:      # a load given flat in [base]: it belongs in [base.loads]
+        from .structures import SPEC_LOAD_FIELDS
+        if bad[0] in SPEC_LOAD_FIELDS:      # a load given flat in [base]: it belongs in [base.loads]
             raise _err(where, f"base.{bad[0]}", f"is a load: write it under [base.loads] ({bad[0]} = ...), or sweep "
                                                 f"it under [parameters]")
         raise _err(where, f"base.{bad[0]}", f"is not a base field{did_you_mean(bad[0], _BASE_FIELDS)}; valid: "
