@@ -807,7 +807,8 @@ def _validate_spec(raw: dict, where: str) -> dict:
     # generator and parameters
     gen = spec["generator"]
     if gen not in GENERATORS:
-        raise err("generator", f"names an unknown generator {gen!r}; available: {', '.join(sorted(GENERATORS))}")
+        raise err("generator", f"names an unknown generator {gen!r}{did_you_mean(str(gen), GENERATORS)}; "
+                               f"available: {', '.join(sorted(GENERATORS))}")
     params = spec.setdefault("parameters", {})
     if not isinstance(params, dict):
         raise err("parameters", f"must be a table of generator arguments, got {_describe(params)}")

@@ -262,6 +262,8 @@ def test_file_support_rule_is_relative_to_the_spec(tmp_path):
     (lambda t: t.replace("unit_weight = 20.0", "unit_weight = -20.0"), r"field 'loads\.unit_weight'"),
     (lambda t: t.replace('generator = "pavilion-vault"', 'generator = "blob"'),
      r"field 'generator' names an unknown generator 'blob'; available: arch, barrel-vault"),
+    (lambda t: t.replace('generator = "pavilion-vault"', 'generator = "pavilion_vault"'),   # no hint before
+     r"unknown generator 'pavilion_vault' \(did you mean 'pavilion-vault'\?\); available: arch"),
     (lambda t: t.replace("rise = 2.5", "rise = 2.5\nspam = 1.0"),
      r"field 'parameters\.spam' is not a parameter of generator 'pavilion-vault' \(did you mean 'span'\?\); "
      r"it accepts span"),
