@@ -416,9 +416,9 @@ def _structure_entry(value, base_dir: Path, where: str, fieldname: str, file_opt
         entry = resources.files(CATALOGUE_PACKAGE) / f"{value}.toml"
         if not entry.is_file():
             from .structures import list_structures
-            names = ", ".join(s.name for s in list_structures())
-            raise _err(where, fieldname, f"= {value!r} is not in the catalogue ({names}); or give the path of a "
-                                         f".toml structure spec")
+            known = [s.name for s in list_structures()]
+            raise _err(where, fieldname, f"= {value!r} is not in the catalogue{did_you_mean(value, known)} "
+                                         f"({', '.join(known)}); or give the path of a .toml structure spec")
         spec = _read_structure_text(entry.read_text(encoding="utf-8"), f"catalogue spec {value}.toml")
         catalogue = value
         spec_dir = base_dir

@@ -180,6 +180,8 @@ def test_random_sampling_is_seeded():
                                                       "'vtp'?)"),
     (lambda d: d.__setitem__("parameters", {"generator.rsie": [1.0, 2.0]}), "field 'parameters.generator.rsie' is "
      "not a parameter of generator 'cross-vault' (structure cross-vault) (did you mean 'rise'?)"),
+    (lambda d: d["base"].__setitem__("structure", "cross-vaul"),
+     "field 'base.structure' = 'cross-vaul' is not in the catalogue (did you mean 'cross-vault'?) (arch,"),
 ])
 def test_a_mistyped_name_gets_the_nearest_valid_one(change, needle):
     """A typo in a field, parameter or option name is named with the valid names, and the nearest of them."""
