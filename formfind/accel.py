@@ -37,7 +37,7 @@ from typing import Callable
 
 import numpy as np
 
-from .errors import NumericalBreakdown, OptionError
+from .errors import FormfindWarning, NumericalBreakdown, OptionError
 from .options import did_you_mean, positive_number, whole_number
 
 __all__ = ["IterationOptions", "Evaluation", "IterationOutcome", "iterate_weights", "AndersonMemory", "ACCEL_METHODS"]
@@ -53,6 +53,9 @@ SMALL_STEP_SHARE = 1e-3  # accelerated steps this share of tol or less, twice in
                          # once even where their own ratios (noise) give no distance estimate: a run resumed from a
                          # converged state took 24-30 such steps (changes ~1e-11, estimate inf) to claim
 STALL_PROBE = 50         # plain steps after a stagnation before the steps still needed are predicted
+TOL_BELOW_ROUNDING = 1e-15   # a tol below this warns: the positions' rounding (1e-16 of the diagonal, more after
+                             # each solve) is about as large, and tol 1e-20 stalled after 1199 iterations (a 100-vertex
+                             # vault; tol 1e-14 converged in 28-511 on three catalogue structures, 1e-15 in some)
 
 
 def check_iteration_options(opts) -> None:
@@ -60,6 +63,11 @@ def check_iteration_options(opts) -> None:
     wrong kind: ``tol`` and ``time_limit`` (or None) positive numbers, ``max_iters`` and ``memory`` whole
     numbers >= 1, ``weight_floor`` in (0, 1e-6), ``accel`` one of :data:`ACCEL_METHODS`."""
     positive_number("tol", opts.tol)
+    if opts.tol < TOL_BELOW_ROUNDING:
+        import warnings
+        warnings.warn(f"tol {opts.tol:g} is below the float64 rounding of the positions (about 1e-16 of the "
+                      f"diagonal, more after each solve): the distance estimate cannot certify it, so the run will "
+                      f"most likely stall rather than converge; give tol >= 1e-14", FormfindWarning, stacklevel=4)
     whole_number("max_iters", opts.max_iters)
     whole_number("memory", opts.memory)
     positive_number("time_limit", opts.time_limit, allow_none=True)

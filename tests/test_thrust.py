@@ -572,3 +572,17 @@ def test_summary_holds_plain_python_values_only():
     res = form_find(ThrustNetwork.from_structure(load_structure("cross-vault", size=200)))
     assert res.summary()["steady_state"]["jumped_at"] is not None
     assert numpy_values(res.summary()) == []
+
+
+def test_a_tolerance_below_the_rounding_level_is_warned():
+    """``tol=1e-20`` ran 1199 iterations into a stall whose message blamed a slow mode; the positions' rounding
+    (1e-16 of the diagonal) is as large as such a tol, so it is warned at once, and the run stays honest (not
+    converged). A tol the arithmetic can certify gets no warning."""
+    net = grid_vault(n=5)
+    with pytest.warns(FormfindWarning, match=r"tol 1e-20 is below the float64 rounding of the positions .* give "
+                                             r"tol >= 1e-14"):
+        res = form_find(net, tol=1e-20, max_iters=30)
+    assert not res.converged
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", FormfindWarning)
+        assert form_find(net, tol=1e-12).converged
