@@ -63,11 +63,6 @@ def check_iteration_options(opts) -> None:
     wrong kind: ``tol`` and ``time_limit`` (or None) positive numbers, ``max_iters`` and ``memory`` whole
     numbers >= 1, ``weight_floor`` in (0, 1e-6), ``accel`` one of :data:`ACCEL_METHODS`."""
     positive_number("tol", opts.tol)
-    if opts.tol < TOL_BELOW_ROUNDING:
-        import warnings
-        warnings.warn(f"tol {opts.tol:g} is below the float64 rounding of the positions (about 1e-16 of the "
-                      f"diagonal, more after each solve): the distance estimate cannot certify it, so the run will "
-                      f"most likely stall rather than converge; give tol >= 1e-14", FormfindWarning, stacklevel=4)
     whole_number("max_iters", opts.max_iters)
     whole_number("memory", opts.memory)
     positive_number("time_limit", opts.time_limit, allow_none=True)
@@ -669,8 +664,14 @@ def iterate_weights(evaluate: Callable[[np.ndarray], Evaluation], u0: np.ndarray
     """Run the (accelerated) multiplicative update from log-weights ``u0`` until the stopping rule holds.
 
     Runs with single-threaded vector BLAS (:func:`single_threaded_vector_blas`); see :func:`_iterate_weights`
-    for the parameters.
+    for the parameters. A ``tol`` below :data:`TOL_BELOW_ROUNDING` warns (:class:`FormfindWarning`, once a run:
+    the options were checked as each options object was built, two or three times a run).
     """
+    if options.tol < TOL_BELOW_ROUNDING:
+        import warnings
+        warnings.warn(f"tol {options.tol:g} is below the float64 rounding of the positions (about 1e-16 of the "
+                      f"diagonal, more after each solve): the distance estimate cannot certify it, so the run will "
+                      f"most likely stall rather than converge; give tol >= 1e-14", FormfindWarning, stacklevel=3)
     with single_threaded_vector_blas():
         return _iterate_weights(evaluate, u0, diagonal, options, callback, deviation, rescue)
 

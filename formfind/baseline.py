@@ -747,7 +747,7 @@ def ipopt_form_find(mesh, target, fixed, loads, *, mode="all", coordinate_weight
                 w_p = balance_horizontal(mesh, w, x, fixed, w_max=w_max)
             x_p = equilibrium_positions(mesh, w_p, x, fixed, loads, coords=(0, 1, 2) if mode == "all" else (2,))
             res_p = residual_max_rel(x_p, w_p, edges, free, target_rhs)
-            diagonal = float(np.linalg.norm(np.ptp(mesh.vertices[mesh.referenced], axis=0)))
+            diagonal = mesh.bbox_diagonal
             moved = float(np.abs(x_p - mesh.vertices).max()) / diagonal if diagonal > 0 else 0.0
             if not (np.isfinite(x_p).all() and moved <= POLISH_MAX_MOVE):
                 message_parts.append(f"polish rejected: the exact solve for positions with IPOPT's force densities "

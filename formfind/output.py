@@ -299,8 +299,6 @@ def _pictures(result, tmp: Path, summary: dict) -> None:
         summary["warnings"].append(f"pictures incomplete: {exc}")
 
 
-
-
 def _npz_arrays(path: Path, names, fix: str) -> dict:
     """The arrays ``names`` that the numpy archive ``path`` holds (missing ones left out), or FileFormatError
     naming the file, with ``fix``, where numpy cannot read it (truncated, overwritten, a pickled object)."""
@@ -389,16 +387,17 @@ def read_result_folder(outdir) -> dict:
     try:
         summary = json.loads(path.read_text(encoding="utf-8"))
     except FileNotFoundError:
-        nested = nested_result_folders(outdir)
-        if nested:      # an assess or sweep folder: name the result folders it holds, one of which was meant
-            names = ", ".join(str(p.relative_to(outdir)) for p in nested[:4]) + (", ..." if len(nested) > 4 else "")
-            command = "assess" if (outdir / "assess.json").is_file() else "sweep"
-            raise FileFormatError(outdir, f"is the folder of formfind {command}, "
-                                          f"which holds {len(nested)} result folder{'s' if len(nested) > 1 else ''} "
-                                          f"({names}): give one of them, e.g. {nested[0]}") from None
         for name, command in OTHER_FOLDERS:
-            if (outdir / name).is_file():
-                raise FileFormatError(outdir, f"is the folder of formfind {command} ({name}), not of formfind solve "
+            if not (outdir / name).is_file():
+                continue
+            nested = nested_result_folders(outdir)
+            if nested:      # an assess or sweep folder: name the result folders it holds, one of which was meant
+                names = ", ".join(str(p.relative_to(outdir)) for p in nested[:4]) + (", ..." if len(nested) > 4
+                                                                                    else "")
+                raise FileFormatError(outdir, f"is the folder of formfind {command}, which holds {len(nested)} "
+                                              f"result folder{'s' if len(nested) > 1 else ''} ({names}): give one "
+                                              f"of them, e.g. {nested[0]}") from None
+            raise FileFormatError(outdir, f"is the folder of formfind {command} ({name}), not of formfind solve "
                                               f"or perfect, whose result.json dual, render and --resume read") from None
         raise FileFormatError(path, "no such file; a result folder holds the result.json a formfind run "
                                     "writes") from None

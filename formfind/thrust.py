@@ -500,13 +500,11 @@ def form_find(network: ThrustNetwork, options: ThrustOptions | None = None, call
     if flat and opts.rise is None:
         raise OptionError("the input is flat (a form diagram in plan): give the target rise with --rise H (m; "
                           "rise=H in Python, rise = H under [method] in a sweep spec)")
-    warnings_ = list(mesh.validation_warnings)
-    if not opts.fixed_plan:      # the fixed plan's QP reports such a plan infeasible itself
-        warnings_ += _supports_in_a_line_warnings(mesh, supp)
-    if opts.fixed_plan:
+    if opts.fixed_plan:      # its QP reports a plan without a compression-only equilibrium itself
         return _fixed_plan(network, opts, t0, loads0, flat)
-    if flat:
+    if flat:                 # warns of supports on one line in plan itself
         return _flat_moving_plan(network, opts, t0, loads0, callback, w0)
+    warnings_ = list(mesh.validation_warnings) + _supports_in_a_line_warnings(mesh, supp)
 
     system = LaplacianSystem(n, mesh.edges, supp, inert=~mesh.referenced, backend=opts.backend)
     active = system.active

@@ -110,7 +110,7 @@ class NoDisplayError(OptionError, RuntimeError):
 def _atomic_target(path):
     """Yield a temporary ``.png`` path next to ``path``; on success move it onto ``path`` with :func:`os.replace`.
     Every picture is a PNG: a ``path`` with another suffix (``.svg``, ``.jpg``: a PNG under that name) is an
-    :class:`~formfind.errors.OptionError` before anything is drawn."""
+    :class:`~formfind.errors.OptionError` before anything is written (every picture is saved through here)."""
     path = Path(path)
     if path.suffix.lower() not in ("", ".png"):
         raise OptionError(f"{path.name}: the pictures are PNG images; give a .png path (a {path.suffix} name would "
