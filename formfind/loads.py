@@ -9,12 +9,13 @@
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from .errors import LoadError
 from .mesh import PolygonMesh, describe_values
+from .options import did_you_mean
 
 __all__ = ["LoadCase", "self_weight", "plan_area_load", "line_load", "vertex_loads", "check_loads"]
 
@@ -100,6 +101,17 @@ class LoadCase:
                   ("line_load", self.line_load), ("line_load_per", self.line_load_per),
                   ("point_loads", self.point_loads), ("self_weight", self.self_weight), ("given", self.given)]
         return "LoadCase(" + ", ".join(shown(name, value) for name, value in fields) + ")"
+
+    def replaced(self, **fields) -> "LoadCase":
+        """This load case with the given fields replaced (``thickness=0.2, live_load=1.5``), checked as a new one
+        is; a name that is not a field is a :class:`LoadError` naming it and the nearest field (``thicknes``:
+        did you mean 'thickness'?), where ``dataclasses.replace`` raised a bare TypeError."""
+        names = list(self.__dataclass_fields__)
+        unknown = [name for name in fields if name not in names]
+        if unknown:
+            raise LoadError(f"{unknown[0]!r} is not a load field{did_you_mean(unknown[0], names)}; the fields of a "
+                            f"LoadCase are {', '.join(names)}")
+        return replace(self, **fields) if fields else self
 
     def vertex_loads(self, mesh: PolygonMesh, vertices: np.ndarray | None = None) -> np.ndarray:
         """(n,) total downward load per vertex (kN) at the given geometry (default: the mesh's)."""

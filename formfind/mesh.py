@@ -70,6 +70,10 @@ def as_index_array(value, what: str, error=MeshError) -> np.ndarray:
 def check_mesh(mesh, what: str = "mesh") -> None:
     """MeshError unless ``mesh`` is a :class:`PolygonMesh` (``None`` or a raw array would fail deep inside)."""
     if not isinstance(mesh, PolygonMesh):
+        if isinstance(getattr(mesh, "mesh", None), PolygonMesh):   # a catalogue Structure, a ThrustNetwork
+            holder = {"ThrustNetwork": "network", "Structure": "structure"}.get(type(mesh).__name__, "value")
+            raise MeshError(f"{what} must be a PolygonMesh, not {type(mesh).__name__}: pass its mesh "
+                            f"({holder}.mesh)")
         raise MeshError(f"{what} must be a PolygonMesh, not {type(mesh).__name__}: read one with "
                         f"formfind.read_mesh_file(path).mesh (every format formfind solve reads; a thrust network: "
                         f"ThrustNetwork.from_file(path)) or build it with PolygonMesh.from_faces(vertices, faces)")

@@ -277,7 +277,8 @@ def vertex_selection(value, n: int, what: str = "supports", mask: str = "support
     ``(k,)`` int64 indices as given (not sorted, not range-checked: each caller names its own range error).
 
     Raises :class:`SupportError` naming ``what`` (or the ``mask``) for a mask of another shape, a ragged list,
-    fractions, booleans that are no mask, or text (a cast would read True as the vertex 1 and 2.7 as 2)."""
+    fractions, booleans that are no mask, text (a cast would read True as the vertex 1 and 2.7 as 2), or ``n``
+    numbers that are all 0 or 1 (a mask of numbers, which as indices would hold the vertices 0 and 1 only)."""
     try:
         arr = np.asarray(value)
     except (TypeError, ValueError) as exc:
@@ -286,7 +287,14 @@ def vertex_selection(value, n: int, what: str = "supports", mask: str = "support
         if arr.shape != (n,):
             raise SupportError(f"a boolean {mask} must have shape ({n},) (one flag per vertex), got {arr.shape}")
         return np.flatnonzero(arr).astype(np.int64)
-    return as_index_array(arr, what, SupportError).ravel()
+    idx = as_index_array(arr, what, SupportError).ravel()
+    if arr.shape == (n,) and n >= 3 and np.all((idx == 0) | (idx == 1)):
+        # n indices, every one 0 or 1: a mask of 0/1 numbers (a CSV column, (z < 0.1).astype(int)), which read as
+        # indices would hold the vertices 0 and 1 only
+        raise SupportError(f"{what} has one value per vertex ({n}), each 0 or 1: that is a {mask} of numbers, "
+                           f"which would be read as the indices 0 and 1; pass it as booleans "
+                           f"(np.asarray(values, dtype=bool)) or as the indices np.flatnonzero(values)")
+    return idx
 
 
 def _as_indices(arr: np.ndarray, n: int, what: str) -> np.ndarray:

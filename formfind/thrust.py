@@ -165,7 +165,7 @@ class ThrustNetwork:
         if supports is None and not load_fields:
             return self
         return type(self)(self.mesh, self.supports if supports is None else supports,
-                          replace(self.loads, **load_fields) if load_fields else self.loads, name=self.name)
+                          self.loads.replaced(**load_fields), name=self.name)
 
 
 def network_from_source(source, size: int | None = None, supports=None, units: str | None = None,
@@ -180,7 +180,7 @@ def network_from_source(source, size: int | None = None, supports=None, units: s
     so do ``units`` and ``up`` (the file's up axis) with a catalogue name or spec."""
     from .structures import check_input_options, load_structure
     if check_input_options(source, size, units, up):
-        return ThrustNetwork.from_file(source, supports=supports, loads=replace(LoadCase(), **load_fields),
+        return ThrustNetwork.from_file(source, supports=supports, loads=LoadCase().replaced(**load_fields),
                                        units=units, up=up), None
     st = load_structure(source, size=size)
     return ThrustNetwork.from_structure(st).replaced(supports=supports, **load_fields), st

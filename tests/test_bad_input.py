@@ -259,7 +259,19 @@ def test_all_vertices_supported(tmp_path, capsys):
      "supports must be integer vertex indices, got text"),
     (lambda: ThrustNetwork(PolygonMesh.from_faces(V, F), np.ones(5, dtype=bool)), SupportError,
      r"a boolean support mask must have shape \(16,\)"),
+    # n numbers, each 0 or 1 (a mask of numbers, e.g. (z < 0.1).astype(int)) held the vertices 0 and 1 only: a
+    # converged network on the wrong supports
+    (lambda: ThrustNetwork(network().mesh, network().mesh.boundary_vertex_mask.astype(int)), SupportError,
+     r"supports has one value per vertex \(16\), each 0 or 1: that is a support mask of numbers, .*"
+     r"np.asarray\(values, dtype=bool\)"),
+    (lambda: perfect_laplacian(network().mesh, fixed=np.ones(16)), SupportError,
+     r"fixed has one value per vertex \(16\), each 0 or 1: that is a fixed mask"),
     (lambda: ThrustNetwork(None, [0]), MeshError, "mesh must be a PolygonMesh, not NoneType"),
+    # a Structure or a network where a mesh is meant: "read one with read_mesh_file(path).mesh", of no help
+    (lambda: perfect_laplacian(network()), MeshError, r"not ThrustNetwork: pass its mesh \(network.mesh\)"),
+    # a mistyped load field was dataclasses.replace's bare TypeError
+    (lambda: network().replaced(supports="corners", thicknes=0.2), LoadError,
+     "'thicknes' is not a load field \\(did you mean 'thickness'\\?\\); the fields of a LoadCase are thickness, "),
     (lambda: ThrustNetwork("vault.obj", [0]), MeshError, r"mesh must be a PolygonMesh, not str: read one with "
                                                          r"formfind.read_mesh_file\(path\).mesh .*"
                                                          r"ThrustNetwork.from_file\(path\)"),
