@@ -25,10 +25,22 @@ from scipy.sparse.csgraph import connected_components
 
 from .errors import FormfindWarning, MeshError
 
-__all__ = ["PolygonMesh", "as_index_array", "check_mesh", "describe_values", "faces_to_offsets"]
+__all__ = ["PolygonMesh", "as_index_array", "check_mesh", "describe_values", "faces_to_offsets",
+           "local_frame_origin"]
 
 MAX_COORDINATE = 1e100  # beyond this, squared lengths and areas overflow float64
+LOCAL_FRAME_AT = 10.0   # a mesh whose bounding-box centre lies farther than this many diagonals from the origin
+                        # (site coordinates: Swiss LV95 x = 2.6e6 m, UTM northings ~5e6 m) is solved in a frame at
+                        # its centre (local_frame_origin): at 2.6e6 m a 20 m vault took 518 iterations instead of
+                        # 34 and its force densities came out 1e-4 off, from rounding of x_j - x_i in eq. 4
 
+
+# cached properties that depend on the faces and lines alone, which with_vertices hands on (not the bounding box,
+# nor the boundary loops, which are ordered by their plan areas)
+_COMBINATORIAL_CACHES = ("face_degrees", "faces", "halfedge_face", "halfedges", "_edge_table", "edges",
+                         "halfedge_edge", "line_edge", "edge_face_count", "edge_faces", "face_edge_matrix",
+                         "boundary_edge_mask", "vertex_degree", "referenced", "boundary_vertex_mask",
+                         "component_labels")
 
 _KIND_NAMES = {"U": "text", "S": "text", "b": "booleans", "c": "complex numbers", "O": "objects",
                "M": "dates", "m": "time spans", "V": "records"}
@@ -77,6 +89,22 @@ def check_mesh(mesh, what: str = "mesh") -> None:
         raise MeshError(f"{what} must be a PolygonMesh, not {type(mesh).__name__}: read one with "
                         f"formfind.read_mesh_file(path).mesh (every format formfind solve reads; a thrust network: "
                         f"ThrustNetwork.from_file(path)) or build it with PolygonMesh.from_faces(vertices, faces)")
+
+
+def local_frame_origin(mesh: "PolygonMesh") -> np.ndarray | None:
+    """``(3,)`` origin (m) of the frame a solve runs in, or None where the mesh lies near the origin already.
+
+    Eq. 4 and eq. 12 depend on the vertices only through ``x_j - x_i``, but a solve with the fixed vertices on
+    the right-hand side carries the absolute coordinates, and their float64 rounding (``|x| * 1.1e-16``) enters
+    every iterate: far from the origin the update slows and the force densities lose digits. Each coordinate
+    whose bounding-box centre lies more than :data:`LOCAL_FRAME_AT` diagonals from 0 is moved by that centre
+    (the others by 0). Every vertex within the box is within a factor 2 of the centre, so ``x - origin`` is
+    exact (Sterbenz) and ``(x - origin) + origin`` gives the fixed vertices back bit for bit.
+    """
+    low, high = mesh.bounding_box
+    centre = 0.5 * (low + high)
+    far = np.abs(centre) > LOCAL_FRAME_AT * max(mesh.bbox_diagonal, np.finfo(float).tiny)
+    return np.where(far, centre, 0.0) if far.any() else None
 
 
 def faces_to_offsets(faces) -> tuple[np.ndarray, np.ndarray]:
@@ -197,7 +225,11 @@ class PolygonMesh:
         v = np.asarray(vertices, dtype=np.float64)
         if v.shape != self.vertices.shape:
             raise MeshError(f"new vertices have shape {v.shape}, expected {self.vertices.shape}")
-        return PolygonMesh(v, self.face_offsets, self.face_indices, self.lines, self.validation_warnings)
+        moved = PolygonMesh(v, self.face_offsets, self.face_indices, self.lines, self.validation_warnings)
+        for name in _COMBINATORIAL_CACHES:      # computed once per combinatorics (the edge table: ~1 s at 1e6)
+            if name in self.__dict__:
+                moved.__dict__[name] = self.__dict__[name]
+        return moved
 
     # ------------------------------------------------------------------ basic sizes
     @property

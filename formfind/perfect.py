@@ -18,10 +18,10 @@ from . import metrics
 from .accel import Evaluation, IterationOptions, check_iteration_options, iterate_weights, resolve_accel
 from .errors import MeshError, NumericalBreakdown, OptionError, SupportError
 from .laplacian import LaplacianSystem
-from .mesh import PolygonMesh, check_mesh
+from .mesh import PolygonMesh, check_mesh, local_frame_origin
 # make_options is re-exported (formfind.perfect.make_options)
 from .options import callable_or_none, did_you_mean, flag, make_options, start_log_weights  # noqa: F401
-from .results import PerfectResult
+from .results import PerfectResult, in_input_frame, moved_callback
 from .supports import vertex_selection
 
 __all__ = ["PerfectOptions", "perfect_laplacian", "mean_curvature_normal", "existence_lp", "flipped_faces",
@@ -328,6 +328,8 @@ def perfect_laplacian(mesh: PolygonMesh, fixed=None, rhs="auto", w0=None, option
         positions ``vertices`` (n, 3) and the weights ``weights`` (m,) they solved with (every iterate is an exact
         solve of eq. 4), history, ``converged``/``status``/``message``, ``mu``, ``existence`` (LP verdict),
         ``vanishing_edges``, deviation and residual (CONTRACT.md).
+        A mesh far from the origin (site coordinates) is solved in a frame at its centre and returned in the
+        input's (:func:`formfind.mesh.local_frame_origin`; ``extra["local_frame_origin"]``).
 
     Examples
     --------
@@ -344,6 +346,11 @@ def perfect_laplacian(mesh: PolygonMesh, fixed=None, rhs="auto", w0=None, option
     check_mesh(mesh)
     callable_or_none("callback", callback)
     callable_or_none("observe", observe)
+    origin = local_frame_origin(mesh)
+    if origin is not None:   # site coordinates: solved in a frame at the mesh's centre, returned in the input's
+        local = perfect_laplacian(mesh.with_vertices(mesh.vertices - origin), fixed, rhs, w0, opts,
+                                  moved_callback(callback, origin), observe)
+        return in_input_frame(local, mesh, origin)
     if isinstance(rhs, str) and rhs == "auto" and not mesh.n_faces and not is_planar(mesh.vertices[mesh.referenced]):
         # no faces, no mean-curvature normal: the target would be 0 and the network would collapse onto its
         # fixed vertices (a result's network.vtp, a line network, gave deviation 0.72 and "converged")

@@ -1,7 +1,7 @@
 """Result types: plain data (dataclasses of arrays) that serialise to JSON without the objects that made them."""
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -26,6 +26,37 @@ def check_result(result, what: str = "result") -> None:
     if not isinstance(result, FormFindingResult):
         raise OptionError(f"{what} must be a formfind result (what form_find or perfect_laplacian returns), not "
                           f"{type(result).__name__}")
+
+
+def in_input_frame(result: "FormFindingResult", mesh: PolygonMesh, origin: np.ndarray) -> "FormFindingResult":
+    """A result solved in the frame moved by ``-origin`` (:func:`formfind.mesh.local_frame_origin`), given back in
+    the frame of the input ``mesh``: positions and recorded iterates moved by ``+origin`` (m), the input mesh, and
+    ``extra["local_frame_origin"]`` recording the frame. Force densities, loads and the history do not depend on
+    the frame. The residual is that of the returned positions; where their float64 rounding alone puts it above
+    CONTRACT.md's target, a warning says so (it is the storage, not the solve, that limits it)."""
+    origin = np.asarray(origin, dtype=np.float64)
+    iterates = None if result.iterates is None else [np.asarray(x) + origin for x in result.iterates]
+    out = replace(result, mesh=mesh, vertices=result.vertices + origin, iterates=iterates,
+                  extra=dict(result.extra, local_frame_origin=[float(c) for c in origin]))
+    res = out.residual_max_rel
+    if np.isfinite(res) and res > metrics.RESIDUAL_TARGET:
+        far = float(np.abs(mesh.bounding_box).max())
+        out.warnings = list(out.warnings) + [
+            f"the mesh lies {far:.3g} m from the origin, where float64 rounds a coordinate to "
+            f"{np.spacing(far):.2g} m: the returned positions balance the loads to residual_max_rel {res:.2g}, above "
+            f"the {metrics.RESIDUAL_TARGET:g} target, from that rounding alone (the solve ran in a frame at the "
+            f"mesh's centre, so the force densities do not suffer from it); move the mesh near the origin for exact "
+            f"positions"]
+    return out
+
+
+def moved_callback(callback, origin: np.ndarray):
+    """The iteration ``callback`` of a solve run in the frame moved by ``-origin``, fed the positions ``info["x"]``
+    in the input's frame (None stays None)."""
+    if callback is None:
+        return None
+    origin = np.asarray(origin, dtype=np.float64)
+    return lambda info: callback({**info, "x": info["x"] + origin} if "x" in info else info)
 
 
 #: The units of every figure a result reports (result.json's ``units``; inputs are converted on reading).

@@ -36,11 +36,11 @@ from .accel import (VANISHING_SHARE, Evaluation, IterationOptions, check_iterati
 from .errors import LoadError, NumericalBreakdown, OptionError, SupportError
 from .laplacian import LaplacianSystem
 from .loads import LoadCase, vertex_loads
-from .mesh import PolygonMesh, check_mesh
+from .mesh import PolygonMesh, check_mesh, local_frame_origin
 from .metrics import RESIDUAL_TARGET
 from .options import callable_or_none, did_you_mean, flag, make_options, positive_number, start_log_weights
 from .perfect import STEADY_MODES, PerfectOptions, flipped_faces, perfect_laplacian
-from .results import ThrustResult
+from .results import ThrustResult, in_input_frame, moved_callback
 from .steady import CONTINUE_MAX_SOLVES, SteadyState, SteadyStateProgram
 from .supports import resolve_supports, vertex_selection
 
@@ -472,6 +472,8 @@ def form_find(network: ThrustNetwork, options: ThrustOptions | None = None, call
     ThrustResult
         ``vertices`` (n, 3) m, ``weights`` (m,) force densities kN/m (0 on inactive edges) that solve eq. 12
         together with ``vertices``, ``loads`` (n,) kN, ``reactions`` (s, 3) kN, history, status.
+        A mesh far from the origin (site coordinates) is solved in a frame at its centre and returned in the
+        input's (:func:`formfind.mesh.local_frame_origin`; ``extra["local_frame_origin"]``).
 
     Examples
     --------
@@ -483,6 +485,15 @@ def form_find(network: ThrustNetwork, options: ThrustOptions | None = None, call
     network = _as_thrust_network(network)
     opts = make_options(ThrustOptions, options, **kwargs)
     callable_or_none("callback", callback)
+    origin = local_frame_origin(network.mesh)
+    if origin is not None:   # site coordinates: solved in a frame at the mesh's centre, returned in the input's
+        local = replace(network, mesh=network.mesh.with_vertices(network.mesh.vertices - origin))
+        return in_input_frame(_form_find(local, opts, moved_callback(callback, origin), w0), network.mesh, origin)
+    return _form_find(network, opts, callback, w0)
+
+
+def _form_find(network: ThrustNetwork, opts: ThrustOptions, callback, w0) -> ThrustResult:
+    """:func:`form_find` of a checked network and options, in the frame the network's coordinates are in."""
     if opts.method == "ipopt":
         return _form_find_ipopt(network, opts, w0)
     t0 = time.perf_counter()

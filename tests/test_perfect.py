@@ -339,3 +339,25 @@ def test_a_right_hand_side_that_is_not_finite_numbers_is_an_option_error():
     assert perfect_laplacian(mesh, rhs=g, tol=1e-10).converged
     with pytest.raises(OptionError, match=r"a \(16, 3\) array of numbers, got list"):
         perfect_laplacian(mesh, rhs=[["a", "b", "c"]] * 16)
+
+
+@pytest.mark.parametrize("steady", ["auto", "off"])
+def test_site_coordinates_solve_as_at_the_origin(steady):
+    """A planar mesh and a cap in site coordinates (2.6e6, 1.2e6 m) are solved in a frame at their centre: the
+    planar update took 176 iterations there instead of 75 (133 instead of 2 with the jump); now the iterations are
+    the origin's, the fixed vertices come back bit for bit and the positions agree to the rounding of the input."""
+    grid = T.spherical_cap_quads(8, 60.0, 0.0, rng=3)
+    v = grid.vertices.copy()
+    v[:, 2] = 0.0
+    rng = np.random.default_rng(4)
+    v[:, :2] += 0.02 * rng.standard_normal((len(v), 2)) * (~grid.boundary_vertex_mask)[:, None]
+    site = np.array([2.6e6, 1.2e6, 430.0])
+    # the cap's update does not settle (eq. 9-10 unnormalised): compared after 40 iterations, as the rigid motions
+    for mesh, cap in ((grid.with_vertices(v), 200), (T.spherical_cap_quads(6, 60.0, 0.03, rng=2), 40)):
+        base = perfect_laplacian(mesh, steady=steady, max_iters=cap)
+        far = perfect_laplacian(mesh.with_vertices(mesh.vertices + site), steady=steady, max_iters=cap)
+        assert far.converged == base.converged and far.iterations == base.iterations
+        held = mesh.boundary_vertex_mask
+        np.testing.assert_array_equal(far.vertices[held], mesh.vertices[held] + site)
+        assert np.abs(far.vertices - site - base.vertices).max() <= 1e-8 * mesh.bbox_diagonal
+        assert far.extra["local_frame_origin"][:2] == pytest.approx(site[:2], rel=1e-3)

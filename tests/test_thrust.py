@@ -116,6 +116,45 @@ def test_translation_and_vertical_rotation_commute(angle):
     np.testing.assert_allclose(r1.vertices, r0.vertices @ R.T + t, atol=1e-7)
 
 
+@pytest.mark.parametrize("site", [(2.6e6, 1.2e6, 430.0), (5.0e5, 5.2e6, 0.0)])
+def test_site_coordinates_solve_as_at_the_origin(site):
+    """A vault in site coordinates (Swiss LV95 2.6e6 m; UTM 5e5, 5.2e6 m) is solved in a frame at its centre and
+    returned in the input's: as many iterations as at the origin (469 instead of 34 before, at 2.6e6 m), the same
+    shape and force densities up to the float64 rounding of the input itself, the supports bit for bit, the frame
+    recorded, and the callback and recorded iterates in the input's coordinates."""
+    net = ThrustNetwork.from_structure(load_structure("cross-vault", size=400))
+    r0 = form_find(net)
+    site = np.asarray(site)
+    moved = ThrustNetwork(net.mesh.with_vertices(net.mesh.vertices + site), net.supports, net.loads)
+    seen = []
+    r1 = form_find(moved, callback=lambda info: seen.append(info["x"].copy()) and False, record_iterates=True)
+    assert r0.converged and r1.converged
+    assert r1.iterations == r0.iterations
+    assert r1.mesh is moved.mesh
+    np.testing.assert_array_equal(r1.vertices[net.supports], moved.mesh.vertices[net.supports])
+    np.testing.assert_allclose(r1.vertices - site, r0.vertices, rtol=0, atol=1e-8)
+    active = r0.weights > 0
+    np.testing.assert_allclose(r1.weights[active], r0.weights[active], rtol=1e-6)
+    # at 5.2e6 m float64 rounds a coordinate to 9.3e-10 m, and the positions' residual is 1.5e-9: warned
+    assert r1.residual_max_rel <= 1e-8 and bool(r1.warnings) == (r1.residual_max_rel > 1e-9)
+    assert r1.extra["local_frame_origin"][:2] == pytest.approx(site[:2], rel=1e-5)
+    assert np.abs(seen[-1] - r1.vertices).max() < 1e-6 and np.abs(r1.iterates[-1] - r1.vertices).max() < 1e-6
+
+
+def test_coordinates_too_far_for_float64_warn_of_the_residual_they_allow():
+    """At 1e9 m float64 rounds a coordinate to 1.2e-7 m: the returned positions cannot balance the loads to 1e-9,
+    and a warning says that the rounding, not the solve, limits them; the shape is that of the origin's."""
+    net = grid_vault(n=7)
+    r0 = form_find(net)
+    site = np.array([1e9, 0.0, 0.0])
+    r1 = form_find(ThrustNetwork(net.mesh.with_vertices(net.mesh.vertices + site), net.supports, net.loads))
+    assert r1.converged and r1.iterations == r0.iterations
+    assert r1.residual_max_rel > 1e-9
+    assert any("the mesh lies 1e+09 m from the origin, where float64 rounds a coordinate to 1.2e-07 m" in w
+               for w in r1.warnings)
+    np.testing.assert_allclose(r1.vertices - site, r0.vertices, rtol=0, atol=1e-6)
+
+
 def test_doubling_loads_doubles_forces_same_shape():
     net = grid_vault(n=7)
     r1 = form_find(net, tol=1e-10)
