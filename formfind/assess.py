@@ -62,7 +62,7 @@ from scipy.optimize import linprog
 
 from .errors import LoadError, NumericalBreakdown, OptionError, SupportError
 from .options import add_mesh_file_arguments, did_you_mean, positive_number, vertex_count, whole_number
-from .mesh import PolygonMesh
+from .mesh import PolygonMesh, local_frame_origin
 from .metrics import RESIDUAL_TARGET, active_edge_mask, residual_max_rel
 
 __all__ = [
@@ -126,6 +126,9 @@ class Vault:
     thickness : (n,) float64 or None
         The thickness the bounds came from (m; recorded only).
     name : str
+    frame_origin : (3,) float64 or None
+        Set by :meth:`in_local_frame`: the point (m) of the input's frame this vault's origin is (messages add it
+        back to name positions in the input's coordinates); None for a vault in its input's frame.
     """
 
     mesh: PolygonMesh
@@ -141,6 +144,7 @@ class Vault:
     section: object = None
     thickness: np.ndarray | None = None
     name: str = "vault"
+    frame_origin: np.ndarray | None = None
 
     def __post_init__(self):
         n, m = self.mesh.n_vertices, self.mesh.n_edges
@@ -236,6 +240,23 @@ class Vault:
         dl = None if self.springing is None else beta * self.springing["delta"]
         return zm + beta * (self.z_lower - zm), zm + beta * (self.z_upper - zm), dl
 
+    def in_local_frame(self, origin) -> "Vault":
+        """This vault moved by ``-origin`` (3,) m: the mesh, the section bounds, the springing sections, the joints
+        and a ``section`` callable's heights, with ``frame_origin = origin``. :func:`_solve` runs a vault in site
+        coordinates here (:func:`formfind.mesh.local_frame_origin`); every shift is exact there (Sterbenz)."""
+        o = np.asarray(origin, dtype=np.float64)
+        springing = None if self.springing is None else dict(
+            self.springing, z0=self.springing["z0"] - o[2], centre=self.springing["centre"] - o[:2])
+        joints = None if self.joints is None else dict(self.joints, a=self.joints["a"] - o, b=self.joints["b"] - o)
+        section = None if self.section is None else _section_moved(self.section, float(o[2]))
+        return replace(self, mesh=self.mesh.with_vertices(self.mesh.vertices - o), z_lower=self.z_lower - o[2],
+                       z_upper=self.z_upper - o[2], springing=springing, joints=joints, section=section,
+                       frame_origin=o)
+
+    def in_input_coordinates(self, x: np.ndarray) -> np.ndarray:
+        """Positions ``x`` (..., 3) m of this vault's frame in its input's (moved back by ``frame_origin``)."""
+        return x if self.frame_origin is None else x + self.frame_origin
+
     def with_loads(self, loads, name=None) -> "Vault":
         return replace(self, loads=np.asarray(loads, dtype=np.float64), name=name or self.name)
 
@@ -268,6 +289,14 @@ class Vault:
             raise OptionError(f"offset must be 'vertical' or 'normal', got {offset!r}")
         z = mesh.vertices[:, 2]
         return cls(mesh, supports, loads, z - h, z + h, thickness=t, **kwargs)
+
+
+def _section_moved(section, dz: float):
+    """``section(beta)`` with its heights lowered by ``dz`` (m): the section of a vault moved by ``-dz``."""
+    def moved(beta):
+        zl, zu, dl = section(beta)
+        return np.asarray(zl, dtype=np.float64) - dz, np.asarray(zu, dtype=np.float64) - dz, dl
+    return moved
 
 
 # ================================================================================================ results
@@ -329,6 +358,13 @@ class AssessState:
     info: dict = field(default_factory=dict)
 
     @property
+    def exact(self) -> bool:
+        """The residual within CONTRACT.md's 1e-9, or above it only from the float64 rounding of site coordinates
+        (``info["rounding_limited"]``: the state solved in a frame at the vault's centre met it; the message
+        says so)."""
+        return bool(self.residual_max_rel <= RESIDUAL_TARGET or self.info.get("rounding_limited"))
+
+    @property
     def excursion_max(self) -> float:
         return float(self.excursion.max()) if self.excursion.size else 0.0
 
@@ -355,7 +391,7 @@ class AssessState:
         target = np.zeros((vault.n, 3))
         target[:, 2] = -self.loads
         target[held] = 0.0
-        ok = self.status == "ok" and self.bounds_ok and self.residual_max_rel <= RESIDUAL_TARGET
+        ok = self.status == "ok" and self.bounds_ok and self.exact
         return ThrustResult(kind="thrust", method=f"assess:{self.problem}", mesh=vault.mesh,
                             vertices=self.vertices, weights=self.weights, fixed=held, target=target,
                             converged=ok, status="converged" if ok else self.status, message=self.message,
@@ -745,8 +781,8 @@ def _state_from_pattern(vault, plan, wa_bar, lp, problem, beta, method, t0, info
         where = "above the extrados" if x[k, 2] > vault.bounds(beta)[1][k] else "below the intrados"
         if vault.springing is not None and k in set(vault.springing["index"].tolist()):
             where = "outside its springing section"
-        msg = (f"{msg}; it leaves the section most at vertex {k} (x = {x[k, 0]:.4g}, y = {x[k, 1]:.4g}), "
-               f"{where} by {exc[k]:.4g} m")
+        at = [np.format_float_positional(c, precision=3, trim="-") for c in vault.in_input_coordinates(x[k])]
+        msg = f"{msg}; it leaves the section most at vertex {k} (x = {at[0]}, y = {at[1]}), {where} by {exc[k]:.4g} m"
     return AssessState(problem, status, msg, x, w, vault.loads.copy(), plan.thrust(wa), beta, exc, res,
                        bounds_ok and q_ok, method, time.perf_counter() - t0, info)
 
@@ -917,6 +953,9 @@ def _prepare(vault, w_start):
 
 
 def _solve(vault, problem, options=None, w_start=None) -> AssessState:
+    origin = local_frame_origin(vault.mesh) if vault.frame_origin is None else None
+    if origin is not None:   # site coordinates: solved in a frame at the vault's centre, returned in the input's
+        return _state_in_input_frame(_solve(vault.in_local_frame(origin), problem, options, w_start), vault, origin)
     t0 = time.perf_counter()
     opts = options or AssessOptions()
     plan, wa = _prepare(vault, w_start)
@@ -967,6 +1006,27 @@ def _solve(vault, problem, options=None, w_start=None) -> AssessState:
     return st
 
 
+def _state_in_input_frame(st: AssessState, vault: Vault, origin: np.ndarray) -> AssessState:
+    """A state of ``vault`` solved in the frame moved by ``-origin``, in the input's frame: positions moved back,
+    the residual of the returned positions (``info["frame_residual_max_rel"]``: the solve's), and where their
+    float64 rounding alone puts it above 1e-9 ``info["rounding_limited"]`` and a note in the message."""
+    x = st.vertices + origin
+    res = st.residual_max_rel
+    info = dict(st.info, local_frame_origin=[float(c) for c in origin], frame_residual_max_rel=float(res))
+    message = st.message
+    if np.isfinite(res):
+        target = np.zeros((vault.n, 3))
+        target[:, 2] = -st.loads
+        res = residual_max_rel(x, st.weights, vault.mesh.edges, vault.free, target)
+        if res > RESIDUAL_TARGET >= st.residual_max_rel:
+            far = float(np.abs(vault.mesh.bounding_box).max())
+            info["rounding_limited"] = True
+            message += (f"; the vault lies {far:.3g} m from the origin, where float64 rounds a coordinate to "
+                        f"{np.spacing(far):.2g} m: the returned positions balance the loads to {res:.2g} from that "
+                        f"rounding alone (solved in a frame at its centre to {st.residual_max_rel:.2g})")
+    return replace(st, vertices=x, residual_max_rel=res, message=message, info=info)
+
+
 def _value(st):
     if st.problem == "feasible":
         return st.excursion_max
@@ -977,9 +1037,9 @@ def _value(st):
 
 def _better(a, b, problem):
     """Is state a better than state b (both exact)?"""
-    if not (a.residual_max_rel <= RESIDUAL_TARGET):
+    if not a.exact:
         return False
-    if not (b.residual_max_rel <= RESIDUAL_TARGET):
+    if not b.exact:
         return True
     if problem in ("min_thrust", "max_thrust"):
         if a.status == "ok" and b.status != "ok":
@@ -1456,7 +1516,7 @@ def main(args) -> int:
     if not args.quiet:
         sys.stderr.write(_table(rows))
     ok = all(st.status in ("infeasible", "unbounded")
-             or (st.status == "ok" and st.residual_max_rel <= RESIDUAL_TARGET and st.bounds_ok)
+             or (st.status == "ok" and st.exact and st.bounds_ok)
              for _, st, _ in states.values())
     return 0 if ok else 1
 

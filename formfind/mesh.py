@@ -434,19 +434,26 @@ class PolygonMesh:
         comp_ref[labels[ref]] = True
         return [(int(c), int(np.flatnonzero((labels == c) & ref)[0])) for c in np.flatnonzero(comp_ref & ~has)]
 
+    def halfedge_ends_from_face_corner(self, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(a, b)`` (h, 3): each half-edge's ends relative to its face's first corner (m). The shoelace sums of
+        the face areas are the same from any origin, but taken from the absolute coordinates they cancel: at site
+        coordinates (x = 2.6e6 m) a 0.1 m² face's area came out 1e-3 off, and with it the self-weight."""
+        he = self.halfedges
+        corner = v[self.face_indices[self.face_offsets[:-1]]][self.halfedge_face]
+        return v[he[:, 0]] - corner, v[he[:, 1]] - corner
+
     def face_plan_areas(self, vertices=None) -> np.ndarray:
         """(f,) signed shoelace areas of the faces projected to the xy plane (m²)."""
         v = self.vertices if vertices is None else np.asarray(vertices)
-        he = self.halfedges
-        a, b = v[he[:, 0]], v[he[:, 1]]
+        a, b = self.halfedge_ends_from_face_corner(v)
         cross = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
         return 0.5 * np.bincount(self.halfedge_face, weights=cross, minlength=self.n_faces)
 
     def face_vector_areas(self, vertices=None) -> np.ndarray:
-        """(f, 3) vector areas ``1/2 sum x_a x x_b`` of the faces (norm = area of a planar face, m²)."""
+        """(f, 3) vector areas ``1/2 sum x_a x x_b`` of the faces (norm = area of a planar face, m²), summed from
+        each face's first corner."""
         v = self.vertices if vertices is None else np.asarray(vertices)
-        he = self.halfedges
-        c = np.cross(v[he[:, 0]], v[he[:, 1]])
+        c = np.cross(*self.halfedge_ends_from_face_corner(v))
         out = np.zeros((self.n_faces, 3))
         for k in range(3):
             out[:, k] = 0.5 * np.bincount(self.halfedge_face, weights=c[:, k], minlength=self.n_faces)
@@ -644,5 +651,6 @@ class PolygonMesh:
 
 
 def _shoelace(p: np.ndarray) -> float:
+    p = p - p[0]      # from the loop's first vertex: the absolute coordinates of a site would cancel
     x, y = p[:, 0], p[:, 1]
     return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y))

@@ -97,8 +97,9 @@ def mean_curvature_normal(mesh: PolygonMesh, vertices: np.ndarray | None = None)
         try:
             import igl
             F = mesh.face_indices.reshape(-1, 3)
-            L = igl.cotmatrix(v, F)
-            return np.asarray(L @ v)
+            local = v - 0.5 * (v.min(axis=0) + v.max(axis=0))   # L's rows sum to 0: the same, without the
+            L = igl.cotmatrix(local, F)                          # cancellation of site coordinates
+            return np.asarray(L @ local)
         except ImportError:  # pragma: no cover - libigl is a dependency
             pass
     return -area_gradient(mesh, v)
@@ -113,8 +114,11 @@ def area_gradient(mesh: PolygonMesh, v: np.ndarray) -> np.ndarray:
     # dA_f/dx_a from half-edge (a -> b): 1/2 (b x n_f) ; from the previous half-edge (p -> a): 1/2 (n_f x p)
     nf = unit[mesh.halfedge_face]
     a, b = he[:, 0], he[:, 1]
-    contrib_a = 0.5 * np.cross(v[b], nf)   # d/dx_a of 1/2 n.(x_a x x_b) = 1/2 x_b x n
-    contrib_b = 0.5 * np.cross(nf, v[a])   # d/dx_b of 1/2 n.(x_a x x_b) = 1/2 n x x_a
+    # positions relative to the face's first corner: the corner's terms cancel within each face, exactly, where
+    # the absolute coordinates of a site (2.6e6 m) would cancel only in the sums, to their rounding
+    rel_a, rel_b = mesh.halfedge_ends_from_face_corner(v)
+    contrib_a = 0.5 * np.cross(rel_b, nf)   # d/dx_a of 1/2 n.(x_a x x_b) = 1/2 x_b x n
+    contrib_b = 0.5 * np.cross(nf, rel_a)   # d/dx_b of 1/2 n.(x_a x x_b) = 1/2 n x x_a
     g = np.zeros((mesh.n_vertices, 3))
     for k in range(3):
         g[:, k] = (np.bincount(a, weights=contrib_a[:, k], minlength=mesh.n_vertices)

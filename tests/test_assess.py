@@ -234,3 +234,29 @@ def test_parabolic_catalogue_arch_is_funicular_at_zero_thickness(monkeypatch):
 def test_assess_options_of_the_wrong_kind(kwargs, message):
     with pytest.raises(OptionError, match=message):
         A.AssessOptions(**kwargs)
+
+
+def test_a_vault_in_site_coordinates_is_assessed_as_at_the_origin():
+    """A vault at (2.6e6, 1.2e6, 430) m: its self-weight came from shoelace sums of the absolute coordinates (8e-4
+    off) and its programs ran there, so the minimum thrust was 577 kN instead of 499 and the minimum thickness
+    infeasible. The same mesh moved (exactly) to the origin gives the same loads, thrusts and thickness now; the
+    states are in the input's coordinates, with the frame recorded and the place of an excursion named there."""
+    site = np.array([2.6e6, 1.2e6, 430.0])
+    mesh = A.vault_from_structure("pavilion-vault", size=64, thickness=0.3).mesh
+    far_mesh = mesh.with_vertices(mesh.vertices + site)
+    near_mesh = far_mesh.with_vertices(far_mesh.vertices - site)     # exact: the same vault, at the origin
+    far, near = A.vault_from_mesh(far_mesh, "outer", 0.3), A.vault_from_mesh(near_mesh, "outer", 0.3)
+    np.testing.assert_allclose(far.loads, near.loads, rtol=1e-12)
+    for solve in (lambda v: A.thrust_extremes(v)[0], lambda v: A.thrust_extremes(v)[1]):
+        a, b = solve(far), solve(near)
+        assert a.status == b.status == "ok" and a.thrust == pytest.approx(b.thrust, rel=1e-6)
+        np.testing.assert_array_equal(a.vertices[:, :2], far_mesh.vertices[:, :2])   # (heights: not unique)
+        assert a.info["local_frame_origin"][:2] == pytest.approx(site[:2], rel=1e-5) and a.exact
+        _exact(far, a)
+    a, b = A.min_thickness(far), A.min_thickness(near)
+    assert a.beta == pytest.approx(b.beta, rel=1e-5) and 0 < a.beta < 1
+    thin = A.vault_from_mesh(far_mesh, "outer", 0.3 * a.beta * 0.5)
+    fe = A.feasibility(thin)
+    k = fe.worst_vertex
+    x_named = np.format_float_positional(far_mesh.vertices[k, 0], precision=3, trim="-")
+    assert fe.status == "infeasible" and f"vertex {k} (x = {x_named}, y = 1" in fe.message and x_named[:4] == "2600"

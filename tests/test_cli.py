@@ -537,9 +537,12 @@ def test_perfect_says_when_it_does_not_hold_the_supports_a_file_marks(tmp_path, 
     word. Now a warning says which differ and how to hold them (it reaches result.json); none where the file's
     marks are the boundary or ``--fixed`` is given."""
     barrel, square = tmp_path / "barrel", tmp_path / "square"
-    for out, extra in ((barrel, ["--supports", "box:-5,-5,-1,5,-4.9,1+box:-5,4.9,-1,5,5,1"]), (square, [])):
+    # the vault on two sides is a near-mechanism whose update converges or stalls (exit 1, the folder written all
+    # the same) with a change of the loads in the 16th digit (thickness 0.1 * (1 + 2e-16)); its file is what counts
+    for out, extra, codes in ((barrel, ["--supports", "box:-5,-5,-1,5,-4.9,1+box:-5,4.9,-1,5,5,1"], (0, 1)),
+                              (square, [], (0,))):
         assert main(["solve", "pavilion-vault", "--size", "64", *extra, "-o", str(out), "--no-pictures",
-                     "--quiet"]) == 0
+                     "--quiet"]) in codes
     capsys.readouterr()
     again = tmp_path / "again"
     quick = ["--max-iters", "20", "--no-pictures"]      # the warning, not the perfect Laplacian, is tested here

@@ -361,3 +361,15 @@ def test_site_coordinates_solve_as_at_the_origin(steady):
         np.testing.assert_array_equal(far.vertices[held], mesh.vertices[held] + site)
         assert np.abs(far.vertices - site - base.vertices).max() <= 1e-8 * mesh.bbox_diagonal
         assert far.extra["local_frame_origin"][:2] == pytest.approx(site[:2], rel=1e-3)
+
+
+def test_mean_curvature_normal_does_not_depend_on_where_the_mesh_lies():
+    """eq. 9's target at site coordinates: libigl's L x and the polygon area gradient cancelled the absolute
+    coordinates only in their sums (L's rows sum to 0); from the mesh's centre and each face's corner they are
+    the origin's."""
+    site = np.array([2.6e6, 1.2e6, 430.0])
+    for mesh in (T.spherical_cap_triangles(60.0, 5), T.spherical_cap_quads(6, 60.0, 0.03, rng=2)):
+        far = mesh.with_vertices(mesh.vertices + site)
+        near = far.with_vertices(far.vertices - site)       # exact: the same mesh, at the origin
+        a, b = mean_curvature_normal(far), mean_curvature_normal(near)
+        assert np.abs(a - b).max() <= 1e-12 * np.abs(b).max()

@@ -141,6 +141,19 @@ def test_site_coordinates_solve_as_at_the_origin(site):
     assert np.abs(seen[-1] - r1.vertices).max() < 1e-6 and np.abs(r1.iterates[-1] - r1.vertices).max() < 1e-6
 
 
+def test_self_weight_and_plan_areas_do_not_depend_on_where_the_mesh_lies():
+    """Face areas were shoelace sums of the absolute coordinates: at 2.6e6 m a vault's self-weight came out 8e-4
+    off (and the flip test's plan areas with it). Summed from each face's first corner they are the origin's."""
+    net = ThrustNetwork.from_structure(load_structure("pavilion-vault", size=400))
+    site = np.array([2.6e6, 1.2e6, 430.0])
+    far = ThrustNetwork(net.mesh.with_vertices(net.mesh.vertices + site), net.supports, net.loads)
+    near = ThrustNetwork(far.mesh.with_vertices(far.mesh.vertices - site), net.supports, net.loads)   # exact
+    np.testing.assert_allclose(far.vertex_loads(), near.vertex_loads(), rtol=1e-12)
+    np.testing.assert_allclose(far.mesh.face_plan_areas(), near.mesh.face_plan_areas(), rtol=1e-12)
+    np.testing.assert_allclose(far.mesh.face_vector_areas(), near.mesh.face_vector_areas(), rtol=1e-12,
+                               atol=1e-15)
+
+
 def test_coordinates_too_far_for_float64_warn_of_the_residual_they_allow():
     """At 1e9 m float64 rounds a coordinate to 1.2e-7 m: the returned positions cannot balance the loads to 1e-9,
     and a warning says that the rounding, not the solve, limits them; the shape is that of the origin's."""
