@@ -830,6 +830,33 @@ def _lp_min_thickness(vault, plan, wa, beta_tol, beta_hi=None):
     return hi, lp_hi
 
 
+MIN_THICKNESS_RAISES = 6   # times the bisection's beta is raised (by beta_tol, 4x more each time) when the exact
+                           # state at its end leaves the bounds by the LP's tolerance (at most 1e-4 relative)
+
+
+def _min_thickness_state(vault, plan, wa, beta_tol, method, t0, info, beta_hi=None):
+    """``(state, lp)`` of the minimum thickness over a fixed pattern: the bisection (:func:`_lp_min_thickness`),
+    then the exact state at the beta it ends on. The LP holds the bounds to its own tolerance, so at the end of
+    the bisection the exact heights may leave the section by a hair (8e-9 m on the pavilion vault at 400
+    vertices, moved by (1, 2, 3) m), which made the verdict "infeasible" at beta 0.72; the state is then checked
+    at a beta raised by ``beta_tol``, 4x more each time, until it lies within that section (``info["beta_raised"]``,
+    relative: the state is the certificate of the raised beta)."""
+    beta, lp = _lp_min_thickness(vault, plan, wa, beta_tol, beta_hi=beta_hi)
+    st = _state_from_pattern(vault, plan, wa, lp, "min_thickness", beta if np.isfinite(beta) else 1.0, method,
+                             t0, info)
+    step = beta_tol
+    for _ in range(MIN_THICKNESS_RAISES if np.isfinite(beta) and lp["z_var"] is not None else 0):
+        if st.status != "infeasible":
+            break
+        # the same exact state, checked against the section at the raised beta: a certificate there
+        raised = _state_from_pattern(vault, plan, wa, lp, "min_thickness", beta * (1.0 + step), method, t0, info)
+        if raised.status == "ok":
+            raised.info["beta_raised"] = step
+            return raised, lp
+        step *= 4.0
+    return st, lp
+
+
 # ================================================================================================ the NLP
 def _nlp(vault, plan, problem, wa0, z0, beta0, opts):
     """IPOPT over ``(w, z[, beta | nu])`` with the bilinear vertical equilibrium. Returns the active-edge ``w``."""
@@ -963,10 +990,10 @@ def _solve(vault, problem, options=None, w_start=None) -> AssessState:
     info = {"pattern": opts.pattern}
     # 1. exact LP over the start pattern
     if problem == "min_thickness":
-        beta, lp = _lp_min_thickness(vault, plan, wa, opts.beta_tol)
+        st, lp = _min_thickness_state(vault, plan, wa, opts.beta_tol, "lp", t0, info)
     else:
-        beta, lp = 1.0, pattern_lp(plan, wa, lp_problem)
-    st = _state_from_pattern(vault, plan, wa, lp, problem, beta if np.isfinite(beta) else 1.0, "lp", t0, info)
+        lp = pattern_lp(plan, wa, lp_problem)
+        st = _state_from_pattern(vault, plan, wa, lp, problem, 1.0, "lp", t0, info)
     st.info["start_value"] = _value(st)
     if (problem in ("min_thrust", "max_thrust") and st.status == "infeasible" and opts.pattern == "optimise"
             and w_start is None):
@@ -989,11 +1016,11 @@ def _solve(vault, problem, options=None, w_start=None) -> AssessState:
     try:
         wa2 = _make_exact_horizontal(plan, w_ip)
         if problem == "min_thickness":
-            beta2, lp2 = _lp_min_thickness(vault, plan, wa2, opts.beta_tol, beta_hi=max(st.beta, 1e-3))
+            st2, _ = _min_thickness_state(vault, plan, wa2, opts.beta_tol, "ipopt+lp", t0, info,
+                                          beta_hi=max(st.beta, 1e-3))
         else:
-            beta2, lp2 = 1.0, pattern_lp(plan, wa2, lp_problem)
-        st2 = _state_from_pattern(vault, plan, wa2, lp2, problem, beta2 if np.isfinite(beta2) else 1.0,
-                                  "ipopt+lp", t0, info)
+            st2 = _state_from_pattern(vault, plan, wa2, pattern_lp(plan, wa2, lp_problem), problem, 1.0,
+                                      "ipopt+lp", t0, info)
     except (np.linalg.LinAlgError, RuntimeError, ValueError) as exc:
         st.info["ipopt_note"] = f"IPOPT's pattern rejected: {exc}"
         return st
@@ -1047,6 +1074,8 @@ def _better(a, b, problem):
         if a.status != "ok":
             return False
         return a.thrust < b.thrust if problem == "min_thrust" else a.thrust > b.thrust
+    if problem == "min_thickness" and (a.status == "ok") != (b.status == "ok"):
+        return a.status == "ok"     # a thinner beta whose state leaves the section is no minimum thickness
     va, vb = _value(a), _value(b)
     return bool(va < vb)
 

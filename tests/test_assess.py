@@ -260,3 +260,17 @@ def test_a_vault_in_site_coordinates_is_assessed_as_at_the_origin():
     k = fe.worst_vertex
     x_named = np.format_float_positional(far_mesh.vertices[k, 0], precision=3, trim="-")
     assert fe.status == "infeasible" and f"vertex {k} (x = {x_named}, y = 1" in fe.message and x_named[:4] == "2600"
+
+
+@pytest.mark.parametrize("shift", [(0.0, 0.0, 0.0), (0.82, -1.38, -2.75), (0.64, 1.38, 0.26)])
+def test_min_thickness_is_a_certificate_not_an_lp_tolerance_away(shift):
+    """The bisection's LP holds the section to its own tolerance, so the exact state at its end left it by a few
+    nm, and the pavilion vault at 144 vertices (moved by these shifts) got the verdict "infeasible" at beta 0.70:
+    the exact state is now checked at a beta raised by beta_tol (4x more each time), which it certifies, and a
+    thinner state that leaves the section no longer beats one within it."""
+    v0 = A.vault_from_structure("pavilion-vault", size=144, thickness=0.3)
+    v = A.vault_from_mesh(v0.mesh.with_vertices(v0.mesh.vertices - np.asarray(shift)), "outer", 0.3)
+    st = A.min_thickness(v)
+    assert st.status == "ok" and 0.70 < st.beta < 0.71
+    assert st.info.get("beta_raised", 0.0) <= 1e-4
+    _exact(v, st)
