@@ -46,7 +46,7 @@ import scipy.sparse as sp
 
 from .errors import MeshError, NumericalBreakdown, OptionError
 from .options import add_mesh_file_arguments, did_you_mean, flag, positive_number, vertex_count, whole_number
-from .mesh import PolygonMesh, check_mesh
+from .mesh import PolygonMesh, check_mesh, local_frame_origin
 
 __all__ = ["ParamOptions", "ParamMap", "ParamResult", "parameterize", "boundary_positions", "harmonic_map",
            "face_distortion", "uv_flipped_faces", "METHODS", "BOUNDARIES", "add_arguments", "main",
@@ -688,6 +688,9 @@ def parameterize(mesh: PolygonMesh, boundary: str = "circle", method: str = "per
     weights = None
     n_floored = 0
     V, I, C = mesh.vertices, mesh.face_indices, mesh.face_offsets
+    origin = local_frame_origin(mesh)
+    if origin is not None:   # site coordinates: libigl's polygon Laplacian of the absolute ones was 9e-4 off in uv
+        V = V - origin
     for name in todo:
         t0 = time.perf_counter()
         try:

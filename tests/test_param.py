@@ -352,3 +352,19 @@ def test_write_param_folder_without_pictures(tmp_path):
     s = json.loads((out / "param.json").read_text())
     assert s["boundary"] == "square" and len(s["corners"]) == 4 and s["flip_free"] is True
     assert {m["method"] for m in s["maps"]} == {"perfect", "igl-polygon", "cotan", "uniform"}
+
+
+def test_a_mesh_in_site_coordinates_maps_as_at_the_origin():
+    """The UV maps do not depend on where the mesh lies, but libigl's polygon Laplacian of the absolute
+    coordinates at (2.6e6, 1.2e6, 430) m gave a map 9e-4 off (of the unit disc); the maps are now the origin's."""
+    mesh = T.spherical_cap_quads(8, 60.0, 0.03, rng=5)
+    site = np.array([2.6e6, 1.2e6, 430.0])
+    far = mesh.with_vertices(mesh.vertices + site)
+    near = far.with_vertices(far.vertices - site)       # exact: the same mesh, at the origin
+    a, b = parameterize(far), parameterize(near)
+    assert a.mesh is far
+    for name in ("igl-polygon", "uniform"):
+        assert np.abs(a.maps[name].uv - b.maps[name].uv).max() < 1e-12
+    # the perfect map's update is path-sensitive on such a cap (moved by (0.1, 0.2, 0.3) m at the origin: 186
+    # iterations instead of 304, 8e-7 apart), so its map agrees to its convergence, not to rounding
+    assert a.perfect.converged and np.abs(a.maps["perfect"].uv - b.maps["perfect"].uv).max() < 1e-4
