@@ -67,7 +67,7 @@ import numpy as np
 
 from . import io as _io
 from .errors import FileFormatError, FormfindWarning, MeshError, OptionError
-from .mesh import PolygonMesh, faces_to_offsets
+from .mesh import PolygonMesh, faces_to_offsets, weld_points
 from .options import UP_AXES
 
 __all__ = [
@@ -100,7 +100,6 @@ READ_SUFFIXES = _OWN + (".stl",) + _VTK + (".json", ".3dm", ".dxf")
 #: Suffixes :func:`write_any` writes.
 WRITE_SUFFIXES = (".obj", ".off", ".ply", ".stl") + _VTK + (".json", ".3dm", ".dxf")
 
-_WELD_REL = 1e-9
 _VTK_TRIANGLE, _VTK_POLYGON, _VTK_QUAD, _VTK_LINE, _VTK_POLY_LINE, _VTK_VERTEX, _VTK_POLY_VERTEX = 5, 7, 9, 3, 4, 1, 2
 
 
@@ -177,26 +176,6 @@ def _exists(path) -> Path:
     if path.stat().st_size == 0:
         raise FileFormatError(path, "the file is empty; give a file that contains a mesh")
     return path
-
-
-def _weld(points: np.ndarray, rel: float = _WELD_REL) -> tuple[np.ndarray, np.ndarray]:
-    """Merge coincident points; return ``(unique (n, 3), inverse (k,))``, numbered by first appearance.
-
-    Points are snapped to a grid of ``rel`` times the bounding-box diagonal for the comparison only; the returned
-    coordinates are the first occurrence's, unchanged.
-    """
-    p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-    if len(p) == 0:
-        return p, np.zeros(0, dtype=np.int64)
-    diag = float(np.linalg.norm(p.max(axis=0) - p.min(axis=0)))
-    tol = rel * diag if diag > 0 else 1.0
-    key = np.round((p - p.min(axis=0)) / tol).astype(np.int64)
-    _, first, inv = np.unique(key, axis=0, return_index=True, return_inverse=True)
-    inv = inv.ravel()
-    order = np.argsort(first, kind="stable")
-    rank = np.empty_like(order)
-    rank[order] = np.arange(len(order))
-    return p[first[order]], rank[inv].astype(np.int64)
 
 
 def _extra_lines(offsets: np.ndarray, idx: np.ndarray, lines: np.ndarray, n: int) -> np.ndarray:
@@ -734,7 +713,7 @@ class _Parts:
         """Weld (coincident points merged, first-appearance order), drop unreferenced points, build the mesh."""
         fp = np.vstack(self.points) if self.points else np.zeros((0, 3))
         sp_ = np.vstack(self.segments) if self.segments else np.zeros((0, 3))
-        pts, inv = _weld(np.vstack([fp, sp_]))
+        pts, inv = weld_points(np.vstack([fp, sp_]))
         idx = inv[np.concatenate(self.corners)] if self.corners else np.zeros(0, dtype=np.int64)
         lines = inv[len(fp):].reshape(-1, 2)
         used = np.zeros(len(pts), dtype=bool)

@@ -26,9 +26,10 @@ from scipy.sparse.csgraph import connected_components
 from .errors import FormfindWarning, MeshError
 
 __all__ = ["PolygonMesh", "as_index_array", "check_mesh", "describe_values", "faces_to_offsets",
-           "local_frame_origin"]
+           "local_frame_origin", "weld_points"]
 
 MAX_COORDINATE = 1e100  # beyond this, squared lengths and areas overflow float64
+WELD_REL = 1e-9        # vertices within this share of the bounding-box diagonal are at one point (as formats welds)
 LOCAL_FRAME_AT = 10.0   # a mesh whose bounding-box centre lies farther than this many diagonals from the origin
                         # (site coordinates: Swiss LV95 x = 2.6e6 m, UTM northings ~5e6 m) is solved in a frame at
                         # its centre (local_frame_origin): at 2.6e6 m a 20 m vault took 518 iterations instead of
@@ -105,6 +106,26 @@ def local_frame_origin(mesh: "PolygonMesh") -> np.ndarray | None:
     centre = 0.5 * (low + high)
     far = np.abs(centre) > LOCAL_FRAME_AT * max(mesh.bbox_diagonal, np.finfo(float).tiny)
     return np.where(far, centre, 0.0) if far.any() else None
+
+
+def weld_points(points: np.ndarray, rel: float = WELD_REL) -> tuple[np.ndarray, np.ndarray]:
+    """Merge coincident points; return ``(unique (n, 3), inverse (k,))``, numbered by first appearance.
+
+    Points are snapped to a grid of ``rel`` times the bounding-box diagonal for the comparison only; the returned
+    coordinates are the first occurrence's, unchanged.
+    """
+    p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    if len(p) == 0:
+        return p, np.zeros(0, dtype=np.int64)
+    diag = float(np.linalg.norm(p.max(axis=0) - p.min(axis=0)))
+    tol = rel * diag if diag > 0 else 1.0
+    key = np.round((p - p.min(axis=0)) / tol).astype(np.int64)
+    _, first, inv = np.unique(key, axis=0, return_index=True, return_inverse=True)
+    inv = inv.ravel()
+    order = np.argsort(first, kind="stable")
+    rank = np.empty_like(order)
+    rank[order] = np.arange(len(order))
+    return p[first[order]], rank[inv].astype(np.int64)
 
 
 def faces_to_offsets(faces) -> tuple[np.ndarray, np.ndarray]:
@@ -421,6 +442,50 @@ class PolygonMesh:
         adj = sp.csr_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(n, n))
         return connected_components(adj, directed=False)
 
+    @cached_property
+    def unwelded_pairs(self) -> np.ndarray:
+        """(k, 2) int64 pairs ``(i, j)``, ``i < j``, of referenced vertices at one point (within 1e-9 of the
+        bounding-box diagonal) that lie in different connected components: seams the mesh is not welded along
+        (an exporter's unwelded faces, two halves joined but not welded), across which no force passes. Each
+        vertex is paired with the first of its point's group. Empty for a connected mesh (no search then)."""
+        ncomp, labels = self.component_labels
+        ref = np.flatnonzero(self.referenced)
+        if len(ref) < 2 or len(np.unique(labels[ref])) < 2:
+            return np.zeros((0, 2), dtype=np.int64)
+        p = self.vertices[ref]
+        tol = WELD_REL * self.bbox_diagonal if self.bbox_diagonal > 0 else 1.0
+        _, group = np.unique(np.round((p - p.min(axis=0)) / tol).astype(np.int64), axis=0, return_inverse=True)
+        group = group.ravel()
+        order = np.lexsort((ref, group))
+        first = np.empty(group.max() + 1, dtype=np.int64)
+        first[group[order[::-1]]] = ref[order[::-1]]      # the smallest index of each group wins (written last)
+        partner = first[group]
+        pairs = np.column_stack([partner, ref])
+        pairs = pairs[(partner != ref) & (labels[partner] != labels[ref])]
+        pairs.setflags(write=False)
+        return pairs
+
+    def welded(self, rel: float = WELD_REL) -> "PolygonMesh":
+        """This mesh with its coincident vertices merged (within ``rel`` of the bounding-box diagonal; each point
+        keeps the coordinates of its first vertex, and the points are numbered by first appearance), validated:
+        the repair of an unwelded export (:attr:`unwelded_pairs`). Faces and lines keep their order, renumbered;
+        a face whose corners merge is a :class:`MeshError` of :meth:`validate`. Supports given as indices of the
+        unwelded mesh must be given again (rules such as ``outer`` resolve on the welded one)."""
+        points, new = weld_points(self.vertices, rel)
+        lines = new[self.lines] if len(self.lines) else self.lines
+        return PolygonMesh(points, self.face_offsets, new[self.face_indices], lines).validate()
+
+    def unwelded_note(self) -> str:
+        """``"; ..."`` naming the unwelded seams (:attr:`unwelded_pairs`) and how to weld them, for the errors of a
+        component without a support; ``""`` where there are none."""
+        pairs = self.unwelded_pairs
+        if not len(pairs):
+            return ""
+        i, j = (int(k) for k in pairs[0])
+        return (f"; {len(pairs)} vertices coincide with a vertex of another part (first: {i} and {j}): the mesh "
+                f"is not welded there, so its parts are separate structures; weld it if it is one (coincident "
+                f"vertices merged: Rhino _Weld, Blender Merge by Distance; in Python mesh.welded())")
+
     def unheld_components(self, held: np.ndarray) -> list[tuple[int, int]]:
         """Connected components with referenced vertices but none of them in ``held`` (n,) bool.
 
@@ -601,6 +666,16 @@ class PolygonMesh:
         if unref.any():
             msg = (f"{int(unref.sum())} unreferenced vertices (first: {int(np.flatnonzero(unref)[0])}) "
                    f"are kept as inert vertices")
+            notes.append(msg)
+            warnings.warn(msg, FormfindWarning, stacklevel=3)
+        seams = mesh.unwelded_pairs
+        if len(seams):
+            i, j = (int(k) for k in seams[0])
+            parts = len(np.unique(mesh.component_labels[1][mesh.referenced]))
+            msg = (f"{len(seams)} vertices coincide with a vertex of another connected part (first: {i} and {j}, at "
+                   f"{', '.join(f'{c:.6g}' for c in mesh.vertices[i])}; {parts} parts): the mesh is "
+                   f"not welded there, so no force passes between its parts; weld it if it is one structure "
+                   f"(coincident vertices merged: Rhino _Weld, Blender Merge by Distance; in Python mesh.welded())")
             notes.append(msg)
             warnings.warn(msg, FormfindWarning, stacklevel=3)
         # the warnings travel with the mesh into every result (result.json, report.html)

@@ -259,12 +259,12 @@ def _check_fixed(mesh: PolygonMesh, fixed: np.ndarray) -> None:
     if not (fixed & ref).any():
         raise SupportError("no fixed vertex: the system would be singular; fix some vertices (--fixed RULE)")
     if (fixed | ~ref).all():
-        raise SupportError("every vertex is fixed: nothing to solve for; free some vertices")
+        raise SupportError(f"every vertex is fixed: nothing to solve for; free some vertices{mesh.unwelded_note()}")
     bad = mesh.unheld_components(fixed)
     if bad:
         c, v = bad[0]
         raise SupportError(f"connected component {c} (containing vertex {v}) has no fixed vertex: the "
-                           f"system would be singular; fix at least one of its vertices")
+                           f"system would be singular; fix at least one of its vertices{mesh.unwelded_note()}")
 
 
 class _LaplaceJacobian:

@@ -169,7 +169,7 @@ def check_supports(mesh: PolygonMesh, fixed_indices) -> np.ndarray:
         more = f" ({bad.size} such components)" if bad.size > 1 else ""
         raise SupportError(f"connected component {c} (vertex {v} and {members.size - 1} others) has no supported "
                            f"vertex{more}: the system would be singular; add a support to it, e.g. vertex {v} "
-                           f"or a rule that reaches it")
+                           f"or a rule that reaches it{mesh.unwelded_note()}")
     return idx
 
 

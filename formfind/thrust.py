@@ -312,12 +312,12 @@ def _prepare(network: ThrustNetwork):
         raise SupportError("the network has no supports: the system would be singular; give supports "
                            "(--supports RULE, e.g. outer)")
     if (supp | ~ref).all():
-        raise SupportError("every vertex is supported: nothing to find; free some vertices")
+        raise SupportError(f"every vertex is supported: nothing to find; free some vertices{mesh.unwelded_note()}")
     bad = mesh.unheld_components(supp)
     if bad:
         c, v = bad[0]
         raise SupportError(f"connected component {c} (containing vertex {v}) has no support: the "
-                           f"system would be singular; add a support there")
+                           f"system would be singular; add a support there{mesh.unwelded_note()}")
     return supp
 
 

@@ -824,3 +824,47 @@ def test_bench_and_compare_refuse_sizes_beyond_the_memory_up_front(tmp_path, cap
     assert code == 2 and err.count("\n") == 1, err
     assert "size 1000000000 needs at least" in err and "(--sizes)" in err, err
     assert not out.exists()
+
+
+def _unwelded(mesh):
+    """Every face with its own copies of its corners, as some exporters write a mesh (Rhino's unwelded meshes,
+    STL-derived OBJ): (the unwelded mesh, its vertex count)."""
+    vertices, faces = [], []
+    for f in mesh.faces:
+        faces.append(list(range(len(vertices), len(vertices) + len(f))))
+        vertices.extend(mesh.vertices[f].tolist())
+    return PolygonMesh.from_faces(vertices, faces), len(vertices)
+
+
+def test_an_unwelded_mesh_is_named_and_welded(tmp_path, capsys):
+    """An unwelded mesh falls apart into one part a face: solve said only "connected component 0 (containing vertex
+    0) has no support", perfect "every vertex is fixed". Reading warns of the seams (the first pair and where),
+    both errors name them and the repair, and PolygonMesh.welded() merges them into the mesh it was."""
+    from formfind.structures import load_structure
+    mesh = load_structure("pavilion-vault", size=100).mesh
+    with pytest.warns(FormfindWarning, match="224 vertices coincide with a vertex of another connected part"):
+        unwelded, n = _unwelded(mesh)
+    assert n == 324 and len(unwelded.unwelded_pairs) == 224
+    i, j = unwelded.unwelded_pairs[0]
+    np.testing.assert_array_equal(unwelded.vertices[i], unwelded.vertices[j])
+    path = tmp_path / "unwelded.obj"
+    from formfind.io import write_obj
+    write_obj(path, unwelded)
+    for command, needle in (("solve", "connected component 0 (containing vertex 0) has no support"),
+                            ("perfect", "every vertex is fixed")):
+        assert main([command, str(path), "-o", str(tmp_path / command)]) == 2
+        err = capsys.readouterr().err
+        assert ("warning: " + str(path) + ": 224 vertices coincide with a vertex of another connected part (first: "
+                "1 and 4, at -3.88889, -5, 0; 81 parts): the mesh is not welded there") in err
+        assert needle in err and "; 224 vertices coincide with a vertex of another part (first: 1 and 4)" in err
+        assert "in Python mesh.welded()" in err and not (tmp_path / command).exists()
+    welded = unwelded.welded()
+    assert welded.n_vertices == 100 and len(welded.unwelded_pairs) == 0 and not welded.validation_warnings
+    assert welded.n_edges == mesh.n_edges
+    r = form_find(ThrustNetwork(welded, "outer", LoadCase()))
+    assert r.converged
+    # a connected mesh is not searched, and two parts that only touch are not called unwelded
+    assert len(mesh.unwelded_pairs) == 0
+    two = PolygonMesh.from_faces([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0], [3, 0, 0], [4, 0, 0], [4, 1, 0]],
+                                 [[0, 1, 2, 3], [4, 5, 6]])
+    assert len(two.unwelded_pairs) == 0

@@ -425,7 +425,8 @@ def test_write_rejects_bad_vertices(tmp_path):
 
 def test_weld_merges_only_coincident_points():
     p = np.array([[0, 0, 0], [1, 0, 0], [0, 0, 1e-13], [1, 0, 0], [0.5, 0, 0]], dtype=float)
-    u, inv = F._weld(p)
+    from formfind.mesh import weld_points
+    u, inv = weld_points(p)
     assert inv.tolist() == [0, 1, 0, 1, 2]
     np.testing.assert_array_equal(u, p[[0, 1, 4]])
 
