@@ -49,13 +49,15 @@ import importlib.util
 import math
 import numbers
 import time
+from dataclasses import replace
 
 import numpy as np
 
 from . import metrics
 from .errors import LoadError, MeshError, OptionError, SupportError
 from .options import did_you_mean, positive_number, whole_number
-from .results import ThrustResult
+from .mesh import PolygonMesh, local_frame_origin
+from .results import ThrustResult, in_input_frame
 
 __all__ = ["tna_form_find", "tna_available", "check_tna_options", "TESTED_VERSION", "HORIZONTAL"]
 
@@ -152,6 +154,36 @@ def tna_form_find(network, rise: float | None = None, alpha: float = 100.0, kmax
         raise OptionError(_INSTALL_HINT)
     check_tna_options(rise=rise, alpha=alpha, kmax=kmax, vertical_kmax=vertical_kmax, xtol=xtol, rtol=rtol,
                       horizontal=horizontal)
+    options = dict(rise=rise, alpha=alpha, kmax=kmax, vertical_kmax=vertical_kmax, xtol=xtol, rtol=rtol,
+                   horizontal=horizontal)
+    origin = _datum(network)
+    if origin is not None:
+        local = replace(network, mesh=network.mesh.with_vertices(network.mesh.vertices - origin))
+        return in_input_frame(_tna_form_find(local, z_origin=float(origin[2]), **options), network.mesh, origin)
+    return _tna_form_find(network, **options)
+
+
+def _datum(network) -> np.ndarray | None:
+    """``(3,)`` m: the point of the input's frame compas_tna is given as its origin, or None where that is 0.
+
+    Its ``vertical_from_zmax`` depends on the height of the datum: the pavilion vault with its supports at
+    z = 430 m ended at deviation 0.063 of the diagonal instead of 0.030, and with them at z = -1.25 m at 0.89,
+    both called converged; so the lowest support is put at z = 0. Site coordinates in plan (2.6e6 m) left its
+    horizontal equilibrium at residual 2e-9: they are moved as formfind's own methods move them
+    (:func:`formfind.mesh.local_frame_origin`)."""
+    mesh = getattr(network, "mesh", None)
+    if not isinstance(mesh, PolygonMesh):
+        return None
+    held = network.support_mask & mesh.referenced
+    plan = local_frame_origin(mesh)
+    origin = np.zeros(3) if plan is None else np.array([plan[0], plan[1], 0.0])
+    origin[2] = float(mesh.vertices[held, 2].min()) if held.any() else 0.0
+    return origin if np.any(origin != 0.0) else None
+
+
+def _tna_form_find(network, rise, alpha, kmax, vertical_kmax, xtol, rtol, horizontal, z_origin=0.0):
+    """:func:`tna_form_find` of checked options, in the frame the network's coordinates are in (``z_origin``: the
+    height, m, of this frame's 0 in the input's, for the heights the message names)."""
     t0 = time.perf_counter()
     mesh = network.mesh
     if mesh.n_faces == 0:
@@ -255,8 +287,8 @@ def tna_form_find(network, rise: float | None = None, alpha: float = 100.0, kmax
     converged = not problems
     status = "converged" if converged else ("tension" if tension.size else "residual")
     message = (f"compas_tna {compas_tna.__version__}: horizontal_{horizontal}(alpha={float(alpha):g}, "
-               f"kmax={int(kmax)}) then vertical_from_zmax(zmax={zmax:.6g} m, xtol={xtol:.3g}, rtol={rtol:.3g}, "
-               f"density=0); highest free vertex at {zmax_reached:.6g} m")
+               f"kmax={int(kmax)}) then vertical_from_zmax(zmax={zmax + z_origin:.6g} m, xtol={xtol:.3g}, "
+               f"rtol={rtol:.3g}, density=0); highest free vertex at {zmax_reached + z_origin:.6g} m")
     if problems:
         message += "; not converged: " + "; ".join(problems)
     extra = {
@@ -264,7 +296,8 @@ def tna_form_find(network, rise: float | None = None, alpha: float = 100.0, kmax
         "n_tension_edges": int(tension.size),
         "tension_edges": [int(e) for e in tension[:20]],
         "max_angle_deviation_deg": float(angle[active].max()) if active.any() else 0.0,
-        "zmax": zmax, "zmax_reached": zmax_reached, "rise_target": rise_used, "scale": float(scale),
+        "zmax": zmax + z_origin, "zmax_reached": zmax_reached + z_origin, "rise_target": rise_used,
+        "scale": float(scale),
         "extra_form_edges": missing,
         "timings": {"setup_s": t_setup, "horizontal_s": t_h, "vertical_s": t_v},
     }

@@ -86,3 +86,23 @@ def test_missing_compas_tna_is_a_clear_option_error(monkeypatch):
     monkeypatch.setattr(tna, "tna_available", lambda: False)
     with pytest.raises(OptionError, match="compas_tna is not installed.*pip install"):
         tna.tna_form_find(_net(size=25))
+
+
+@needs_tna
+def test_the_datum_does_not_change_compas_tnas_network():
+    """compas_tna's vertical_from_zmax depends on the height of the datum: the pavilion vault with its supports at
+    z = 430 m came out at deviation 0.063 of the diagonal instead of 0.030, at z = -1.25 m at 0.89, both called
+    converged; at (2.6e6, 1.2e6) m in plan its horizontal equilibrium stopped at residual 2e-9. The adapter
+    gives it the network with the lowest support at z = 0 (and site coordinates moved), so the network is the
+    origin's, in the input's coordinates, with zmax in the input's heights."""
+    net = _net(size=400)
+    base = tna_form_find(net)
+    assert base.converged
+    for shift in ((0.0, 0.0, 430.0), (0.0, 0.0, -1.25), (2.6e6, 1.2e6, 430.0)):
+        moved = ThrustNetwork(net.mesh.with_vertices(net.mesh.vertices + np.asarray(shift)), net.supports,
+                              net.loads)
+        r = tna_form_find(moved)
+        assert r.converged and r.residual_max_rel <= 1e-9, (shift, r.message)
+        assert np.abs(r.vertices - np.asarray(shift) - base.vertices).max() <= 1e-6 * net.mesh.bbox_diagonal
+        assert r.extra["zmax"] == pytest.approx(base.extra["zmax"] + shift[2], abs=1e-9)
+        np.testing.assert_array_equal(r.vertices[net.supports], moved.mesh.vertices[net.supports])
