@@ -32,8 +32,9 @@ MAX_COORDINATE = 1e100  # beyond this, squared lengths and areas overflow float6
 WELD_REL = 1e-9        # vertices within this share of the bounding-box diagonal are at one point (as formats welds)
 LOCAL_FRAME_AT = 10.0   # a mesh whose bounding-box centre lies farther than this many diagonals from the origin
                         # (site coordinates: Swiss LV95 x = 2.6e6 m, UTM northings ~5e6 m) is solved in a frame at
-                        # its centre (local_frame_origin): at 2.6e6 m a 20 m vault took 518 iterations instead of
-                        # 34 and its force densities came out 1e-4 off, from rounding of x_j - x_i in eq. 4
+                        # its centre (local_frame_origin): at 2.6e6 m the 400-vertex cross vault took 469
+                        # iterations instead of 34 and its force densities came out 1e-4 off (eq. 4's right-hand
+                        # side carries the fixed vertices' absolute coordinates)
 
 
 # cached properties that depend on the faces and lines alone, which with_vertices hands on (not the bounding box,

@@ -67,15 +67,22 @@ def callable_or_none(name: str, value) -> None:
 
 
 def did_you_mean(name, valid) -> str:
-    """`` (did you mean 'x'?)`` for the valid name closest to a mistyped ``name`` (difflib, ratio >= 0.6), or
-    ``""``: the hint the errors for unknown options, fields, parameters and structures put after the name.
+    """`` (did you mean 'x'?)`` for the valid name closest to a mistyped ``name`` (the one valid name it starts,
+    else difflib, ratio >= 0.6), or ``""``: the hint the errors for unknown options, fields, parameters and
+    structures put after the name.
 
     >>> did_you_mean("thicknes", ["thickness", "unit_weight"])
     " (did you mean 'thickness'?)"
+    >>> did_you_mean("live", ["live_load", "given", "line_load"])
+    " (did you mean 'live_load'?)"
     >>> did_you_mean("colour", ["thickness"])
     ''
     """
-    close = difflib.get_close_matches(str(name), [str(v) for v in valid], n=1)
+    names = [str(v) for v in valid]
+    # a name cut short ("live" for live_load) is one valid name's start: difflib's ratio prefers a short name
+    # of similar letters ("given")
+    started = [v for v in names if str(name) and v.startswith(str(name))]
+    close = started if len(started) == 1 else difflib.get_close_matches(str(name), names, n=1)
     return f" (did you mean '{close[0]}'?)" if close else ""
 
 

@@ -33,13 +33,14 @@ def in_input_frame(result: "FormFindingResult", mesh: PolygonMesh, origin: np.nd
     the frame of the input ``mesh``: positions and recorded iterates moved by ``+origin`` (m), the input mesh, and
     ``extra["local_frame_origin"]`` recording the frame. Force densities, loads and the history do not depend on
     the frame. The residual is that of the returned positions; where their float64 rounding alone puts it above
-    CONTRACT.md's target, a warning says so (it is the storage, not the solve, that limits it)."""
+    CONTRACT.md's target (the solve's own met it), a warning says so (the storage, not the solve, limits it)."""
     origin = np.asarray(origin, dtype=np.float64)
+    solved = result.residual_max_rel
     iterates = None if result.iterates is None else [np.asarray(x) + origin for x in result.iterates]
     out = replace(result, mesh=mesh, vertices=result.vertices + origin, iterates=iterates,
                   extra=dict(result.extra, local_frame_origin=[float(c) for c in origin]))
     res = out.residual_max_rel
-    if np.isfinite(res) and res > metrics.RESIDUAL_TARGET:
+    if np.isfinite(res) and res > metrics.RESIDUAL_TARGET >= solved:
         far = float(np.abs(mesh.bounding_box).max())
         out.warnings = list(out.warnings) + [
             f"the mesh lies {far:.3g} m from the origin, where float64 rounds a coordinate to "

@@ -272,6 +272,8 @@ def test_all_vertices_supported(tmp_path, capsys):
     # a mistyped load field was dataclasses.replace's bare TypeError
     (lambda: network().replaced(supports="corners", thicknes=0.2), LoadError,
      "'thicknes' is not a load field \\(did you mean 'thickness'\\?\\); the fields of a LoadCase are thickness, "),
+    # a name cut short got difflib's nearest short name ('live': did you mean 'given'?)
+    (lambda: network().replaced(live=1.5), LoadError, "'live' is not a load field \\(did you mean 'live_load'\\?\\)"),
     (lambda: ThrustNetwork("vault.obj", [0]), MeshError, r"mesh must be a PolygonMesh, not str: read one with "
                                                          r"formfind.read_mesh_file\(path\).mesh .*"
                                                          r"ThrustNetwork.from_file\(path\)"),

@@ -166,6 +166,13 @@ def test_coordinates_too_far_for_float64_warn_of_the_residual_they_allow():
     assert any("the mesh lies 1e+09 m from the origin, where float64 rounds a coordinate to 1.2e-07 m" in w
                for w in r1.warnings)
     np.testing.assert_allclose(r1.vertices - site, r0.vertices, rtol=0, atol=1e-6)
+    # a state that is not exact in its own frame (here moved by 1 mm) is not blamed on the rounding
+    from dataclasses import replace
+    from formfind.results import in_input_frame
+    inexact = replace(r0, vertices=r0.vertices + 1e-3 * r0.free[:, None])
+    back = in_input_frame(inexact, r1.mesh, site)
+    assert back.residual_max_rel > 1e-6 and not any("float64 rounds" in w for w in back.warnings)
+    assert any("float64 rounds" in w for w in in_input_frame(r0, r1.mesh, site).warnings)
 
 
 def test_doubling_loads_doubles_forces_same_shape():
