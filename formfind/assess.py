@@ -1038,6 +1038,8 @@ def _state_in_input_frame(st: AssessState, vault: Vault, origin: np.ndarray) -> 
     the residual of the returned positions (``info["frame_residual_max_rel"]``: the solve's), and where their
     float64 rounding alone puts it above 1e-9 ``info["rounding_limited"]`` and a note in the message."""
     x = st.vertices + origin
+    inert = ~vault.mesh.referenced
+    x[inert] = vault.mesh.vertices[inert]   # bit for bit: one far from the mesh does not round-trip exactly
     res = st.residual_max_rel
     info = dict(st.info, local_frame_origin=[float(c) for c in origin], frame_residual_max_rel=float(res))
     message = st.message

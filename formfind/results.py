@@ -30,14 +30,22 @@ def check_result(result, what: str = "result") -> None:
 
 def in_input_frame(result: "FormFindingResult", mesh: PolygonMesh, origin: np.ndarray) -> "FormFindingResult":
     """A result solved in the frame moved by ``-origin`` (:func:`formfind.mesh.local_frame_origin`), given back in
-    the frame of the input ``mesh``: positions and recorded iterates moved by ``+origin`` (m), the input mesh, and
+    the frame of the input ``mesh``: positions and recorded iterates moved by ``+origin`` (m; the held vertices,
+    supports and inert ones, are the input's, bit for bit), the input mesh, and
     ``extra["local_frame_origin"]`` recording the frame. Force densities, loads and the history do not depend on
     the frame. The residual is that of the returned positions; where their float64 rounding alone puts it above
     CONTRACT.md's target (the solve's own met it), a warning says so (the storage, not the solve, limits it)."""
     origin = np.asarray(origin, dtype=np.float64)
     solved = result.residual_max_rel
-    iterates = None if result.iterates is None else [np.asarray(x) + origin for x in result.iterates]
-    out = replace(result, mesh=mesh, vertices=result.vertices + origin, iterates=iterates,
+    held = np.asarray(result.fixed, dtype=bool)
+
+    def moved_back(x):
+        x = np.asarray(x) + origin
+        x[held] = mesh.vertices[held]   # bit for bit: an inert vertex far from the mesh does not round-trip exactly
+        return x
+
+    iterates = None if result.iterates is None else [moved_back(x) for x in result.iterates]
+    out = replace(result, mesh=mesh, vertices=moved_back(result.vertices), iterates=iterates,
                   extra=dict(result.extra, local_frame_origin=[float(c) for c in origin]))
     res = out.residual_max_rel
     if np.isfinite(res) and res > metrics.RESIDUAL_TARGET >= solved:

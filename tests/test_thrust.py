@@ -141,6 +141,20 @@ def test_site_coordinates_solve_as_at_the_origin(site):
     assert np.abs(seen[-1] - r1.vertices).max() < 1e-6 and np.abs(r1.iterates[-1] - r1.vertices).max() < 1e-6
 
 
+def test_an_inert_vertex_far_from_a_site_mesh_comes_back_as_it_was():
+    """An unreferenced vertex at the origin beside a mesh at 2.6e6 m: moved to the mesh's frame and back it came
+    out 9e-11 m off (0.1 - 2.6e6 + 2.6e6 rounds); held vertices are now returned as the input has them."""
+    net = grid_vault(n=7)
+    site = np.array([2.6e6, 1.2e6, 430.0])
+    v = np.vstack([net.mesh.vertices + site, [[0.1, 0.2, 0.3]]])
+    mesh = PolygonMesh(v, net.mesh.face_offsets, net.mesh.face_indices, net.mesh.lines)
+    with pytest.warns(FormfindWarning, match="unreferenced"):
+        mesh = mesh.validate()
+    r = form_find(ThrustNetwork(mesh, net.supports, net.loads), record_iterates=True)
+    assert r.converged and r.vertices[-1].tolist() == [0.1, 0.2, 0.3] and r.iterates[0][-1].tolist() == [0.1, 0.2, 0.3]
+    np.testing.assert_array_equal(r.vertices[net.supports], mesh.vertices[net.supports])
+
+
 def test_self_weight_and_plan_areas_do_not_depend_on_where_the_mesh_lies():
     """Face areas were shoelace sums of the absolute coordinates: at 2.6e6 m a vault's self-weight came out 8e-4
     off (and the flip test's plan areas with it). Summed from each face's first corner they are the origin's."""
