@@ -446,13 +446,16 @@ class PolygonMesh:
     @cached_property
     def unwelded_pairs(self) -> np.ndarray:
         """(k, 2) int64 pairs ``(i, j)``, ``i < j``, of referenced vertices at one point (within 1e-9 of the
-        bounding-box diagonal) that lie in different connected components: seams the mesh is not welded along
-        (an exporter's unwelded faces, two halves joined but not welded), across which no force passes. Each
-        vertex is paired with the first of its point's group. Empty for a connected mesh (no search then)."""
+        bounding-box diagonal) that no edge joins: seams the mesh is not welded along, across which no force
+        passes. Between connected parts (an exporter's unwelded faces, two halves joined but not welded) or
+        within one (a seam welded at its ends only, which leaves a boundary loop of its own). Each vertex is
+        paired with the first of its point's group. Searched only where the mesh has several parts or several
+        boundary loops (empty otherwise)."""
         ncomp, labels = self.component_labels
         ref = np.flatnonzero(self.referenced)
-        if len(ref) < 2 or len(np.unique(labels[ref])) < 2:
-            return np.zeros((0, 2), dtype=np.int64)
+        none = np.zeros((0, 2), dtype=np.int64)
+        if len(ref) < 2 or (len(np.unique(labels[ref])) < 2 and len(self.boundary_loops) < 2):
+            return none
         p = self.vertices[ref]
         tol = WELD_REL * self.bbox_diagonal if self.bbox_diagonal > 0 else 1.0
         _, group = np.unique(np.round((p - p.min(axis=0)) / tol).astype(np.int64), axis=0, return_inverse=True)
@@ -461,8 +464,11 @@ class PolygonMesh:
         first = np.empty(group.max() + 1, dtype=np.int64)
         first[group[order[::-1]]] = ref[order[::-1]]      # the smallest index of each group wins (written last)
         partner = first[group]
-        pairs = np.column_stack([partner, ref])
-        pairs = pairs[(partner != ref) & (labels[partner] != labels[ref])]
+        pairs = np.column_stack([partner, ref])[partner != ref]
+        if len(pairs) and len(self.edges):       # joined ones are a zero-length edge, another error
+            n = self.n_vertices
+            joined = np.isin(pairs[:, 0] * n + pairs[:, 1], self.edges[:, 0] * n + self.edges[:, 1])
+            pairs = pairs[~joined]
         pairs.setflags(write=False)
         return pairs
 
@@ -483,8 +489,8 @@ class PolygonMesh:
         if not len(pairs):
             return ""
         i, j = (int(k) for k in pairs[0])
-        return (f"; {len(pairs)} vertices coincide with a vertex of another part (first: {i} and {j}): the mesh "
-                f"is not welded there, so its parts are separate structures; weld it if it is one (coincident "
+        return (f"; {len(pairs)} vertices coincide with a vertex no edge joins them to (first: {i} and {j}): the "
+                f"mesh is not welded there, so its parts are separate structures; weld it if it is one (coincident "
                 f"vertices merged: Rhino _Weld, Blender Merge by Distance; in Python mesh.welded())")
 
     def unheld_components(self, held: np.ndarray) -> list[tuple[int, int]]:
@@ -673,10 +679,11 @@ class PolygonMesh:
         if len(seams):
             i, j = (int(k) for k in seams[0])
             parts = len(np.unique(mesh.component_labels[1][mesh.referenced]))
-            msg = (f"{len(seams)} vertices coincide with a vertex of another connected part (first: {i} and {j}, at "
-                   f"{', '.join(f'{c:.6g}' for c in mesh.vertices[i])}; {parts} parts): the mesh is "
-                   f"not welded there, so no force passes between its parts; weld it if it is one structure "
-                   f"(coincident vertices merged: Rhino _Weld, Blender Merge by Distance; in Python mesh.welded())")
+            msg = (f"{len(seams)} vertices coincide with a vertex no edge joins them to (first: {i} and {j}, at "
+                   f"{', '.join(f'{c:.6g}' for c in mesh.vertices[i])}; {parts} connected "
+                   f"{'part' if parts == 1 else 'parts'}): the mesh is not welded there, so no force passes across "
+                   f"that seam; weld it if it is one structure (coincident vertices merged: Rhino _Weld, Blender "
+                   f"Merge by Distance; in Python mesh.welded())")
             notes.append(msg)
             warnings.warn(msg, FormfindWarning, stacklevel=3)
         # the warnings travel with the mesh into every result (result.json, report.html)

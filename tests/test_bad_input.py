@@ -844,7 +844,7 @@ def test_an_unwelded_mesh_is_named_and_welded(tmp_path, capsys):
     both errors name them and the repair, and PolygonMesh.welded() merges them into the mesh it was."""
     from formfind.structures import load_structure
     mesh = load_structure("pavilion-vault", size=100).mesh
-    with pytest.warns(FormfindWarning, match="224 vertices coincide with a vertex of another connected part"):
+    with pytest.warns(FormfindWarning, match="224 vertices coincide with a vertex no edge joins them to"):
         unwelded, n = _unwelded(mesh)
     assert n == 324 and len(unwelded.unwelded_pairs) == 224
     i, j = unwelded.unwelded_pairs[0]
@@ -856,9 +856,9 @@ def test_an_unwelded_mesh_is_named_and_welded(tmp_path, capsys):
                             ("perfect", "every vertex is fixed")):
         assert main([command, str(path), "-o", str(tmp_path / command)]) == 2
         err = capsys.readouterr().err
-        assert ("warning: " + str(path) + ": 224 vertices coincide with a vertex of another connected part (first: "
-                "1 and 4, at -3.88889, -5, 0; 81 parts): the mesh is not welded there") in err
-        assert needle in err and "; 224 vertices coincide with a vertex of another part (first: 1 and 4)" in err
+        assert ("warning: " + str(path) + ": 224 vertices coincide with a vertex no edge joins them to (first: "
+                "1 and 4, at -3.88889, -5, 0; 81 connected parts): the mesh is not welded there") in err
+        assert needle in err and "; 224 vertices coincide with a vertex no edge joins them to (first: 1 and 4)" in err
         assert "in Python mesh.welded()" in err and not (tmp_path / command).exists()
     welded = unwelded.welded()
     assert welded.n_vertices == 100 and len(welded.unwelded_pairs) == 0 and not welded.validation_warnings
@@ -870,3 +870,23 @@ def test_an_unwelded_mesh_is_named_and_welded(tmp_path, capsys):
     two = PolygonMesh.from_faces([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0], [3, 0, 0], [4, 0, 0], [4, 1, 0]],
                                  [[0, 1, 2, 3], [4, 5, 6]])
     assert len(two.unwelded_pairs) == 0
+
+
+def test_a_seam_welded_only_at_its_ends_is_named():
+    """A vault whose middle column is duplicated for the faces on its right, welded only at its two boundary
+    ends: one connected part with a slit, which solved without a word as a cracked vault (deviation 0.37 of the
+    diagonal instead of 0.0094). The seam now warns (its vertices coincide with vertices no edge joins them to),
+    and welding it gives the vault back."""
+    from formfind.structures import load_structure
+    mesh = load_structure("pavilion-vault", size=100).mesh
+    v, n = mesh.vertices, mesh.n_vertices
+    inner = np.arange(14, 90, 10)                       # the column x = v[4, 0] without its boundary ends
+    copy = {int(i): n + k for k, i in enumerate(inner)}
+    faces = [[copy.get(int(i), int(i)) for i in f] if v[f, 0].mean() > v[4, 0] else f.tolist() for f in mesh.faces]
+    with pytest.warns(FormfindWarning, match=r"8 vertices coincide with a vertex no edge joins them to \(first: 14 "
+                                             r"and 100, at .*; 1 connected part\): the mesh is not welded there"):
+        slit = PolygonMesh.from_faces(np.vstack([v, v[inner]]), faces)
+    assert len(slit.boundary_loops) == 2 and len(slit.unwelded_pairs) == 8
+    welded = slit.welded()
+    assert welded.n_vertices == n and len(welded.boundary_loops) == 1 and not welded.validation_warnings
+    assert form_find(ThrustNetwork(welded, "outer", LoadCase())).summary()["deviation_max"] < 0.02
