@@ -64,6 +64,7 @@ from .errors import LoadError, NumericalBreakdown, OptionError, SupportError
 from .options import add_mesh_file_arguments, did_you_mean, positive_number, vertex_count, whole_number
 from .mesh import PolygonMesh, local_frame_origin
 from .metrics import RESIDUAL_TARGET, active_edge_mask, residual_max_rel
+from .results import rounding_note
 
 __all__ = [
     "Vault",
@@ -1047,12 +1048,10 @@ def _state_in_input_frame(st: AssessState, vault: Vault, origin: np.ndarray) -> 
         target = np.zeros((vault.n, 3))
         target[:, 2] = -st.loads
         res = residual_max_rel(x, st.weights, vault.mesh.edges, vault.free, target)
-        if res > RESIDUAL_TARGET >= st.residual_max_rel:
-            far = float(np.abs(vault.mesh.bounding_box).max())
+        note = rounding_note(vault.mesh, res, st.residual_max_rel)
+        if note:
             info["rounding_limited"] = True
-            message += (f"; the vault lies {far:.3g} m from the origin, where float64 rounds a coordinate to "
-                        f"{np.spacing(far):.2g} m: the returned positions balance the loads to {res:.2g} from that "
-                        f"rounding alone (solved in a frame at its centre to {st.residual_max_rel:.2g})")
+            message += "; " + note
     return replace(st, vertices=x, residual_max_rel=res, message=message, info=info)
 
 

@@ -482,16 +482,23 @@ class PolygonMesh:
         lines = new[self.lines] if len(self.lines) else self.lines
         return PolygonMesh(points, self.face_offsets, new[self.face_indices], lines).validate()
 
-    def unwelded_note(self) -> str:
-        """``"; ..."`` naming the unwelded seams (:attr:`unwelded_pairs`) and how to weld them, for the errors of a
-        component without a support; ``""`` where there are none."""
+    def unwelded_note(self, where: bool = False, lead: str = "; ") -> str:
+        """``lead`` and the sentence naming the unwelded seams (:attr:`unwelded_pairs`) and how to weld them, or
+        ``""`` where there are none: the tail of the errors of a component without a support, and validation's
+        warning (``where``: with the first pair's position and the number of parts, ``lead=""``)."""
         pairs = self.unwelded_pairs
         if not len(pairs):
             return ""
         i, j = (int(k) for k in pairs[0])
-        return (f"; {len(pairs)} vertices coincide with a vertex no edge joins them to (first: {i} and {j}): the "
-                f"mesh is not welded there, so its parts are separate structures; weld it if it is one (coincident "
-                f"vertices merged: Rhino _Weld, Blender Merge by Distance; in Python mesh.welded())")
+        detail = ""
+        if where:
+            parts = len(np.unique(self.component_labels[1][self.referenced]))
+            detail = (f", at {', '.join(f'{c:.6g}' for c in self.vertices[i])}; {parts} connected "
+                      f"{'part' if parts == 1 else 'parts'}")
+        return (f"{lead}{len(pairs)} vertices coincide with a vertex no edge joins them to (first: {i} and {j}"
+                f"{detail}): the mesh is not welded there, so no force passes across that seam; weld it if it is one "
+                f"structure (coincident vertices merged: Rhino _Weld, Blender Merge by Distance; in Python "
+                f"mesh.welded())")
 
     def unheld_components(self, held: np.ndarray) -> list[tuple[int, int]]:
         """Connected components with referenced vertices but none of them in ``held`` (n,) bool.
@@ -675,15 +682,8 @@ class PolygonMesh:
                    f"are kept as inert vertices")
             notes.append(msg)
             warnings.warn(msg, FormfindWarning, stacklevel=3)
-        seams = mesh.unwelded_pairs
-        if len(seams):
-            i, j = (int(k) for k in seams[0])
-            parts = len(np.unique(mesh.component_labels[1][mesh.referenced]))
-            msg = (f"{len(seams)} vertices coincide with a vertex no edge joins them to (first: {i} and {j}, at "
-                   f"{', '.join(f'{c:.6g}' for c in mesh.vertices[i])}; {parts} connected "
-                   f"{'part' if parts == 1 else 'parts'}): the mesh is not welded there, so no force passes across "
-                   f"that seam; weld it if it is one structure (coincident vertices merged: Rhino _Weld, Blender "
-                   f"Merge by Distance; in Python mesh.welded())")
+        msg = mesh.unwelded_note(where=True, lead="")
+        if msg:
             notes.append(msg)
             warnings.warn(msg, FormfindWarning, stacklevel=3)
         # the warnings travel with the mesh into every result (result.json, report.html)

@@ -47,16 +47,24 @@ def in_input_frame(result: "FormFindingResult", mesh: PolygonMesh, origin: np.nd
     iterates = None if result.iterates is None else [moved_back(x) for x in result.iterates]
     out = replace(result, mesh=mesh, vertices=moved_back(result.vertices), iterates=iterates,
                   extra=dict(result.extra, local_frame_origin=[float(c) for c in origin]))
-    res = out.residual_max_rel
-    if np.isfinite(res) and res > metrics.RESIDUAL_TARGET >= solved:
-        far = float(np.abs(mesh.bounding_box).max())
-        out.warnings = list(out.warnings) + [
-            f"the mesh lies {far:.3g} m from the origin, where float64 rounds a coordinate to "
-            f"{np.spacing(far):.2g} m: the returned positions balance the loads to residual_max_rel {res:.2g}, above "
-            f"the {metrics.RESIDUAL_TARGET:g} target, from that rounding alone (the solve ran in a frame at the "
-            f"mesh's centre, so the force densities do not suffer from it); move the mesh near the origin for exact "
-            f"positions"]
+    note = rounding_note(mesh, out.residual_max_rel, solved)
+    if note:
+        out.warnings = list(out.warnings) + [note]
     return out
+
+
+def rounding_note(mesh: PolygonMesh, residual: float, solved: float) -> str | None:
+    """The warning for positions moved back from a local frame whose ``residual`` (CONTRACT.md) is above 1e-9 from
+    their float64 rounding alone (the solve's own residual, ``solved``, met it), or None. :func:`in_input_frame`
+    and the masonry assessment's states give it."""
+    if not (np.isfinite(residual) and residual > metrics.RESIDUAL_TARGET >= solved):
+        return None
+    far = float(np.abs(mesh.bounding_box).max())
+    return (f"the mesh lies {far:.3g} m from the origin, where float64 rounds a coordinate to {np.spacing(far):.2g} "
+            f"m: the returned positions balance the loads to residual_max_rel {residual:.2g}, above the "
+            f"{metrics.RESIDUAL_TARGET:g} target, from that rounding alone (the solve ran in a frame at the mesh's "
+            f"centre, to {solved:.2g}, so the force densities do not suffer from it); move the mesh near the origin "
+            f"for exact positions")
 
 
 def moved_callback(callback, origin: np.ndarray):
