@@ -1514,7 +1514,9 @@ def plot_sweep(path, rows: list[dict], parameters: list[str], metrics: list[str]
             if j == 0:
                 ax.set_ylabel(f"{m} ({_UNITS[m]})" if m in _UNITS else m)
             ax.grid(True, alpha=0.3)
-            if i == 0 and others and 1 < len(groups) <= 8:  # colours differ per column: one legend each
+            # colours differ per column: one legend each, where the panel has a labelled line (none where every
+            # variant of it failed)
+            if i == 0 and others and 1 < len(groups) <= 8 and ax.get_legend_handles_labels()[0]:
                 ax.legend(fontsize=6, loc="best")
     if title:
         fig.suptitle(title)

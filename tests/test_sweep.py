@@ -388,6 +388,18 @@ def test_summary_plot_joins_numeric_values_only(tmp_path, monkeypatch):
     assert not joined(by_structure) and len(joined(by_thickness)) == 2
 
 
+def test_summary_plot_of_a_sweep_whose_variants_all_failed(tmp_path):
+    """Where every variant failed (a support rule that selects no vertex of the mesh), the legend had nothing to
+    show and raised: summary.png was "not drawn". Its panels are drawn empty now, without a warning."""
+    import warnings
+    rows = [{"supports": rule, "thickness": t, "total_thrust": None, "converged": False}
+            for rule in ("below:-5", "below:-6") for t in (0.1, 0.2)]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        path = sweep.plot_sweep(tmp_path / "s.png", rows, ["supports", "thickness"], ["total_thrust"])
+    assert path.stat().st_size > 1000
+
+
 def test_table_files(serial):
     out = serial.outdir
     with open(out / "sweep.csv", newline="") as fh:
