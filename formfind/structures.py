@@ -54,7 +54,7 @@ import numpy as np
 from .errors import MeshError, OptionError, SpecError, SupportError
 from .mesh import PolygonMesh
 from .options import did_you_mean
-from .supports import resolve_supports
+from .supports import check_rule, resolve_supports
 
 __all__ = [
     "Structure",
@@ -804,6 +804,11 @@ def _validate_spec(raw: dict, where: str) -> dict:
     elif not isinstance(sup, str) or not sup.strip():
         raise err("supports", f"must be a support rule string such as \"outer\" or a list of vertex indices, "
                               f"got {_describe(sup)}")
+    else:
+        try:
+            check_rule(sup)
+        except OptionError as exc:
+            raise err("supports", f"= {sup!r}: {exc}") from None
     # generator and parameters
     gen = spec["generator"]
     if gen not in GENERATORS:

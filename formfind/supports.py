@@ -38,7 +38,8 @@ from .errors import OptionError, SupportError
 from .mesh import PolygonMesh, as_index_array
 from .options import did_you_mean
 
-__all__ = ["RULE_NAMES", "RULE_SYNTAX", "resolve_supports", "check_supports", "support_mask", "vertex_selection"]
+__all__ = ["RULE_NAMES", "RULE_SYNTAX", "resolve_supports", "check_rule", "check_supports", "support_mask",
+           "vertex_selection"]
 
 RULE_NAMES = ("outer", "boundary-all", "corners", "below", "box", "near", "file")
 RULE_SYNTAX = ("outer, boundary-all, corners[:angle], below:z, box:xmin,ymin,zmin,xmax,ymax,zmax, near:x,y,z:r, "
@@ -110,6 +111,26 @@ def resolve_supports(mesh: PolygonMesh, rule=None, *, default: str = "outer", ba
     if idx.size == 0:
         raise SupportError("the support list is empty; give at least one vertex index or a rule such as 'outer'")
     return np.unique(idx)
+
+
+def check_rule(rule) -> None:
+    """Refuse a malformed support rule before any mesh is at hand (a sweep's or a spec's field, read once).
+
+    ``rule`` is what :func:`resolve_supports` takes. A rule string is split on ``+`` and each part parsed: an
+    unknown name, bad or missing numbers, a box with min > max, a negative radius or a corner angle outside
+    [0, 180) raise :class:`~formfind.errors.OptionError` as :func:`resolve_supports` would. What only a mesh can
+    tell (an index out of range, a rule that selects no vertex, an unreadable file) is left to it. Index lists,
+    masks and ``None`` pass.
+
+    >>> check_rule("corners+near:0,0,0:0.2")
+    >>> check_rule("outr")
+    Traceback (most recent call last):
+    ...
+    formfind.errors.OptionError: unknown support rule 'outr' (did you mean 'outer'?); valid rules: ...
+    """
+    if isinstance(rule, str) and rule.strip():
+        for part in _split_rule(rule):
+            _parse_one(part)
 
 
 def support_mask(mesh: PolygonMesh, rule=None, *, default: str = "outer", base_dir=None) -> np.ndarray:
@@ -197,11 +218,14 @@ def _starts_rule(s: str) -> bool:
     return bool(m) and m.group(1).lower() in RULE_NAMES
 
 
-def _resolve_one(mesh: PolygonMesh, part: str, base_dir) -> np.ndarray:
-    n = mesh.n_vertices
+def _parse_one(part: str) -> tuple:
+    """Parse one ``+``-free part of a rule without a mesh: ``(name, *values)``; OptionError where it is malformed.
+
+    ``("list", indices)``, ``("outer",)``, ``("boundary-all",)``, ``("corners", angle_deg)``, ``("below", z)``,
+    ``("box", lo, hi)`` (two (3,) arrays, m), ``("near", point, r)`` or ``("file", path_text)``.
+    """
     if _LIST_RE.match(part):
-        vals = [int(t) for t in re.split(r"[,\s]+", part.strip().strip(",")) if t]
-        return np.unique(_as_indices(np.asarray(vals, dtype=np.int64), n, f"support rule '{part}'"))
+        return "list", [int(t) for t in re.split(r"[,\s]+", part.strip().strip(",")) if t]
     m = _NAME_RE.match(part)
     if not m:
         raise OptionError(f"support rule '{part}' is not understood; valid rules: {RULE_SYNTAX}")
@@ -210,27 +234,21 @@ def _resolve_one(mesh: PolygonMesh, part: str, base_dir) -> np.ndarray:
         hint = did_you_mean(name, RULE_NAMES)
         within = f" in '{part}'" if part.strip() != m.group(1) else ""
         raise OptionError(f"unknown support rule '{m.group(1)}'{within}{hint}; valid rules: {RULE_SYNTAX}")
-    if name in ("outer", "boundary-all") and arg is not None:
-        raise OptionError(f"support rule '{name}' takes no argument, got '{part}'; write just '{name}'")
-    if name == "outer":
-        return _outer(mesh)
-    if name == "boundary-all":
-        return np.flatnonzero(mesh.boundary_vertex_mask).astype(np.int64)
+    if name in ("outer", "boundary-all"):
+        if arg is not None:
+            raise OptionError(f"support rule '{name}' takes no argument, got '{part}'; write just '{name}'")
+        return (name,)
     if name == "corners":
         angle = DEFAULT_CORNER_ANGLE if arg is None or not arg.strip() else _numbers(part, arg, 1, "angle")[0]
         if not 0.0 <= angle < 180.0:
             raise OptionError(f"support rule '{part}': the corner angle must be in [0, 180) degrees, got {angle:g}")
-        return _corners(mesh, angle)
+        return name, angle
     if arg is None or not arg.strip():
         syntax = {"below": "below:z", "box": "box:xmin,ymin,zmin,xmax,ymax,zmax", "near": "near:x,y,z:r",
                   "file": "file:PATH"}[name]
         raise OptionError(f"support rule '{part}' needs values: write {syntax}")
-    tol = 1e-9 * max(1.0, mesh.bbox_diagonal)
-    v = mesh.vertices
-    ref = mesh.referenced
     if name == "below":
-        (z,) = _numbers(part, arg, 1, "z")
-        return np.flatnonzero(ref & (v[:, 2] <= z + tol)).astype(np.int64)
+        return name, _numbers(part, arg, 1, "z")[0]
     if name == "box":
         b = np.asarray(_numbers(part, arg, 6, "xmin,ymin,zmin,xmax,ymax,zmax"))
         lo, hi = b[:3], b[3:]
@@ -239,8 +257,7 @@ def _resolve_one(mesh: PolygonMesh, part: str, base_dir) -> np.ndarray:
             ax = "xyz"[k]
             raise OptionError(f"support rule '{part}': {ax}min = {lo[k]:g} exceeds {ax}max = {hi[k]:g}; the box is "
                               f"box:xmin,ymin,zmin,xmax,ymax,zmax")
-        inside = np.all((v >= lo - tol) & (v <= hi + tol), axis=1)
-        return np.flatnonzero(ref & inside).astype(np.int64)
+        return name, lo, hi
     if name == "near":
         pieces = arg.split(":")
         if len(pieces) != 2:
@@ -249,10 +266,35 @@ def _resolve_one(mesh: PolygonMesh, part: str, base_dir) -> np.ndarray:
         (r,) = _numbers(part, pieces[1], 1, "r")
         if r < 0:
             raise OptionError(f"support rule '{part}': the radius r = {r:g} is negative; give r >= 0 (m)")
-        d = np.linalg.norm(v - p, axis=1)
-        return np.flatnonzero(ref & (d <= r + tol)).astype(np.int64)
-    # file
-    return _from_file(arg.strip(), n, base_dir, part)
+        return name, p, r
+    return name, arg.strip()
+
+
+def _resolve_one(mesh: PolygonMesh, part: str, base_dir) -> np.ndarray:
+    name, *values = _parse_one(part)
+    n = mesh.n_vertices
+    if name == "list":
+        return np.unique(_as_indices(np.asarray(values[0], dtype=np.int64), n, f"support rule '{part}'"))
+    if name == "outer":
+        return _outer(mesh)
+    if name == "boundary-all":
+        return np.flatnonzero(mesh.boundary_vertex_mask).astype(np.int64)
+    if name == "corners":
+        return _corners(mesh, values[0])
+    if name == "file":
+        return _from_file(values[0], n, base_dir, part)
+    tol = 1e-9 * max(1.0, mesh.bbox_diagonal)
+    v = mesh.vertices
+    ref = mesh.referenced
+    if name == "below":
+        return np.flatnonzero(ref & (v[:, 2] <= values[0] + tol)).astype(np.int64)
+    if name == "box":
+        lo, hi = values
+        inside = np.all((v >= lo - tol) & (v <= hi + tol), axis=1)
+        return np.flatnonzero(ref & inside).astype(np.int64)
+    p, r = values                                                       # near
+    d = np.linalg.norm(v - p, axis=1)
+    return np.flatnonzero(ref & (d <= r + tol)).astype(np.int64)
 
 
 def _numbers(part: str, text: str, count: int, names: str) -> list[float]:

@@ -26,7 +26,7 @@ with an error is not retried unless ``retry_failed``; a task lost with its worke
 atomically; OUTDIR itself grows variant by variant, so an interrupted sweep leaves a consistent, resumable
 folder. Paths in the table are relative to OUTDIR.
 
-A failing variant (bad thickness, a support rule that selects nothing, a numerical breakdown, ...) is a row with
+A failing variant (a support rule that selects nothing of its mesh, a numerical breakdown, ...) is a row with
 ``status = "error"`` and the error message; it never stops the other variants.
 
 Spec fields (TOML shown; JSON has the same structure)::
@@ -58,11 +58,14 @@ Spec fields (TOML shown; JSON has the same structure)::
     [plot]        table  metrics (["total_thrust", "deviation_max"]) against every swept parameter;
                          contact_sheet_max (64) thumbnails on the contact sheet
 
-The spec checks the names and types of fields (:class:`~formfind.errors.SpecError` naming the field), and each
-form_find option (``[method]`` and the listed values of ``method.<name>``) as form_find's options would on its
-own (``tol = 0`` is refused when the spec is read); the other values (a negative thickness, an unknown support
-rule, an option that clashes with another) are checked by the library when the variant runs, and a bad value
-makes that variant's row an error.
+The spec checks the names and types of fields (:class:`~formfind.errors.SpecError` naming the field), and, when
+it is read, every value each variant with it would refuse: each form_find option (``[method]`` and the listed
+values of ``method.<name>``) as form_find's options would on its own (``tol = 0``), the support rules' syntax
+(:func:`formfind.supports.check_rule`), the loads and rise swept (a negative thickness; a random range at its
+bounds), and each generator value swept that its structure refuses with every value of the other generator
+parameters swept. What only some variants can tell (a rule that selects none of a mesh's vertices, an option that
+clashes with another, a rise refused with one of the spans swept) is checked by the library when the variant
+runs, and makes that variant's row an error.
 
 Examples
 --------
@@ -104,9 +107,11 @@ from typing import Callable
 import numpy as np
 
 from . import __version__
-from .errors import FormfindInputError, NumericalBreakdown, OptionError, SpecError
+from .errors import FormfindInputError, LoadError, NumericalBreakdown, OptionError, SpecError
 from .io import atomic_write_bytes, atomic_write_text, check_output_dir
+from .loads import LoadCase
 from .options import LENGTH_UNITS, UP_AXES, did_you_mean
+from .supports import _split_rule, check_rule
 
 __all__ = [
     "SweepSpec",
@@ -155,6 +160,7 @@ _OUTPUT_DEFAULTS = {"diagrams": True, "vtp": True, "thumbnail": True, "thumbnail
                     "thumbnail_backend": "matplotlib", "thumbnail_size": [480, 360]}
 _PLOT_DEFAULTS = {"metrics": ["total_thrust", "deviation_max"], "contact_sheet_max": 64}
 _METHOD_SKIP = ("record_iterates",)
+_MAX_GENERATOR_CHECKS = 256   # generator parameter combinations checked when a spec is read
 _MAX_VARIANTS = 1_000_000
 _SIG = 12  # significant digits kept for generated range values (0.1 * 3 is 0.3, not 0.30000000000000004)
 
@@ -367,7 +373,6 @@ def _inline_support_files(rule, base_dir: Path, where: str, fieldname: str):
     """
     if not isinstance(rule, str) or "file:" not in rule.lower():
         return rule
-    from .supports import _split_rule
     parts = []
     for part in _split_rule(rule):
         if not part.lower().startswith("file:"):
@@ -549,12 +554,75 @@ def _domain(where: str, name: str, value, kind: str, mode: str) -> _Domain:
             elif not isinstance(v, str) or not v.strip():
                 raise _err(where, item, f"must be a support rule string such as \"outer\" or \"corners\", got "
                                         f"{_describe(v)}")
+            else:
+                try:
+                    check_rule(v)
+                except OptionError as exc:
+                    raise _err(where, item, f"= {v!r}: {exc}") from None
         elif kind == "bool":
             if not isinstance(v, bool):
                 raise _err(where, item, f"must be true or false, got {_describe(v)}")
         if v not in out:
             out.append(v)
     return _Domain(name, values=tuple(out), integer=kind == "integer")
+
+
+def _check_swept_numbers(where: str, pname: str, value, d: _Domain, fields_: dict) -> None:
+    """Refuse a swept load or rise that every variant with it would refuse (a negative thickness, a zero rise)
+    while the spec is read, naming the value, rather than as an error row of each such variant. A random range is
+    checked at its bounds."""
+    if d.values is not None:
+        items = [(f"parameters.{pname}[{k}]" if isinstance(value, list) else f"parameters.{pname}", v)
+                 for k, v in enumerate(d.values)]
+    else:
+        items = [(f"parameters.{pname}.min", d.low), (f"parameters.{pname}.max", d.high)]
+    for item, v in items:
+        if pname == "rise":
+            _check_method_value(where, item, "rise", v, fields_)
+            continue
+        try:
+            LoadCase(**{pname: v})
+        except LoadError as exc:
+            raise _err(where, item, f"is refused: {exc}") from None
+
+
+def _check_generator_values(where: str, label: str, spec: dict, gen_params: list[_Domain]) -> None:
+    """Refuse a swept generator value that structure ``label`` refuses with every value of the other swept
+    generator parameters (``generator.rise = -1``, ``generator.profile = "gothic"``), which would make each of its
+    variants an error row. The structure's spec is read and generated at the smallest size for each combination
+    (at most ``_MAX_GENERATOR_CHECKS``); a refusal counts against the parameter it names. A value refused only with
+    some of the others (a circular rise above half of one swept span) is left to those variants' rows; a continuous
+    random range is not checked."""
+    from .structures import MIN_SIZE, generate
+    if any(d.values is None for d in gen_params) or \
+            math.prod(len(d.values) for d in gen_params) > _MAX_GENERATOR_CHECKS:
+        return
+    base = dict(spec.get("parameters", {}))
+    keys = [d.name[len("generator."):] for d in gen_params]
+    refused: dict[tuple[str, str], str] = {}      # (parameter, canonical value) -> the refusal, past its field
+    accepted: set[tuple[str, str]] = set()
+    for combo in itertools.product(*(d.values for d in gen_params)):
+        pairs = {(k, _canonical(v)) for k, v in zip(keys, combo)}
+        if pairs <= accepted:
+            continue
+        trial = {**spec, "parameters": {**base, **dict(zip(keys, combo))}}
+        try:
+            _read_structure_text(toml_dumps(trial), f"structure {label}")   # the parameters' types
+            generate(spec["generator"], MIN_SIZE, **trial["parameters"])     # their values
+        except SpecError as exc:
+            named = re.search(r"field 'parameters\.([^']+)' (.*)", str(exc), re.S)
+            if named and named.group(1) in keys:
+                key = named.group(1)
+                refused.setdefault((key, _canonical(trial["parameters"][key])), named.group(2))
+        else:
+            accepted |= pairs
+    others = " with every value of the other generator parameters swept" if len(keys) > 1 else ""
+    for key, d in zip(keys, gen_params):
+        for v in d.values:
+            why = refused.get((key, _canonical(v)))
+            if why is not None and (key, _canonical(v)) not in accepted:
+                raise _err(where, f"parameters.{d.name}", f"= {v!r} is refused by structure {label}{others}: its "
+                                                          f"parameters.{key} {why}")
 
 
 def _plain(value):
@@ -726,6 +794,7 @@ def read_sweep_spec(source, base_dir=None) -> SweepSpec:
             d = _domain(where, pname, value, "integer", mode)
         elif pname in ("thickness", "unit_weight", "live_load", "rise"):
             d = _domain(where, pname, value, "number", mode)
+            _check_swept_numbers(where, pname, value, d, fields_)
         elif pname == "supports":
             d = _domain(where, pname, value, "rule", mode)
             d = dataclasses.replace(d, values=tuple(
@@ -783,6 +852,7 @@ def read_sweep_spec(source, base_dir=None) -> SweepSpec:
                     raise _err(where, f"parameters.{d.name}", f"is not a parameter of generator '{gen}' (structure "
                                                               f"{label}){did_you_mean(key, accepted)}; it accepts "
                                                               f"{', '.join(accepted)}")
+            _check_generator_values(where, label, used[label]["spec"], gen_params)
     if not generated and (base_size is not None or any(d.name == "size" for d in domains)):
         raise _err(where, "base.size" if base_size is not None else "parameters.size",
                    f"sets the vertex count of generated structures; {meshes[0]} is a mesh file, used as it is: "
@@ -947,7 +1017,6 @@ def _build_network(payload: dict):
 
 def _mesh_network(data: dict):
     """The ThrustNetwork of a mesh-file structure's payload (:func:`_mesh_file_entry`)."""
-    from .loads import LoadCase
     from .mesh import PolygonMesh
     from .thrust import ThrustNetwork
     # the client read and validated the file (re-oriented, its warnings noted): the same mesh, not validated

@@ -8,7 +8,7 @@ import pytest
 
 from formfind.errors import OptionError, SupportError
 from formfind.mesh import PolygonMesh
-from formfind.supports import RULE_NAMES, check_supports, resolve_supports, support_mask
+from formfind.supports import RULE_NAMES, check_rule, check_supports, resolve_supports, support_mask
 
 
 def grid(nx=4, ny=4, z=None, skip=()):
@@ -167,8 +167,23 @@ def test_unknown_rule_lists_valid_ones(g4):
     ("3,,x", r"is not understood|unknown support rule"),
 ])
 def test_malformed_rules(g4, rule, pattern):
-    with pytest.raises(OptionError, match=pattern):
+    with pytest.raises(OptionError, match=pattern) as on_mesh:
         resolve_supports(g4, rule)
+    with pytest.raises(OptionError) as without_mesh:       # a sweep's or a spec's field, checked when it is read
+        check_rule(rule)
+    assert str(without_mesh.value) == str(on_mesh.value)
+    with pytest.raises(OptionError, match=pattern):
+        check_rule(f"corners+{rule}")
+
+
+def test_check_rule_leaves_to_the_mesh_what_only_it_can_tell(g4, tmp_path):
+    """Well-formed rules pass without a mesh, even where a mesh would refuse them (an index out of range, a rule
+    that selects nothing, a file that is not there); index lists, masks and None pass too."""
+    for rule in ("outer", "corners:45+near:0,0,0:0.2", "0,99", "below:-5", f"file:{tmp_path / 'none.txt'}",
+                 "box:0,0,0,1,1,1", None, "", [0, 99], np.ones(3, dtype=bool)):
+        assert check_rule(rule) is None
+    with pytest.raises(SupportError):
+        resolve_supports(g4, "0,99")
 
 
 def test_index_out_of_range_names_the_index(g4):

@@ -20,13 +20,15 @@ from formfind.errors import OptionError, SpecError
 from formfind.structures import CATALOGUE_PACKAGE
 from formfind.sweep import expand_variants, read_sweep_spec, run_sweep, toml_dumps
 
-# 12 variants: 4 that solve (cross vault on its corners, two thicknesses, two sizes), 4 with a negative thickness
-# (LoadError) and 4 with an unknown support rule (OptionError). Small meshes keep every solve well under a second.
+# 12 variants: 4 that solve (cross vault on its corners, two thicknesses, two sizes), 4 whose support rule selects
+# no vertex and 4 whose rule names a vertex the mesh does not have (SupportError: only the variant's mesh can tell;
+# a malformed rule or a negative thickness is refused when the spec is read). Small meshes keep every solve well
+# under a second.
 SPEC = {
     "name": "test-sweep",
     "metrics": ["residual_max_rel", "n_vertices", "rise"],
     "base": {"structure": "cross-vault"},
-    "parameters": {"thickness": [0.05, 0.1, -1.0], "supports": ["corners", "bogus-rule"], "size": [60, 80]},
+    "parameters": {"thickness": [0.05, 0.1], "supports": ["corners", "below:-5", "0,99999"], "size": [60, 80]},
     "method": {"tol": 1e-6, "max_iters": 500},
     "output": {"vtp": False},
 }
@@ -73,6 +75,29 @@ def serial(tmp_path_factory):
     ({"parameters": {"thicknes": [0.1]}}, r"field 'parameters.thicknes' is not a sweep parameter"),
     ({"parameters": {"size": [80.5]}}, r"field 'parameters.size\[0\]' must be an integer"),
     ({"parameters": {"supports": [3]}}, r"field 'parameters.supports\[0\]' must be a support rule string"),
+    # malformed support rules and loads every variant would refuse were an error row in each (exit 0) before
+    ({"parameters": {"supports": ["corners", "outr"]}}, r"field 'parameters.supports\[1\]' = 'outr': unknown support "
+                                                       r"rule 'outr' \(did you mean 'outer'\?\)"),
+    ({"parameters": {"supports": "corners+box:1,1,1"}}, r"field 'parameters.supports' = 'corners\+box:1,1,1': "
+                                                       r"support rule 'box:1,1,1' needs 6 numbers"),
+    ({"parameters": {"thickness": [0.1, -1.0]}}, r"field 'parameters.thickness\[1\]' is refused: thickness must "
+                                                 r"be a finite number >= 0"),
+    ({"parameters": {"live_load": {"start": -1.0, "stop": 1.0, "num": 3}}}, r"field 'parameters.live_load' is "
+                                                                            r"refused: live_load must be"),
+    ({"parameters": {"unit_weight": {"min": -1.0, "max": 20.0}}, "sampling": {"mode": "random", "samples": 4}},
+     r"field 'parameters.unit_weight.min' is refused: unit_weight must be"),
+    ({"parameters": {"rise": [2.0, 0.0]}}, r"field 'parameters.rise\[1\]' is refused: rise must be a positive"),
+    ({"parameters": {"generator.rise": [2.0, -1.0]}}, r"field 'parameters.generator.rise' = -1.0 is refused by "
+                                                      r"structure cross-vault: its parameters.rise must be a positive"),
+    ({"parameters": {"generator.profile": ["gothic"], "generator.rise": [2.0]}},
+     r"field 'parameters.generator.profile' = 'gothic' is refused by structure cross-vault with every value of the "
+     r"other generator parameters swept: its parameters.profile must be one of"),
+    ({"parameters": {"generator.rise": [2.0, 6.0], "generator.span": [10.0, 11.0]}},
+     r"'parameters.generator.rise' = 6.0 is refused .* its parameters.rise = 6 exceeds half the span \(5\)"),
+    ({"parameters": {"generator.rise": ["high"]}}, r"'parameters.generator.rise' = 'high' is refused by structure "
+                                                   r"cross-vault: its parameters.rise must be a number, got str"),
+    ({"base": {"generator": "cross-vault", "supports": "corners:200"}}, r"field 'base.supports' = 'corners:200': "
+                                                                        r"support rule 'corners:200': the corner"),
     ({"parameters": {"thickness": {"min": 0.05, "max": 0.2}}}, r"field 'parameters.thickness' = \{min, max\} is a "
                                                                r"continuous range"),
     ({"parameters": {"thickness": {"start": 0.05, "stop": 0.2}}}, r"field 'parameters.thickness' range table"),
@@ -97,6 +122,13 @@ def test_spec_errors_name_the_field(patch, match):
     spec = {**SPEC, **patch}
     with pytest.raises(SpecError, match=match):
         read_sweep_spec(spec)
+
+
+def test_generator_values_refused_with_some_others_only_are_rows():
+    """A circular cross vault's rise of 6 m exceeds half of a 10 m span but not of a 20 m one: swept together,
+    the spec is read, and only that variant is an error row."""
+    spec = read_sweep_spec({**SPEC, "parameters": {"generator.rise": [2.0, 6.0], "generator.span": [10.0, 20.0]}})
+    assert len(expand_variants(spec)) == 4
 
 
 def test_spec_files_toml_json_and_relative_paths(tmp_path):
@@ -210,10 +242,12 @@ def test_failing_variants_are_rows_and_leave_the_others_intact(serial):
     assert res.n_variants == 12 and res.n_run == 12 and res.n_skipped == 0 and not res.interrupted
     assert res.n_failed == 12 - N_OK
     for r in res.rows:
-        if r["thickness"] < 0:  # a LoadCase refuses it where it is made, before the supports are resolved
-            assert r["status"] == "error" and r["error"].startswith("LoadError: thickness must be")
-        elif r["supports"] == "bogus-rule":
-            assert r["status"] == "error" and r["error"].startswith("OptionError: unknown support rule 'bogus-rule'")
+        if r["supports"] == "below:-5":
+            assert r["status"] == "error" and r["error"].startswith("SupportError: support rule 'below:-5' selects "
+                                                                    "no vertex")
+        elif r["supports"] == "0,99999":
+            assert r["status"] == "error" and r["error"].startswith("SupportError: support rule '0,99999': vertex "
+                                                                    "index 99999 is out of range")
         else:
             assert r["converged"] and r["status"] == "converged" and r["error"] == ""
             assert r["residual_max_rel"] < 1e-9
