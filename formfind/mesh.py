@@ -29,6 +29,7 @@ __all__ = ["PolygonMesh", "as_index_array", "check_mesh", "describe_values", "fa
            "local_frame_origin", "weld_points"]
 
 MAX_COORDINATE = 1e100  # beyond this, squared lengths and areas overflow float64
+T_JUNCTION_REL = 0.1   # a boundary vertex this share of an edge's length from it, inside it, is a T-junction
 WELD_REL = 1e-9        # vertices within this share of the bounding-box diagonal are at one point (as formats welds)
 LOCAL_FRAME_AT = 10.0   # a mesh whose bounding-box centre lies farther than this many diagonals from the origin
                         # (site coordinates: Swiss LV95 x = 2.6e6 m, UTM northings ~5e6 m) is solved in a frame at
@@ -472,6 +473,82 @@ class PolygonMesh:
         pairs.setflags(write=False)
         return pairs
 
+    @cached_property
+    def t_junctions(self) -> np.ndarray:
+        """(k, 4) int64 rows ``(v, a, b, f)``: boundary vertex ``v`` lies on boundary edge ``(a, b)`` of face ``f``
+        without being a corner of ``f``: a T-junction, where a finer row of faces meets a coarser one (or a patch
+        meets another) and the faces are not joined, so no force passes across that seam. "On" is within
+        ``T_JUNCTION_REL`` (10 %) of the edge's length of the segment (a vertex placed on the curved surface rather
+        than on the straight edge is off it by the sagitta), and that far from both ends. Rows are sorted by edge,
+        then along it.
+
+        Searched where the mesh has several boundary loops, a vertex on more than two boundary edges or several
+        parts (a T-junction leaves one of these), and not where it is unwelded (:attr:`unwelded_pairs`, the repair
+        that comes first). The repair: :meth:`split_t_junctions`."""
+        none = np.zeros((0, 4), dtype=np.int64)
+        bmask = self.boundary_edge_mask
+        if not self.n_faces or np.count_nonzero(bmask) < 3:
+            return none
+        bedge_ids = np.flatnonzero(bmask)
+        bedges = self.edges[bedge_ids]
+        on_many = np.bincount(bedges.ravel(), minlength=self.n_vertices).max() > 2
+        parts = len(np.unique(self.component_labels[1][self.referenced]))
+        if not (on_many or parts > 1 or len(self.boundary_loops) > 1) or len(self.unwelded_pairs):
+            return none
+        from scipy.spatial import cKDTree
+        verts = np.unique(bedges.ravel())
+        a, b = self.vertices[bedges[:, 0]], self.vertices[bedges[:, 1]]
+        length = np.linalg.norm(b - a, axis=1)
+        tol = WELD_REL * self.bbox_diagonal if self.bbox_diagonal > 0 else 1.0
+        near = cKDTree(self.vertices[verts]).query_ball_point(0.5 * (a + b), (0.5 + T_JUNCTION_REL) * length + tol)
+        count = np.fromiter((len(c) for c in near), dtype=np.int64, count=len(near))
+        edge = np.repeat(np.arange(len(bedges)), count)
+        vert = verts[np.fromiter((i for c in near for i in c), dtype=np.int64, count=int(count.sum()))]
+        keep = (vert != bedges[edge, 0]) & (vert != bedges[edge, 1])
+        edge, vert = edge[keep], vert[keep]
+        d = b[edge] - a[edge]
+        t = np.einsum("ij,ij->i", self.vertices[vert] - a[edge], d) / length[edge] ** 2
+        off = np.linalg.norm(self.vertices[vert] - (a[edge] + t[:, None] * d), axis=1)
+        near_rel = T_JUNCTION_REL * length[edge]
+        inside = ((off <= np.maximum(near_rel, tol)) & (t * length[edge] > near_rel)
+                  & ((1 - t) * length[edge] > near_rel))
+        edge, vert, t = edge[inside], vert[inside], t[inside]
+        order = np.lexsort((t, edge))
+        edge, vert = edge[order], vert[order]
+        face = self.edge_faces[bedge_ids[edge]].max(axis=1)       # the one face of a boundary edge
+        n = self.n_vertices
+        own = np.isin(face * n + vert, self.halfedge_face * n + self.face_indices)   # a corner of that face (a sliver)
+        out = np.column_stack([vert, bedges[edge], face])[~own].astype(np.int64)
+        out.setflags(write=False)
+        return out
+
+    def split_t_junctions(self) -> "PolygonMesh":
+        """This mesh with every T-junction (:attr:`t_junctions`) joined: each vertex that lies inside a face's
+        boundary edge becomes a corner of that face, between the edge's ends (a quad with one such vertex becomes
+        a pentagon with a straight angle, a polygon the method takes as it is), validated. Vertex indices are
+        kept, so supports given as indices stay valid; faces keep their order."""
+        tj = self.t_junctions
+        if not len(tj):
+            return self
+        he = self.halfedges
+        n = self.n_vertices
+        # the half-edge of face f on edge (a, b), in whichever direction f runs it
+        edge_of = np.searchsorted(self.edges[:, 0] * n + self.edges[:, 1],
+                                  np.minimum(tj[:, 1], tj[:, 2]) * n + np.maximum(tj[:, 1], tj[:, 2]))
+        he_key = self.halfedge_edge * self.n_faces + self.halfedge_face
+        order = np.argsort(he_key, kind="stable")
+        at = order[np.searchsorted(he_key[order], edge_of * self.n_faces + tj[:, 3])]
+        p0, p1 = self.vertices[he[at, 0]], self.vertices[he[at, 1]]
+        along = np.einsum("ij,ij->i", self.vertices[tj[:, 0]] - p0, p1 - p0)    # position along the half-edge
+        k = he.shape[0]
+        slot = np.concatenate([np.arange(k), at])               # corners, then the inserted vertices
+        rank = np.concatenate([np.full(k, -np.inf), along])
+        vert = np.concatenate([self.face_indices, tj[:, 0]])
+        new_order = np.lexsort((rank, slot))
+        added = np.bincount(self.halfedge_face[at], minlength=self.n_faces)
+        offsets = self.face_offsets + np.concatenate([[0], np.cumsum(added)])
+        return PolygonMesh(self.vertices, offsets, vert[new_order], self.lines).validate()
+
     def welded(self, rel: float = WELD_REL) -> "PolygonMesh":
         """This mesh with its coincident vertices merged (within ``rel`` of the bounding-box diagonal; each point
         keeps the coordinates of its first vertex, and the points are numbered by first appearance), validated:
@@ -499,6 +576,19 @@ class PolygonMesh:
                 f"{detail}): the mesh is not welded there, so no force passes across that seam; weld it if it is one "
                 f"structure (coincident vertices merged: Rhino _Weld, Blender Merge by Distance; in Python "
                 f"mesh.welded())")
+
+    def t_junction_note(self) -> str:
+        """The sentence of validation's warning naming the T-junctions (:attr:`t_junctions`) and their repair, or
+        ``""`` where there are none."""
+        tj = self.t_junctions
+        if not len(tj):
+            return ""
+        v, a, b, f = (int(k) for k in tj[0])
+        return (f"{len(tj)} vertices lie on a boundary edge of a face they are not a corner of (T-junctions; "
+                f"first: vertex {v}, at {', '.join(f'{c:.6g}' for c in self.vertices[v])}, on edge ({a}, {b}) of "
+                f"face {f}): the faces are not joined there, so no force passes across that seam and a boundary "
+                f"rule such as 'outer' may miss the true boundary; join them if it is one structure (split those "
+                f"edges at those vertices; in Python mesh.split_t_junctions())")
 
     def unheld_components(self, held: np.ndarray) -> list[tuple[int, int]]:
         """Connected components with referenced vertices but none of them in ``held`` (n,) bool.
@@ -682,10 +772,10 @@ class PolygonMesh:
                    f"are kept as inert vertices")
             notes.append(msg)
             warnings.warn(msg, FormfindWarning, stacklevel=3)
-        msg = mesh.unwelded_note(where=True, lead="")
-        if msg:
-            notes.append(msg)
-            warnings.warn(msg, FormfindWarning, stacklevel=3)
+        for msg in (mesh.unwelded_note(where=True, lead=""), mesh.t_junction_note()):
+            if msg:
+                notes.append(msg)
+                warnings.warn(msg, FormfindWarning, stacklevel=3)
         # the warnings travel with the mesh into every result (result.json, report.html)
         object.__setattr__(mesh, "validation_warnings", tuple(self.validation_warnings) + tuple(notes))
         return mesh

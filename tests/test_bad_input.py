@@ -872,6 +872,103 @@ def test_an_unwelded_mesh_is_named_and_welded(tmp_path, capsys):
     assert len(two.unwelded_pairs) == 0
 
 
+def _coarse_fine_vault(on_the_edge: bool):
+    """A 12 x 12 m vault (parabolic both ways, rise 2.5 m) whose left half has faces two rows tall and whose right
+    half one row: the right half's vertices on the seam x = 0 at odd rows are T-junctions, on the straight edge of
+    the coarse face beside them (``on_the_edge``, as a linear subdivision places them) or on the surface (off it by
+    the sagitta). Returns (vertices, faces with T-junctions, the same faces joined: the coarse faces beside the
+    seam as pentagons, the T vertex between the edge's ends)."""
+    nx, ny = 6, 12
+    index, vertices = {}, []
+
+    def vid(i, j):
+        if (i, j) not in index:
+            index[(i, j)] = len(vertices)
+            vertices.append([i - nx, j - ny / 2, 0.0])
+        return index[(i, j)]
+
+    coarse, joined, fine = [], [], []
+    for i in range(nx):
+        for j in range(0, ny, 2):
+            coarse.append([vid(i, j), vid(i + 1, j), vid(i + 1, j + 2), vid(i, j + 2)])
+    for i in range(nx, 2 * nx):
+        for j in range(ny):
+            fine.append([vid(i, j), vid(i + 1, j), vid(i + 1, j + 1), vid(i, j + 1)])
+    for f in coarse:
+        a = f[1]
+        seam = vertices[a][0] == 0.0
+        joined.append(f[:2] + [index[(nx, round(vertices[a][1] + ny / 2) + 1)]] + f[2:] if seam else f)
+    v = np.asarray(vertices)
+    v[:, 2] = 2.5 * (1 - (v[:, 0] / nx) ** 2) * (1 - (v[:, 1] / (ny / 2)) ** 2)
+    if on_the_edge:
+        for j in range(1, ny, 2):
+            v[index[(nx, j)], 2] = 0.5 * (v[index[(nx, j - 1)], 2] + v[index[(nx, j + 1)], 2])
+    return v, coarse + fine, joined + fine
+
+
+@pytest.mark.parametrize("on_the_edge", [True, False])
+def test_t_junctions_are_named_and_joined(on_the_edge):
+    """A mesh whose finer half meets a coarser one at T-junctions validated without a word; its faces are not
+    joined across the seam, and the outer boundary walk went astray at the seam's ends, so 'outer' held only half
+    the boundary and the solve was refused ("free vertices hang below their supports"). Validation now names the
+    T-junctions, and PolygonMesh.split_t_junctions() makes each such vertex a corner of the coarse face beside it:
+    the very mesh one would build joined, which solves as that one does."""
+    v, faces, joined = _coarse_fine_vault(on_the_edge)
+    with pytest.warns(FormfindWarning, match=r"6 vertices lie on a boundary edge of a face they are not a corner of "
+                                             r"\(T-junctions; first: vertex 51, at 0, -5, .*, on edge \(42, 43\) of "
+                                             r"face 30\).*in Python mesh.split_t_junctions\(\)"):
+        mesh = PolygonMesh.from_faces(v, faces)
+    assert mesh.t_junctions.tolist() == [[51 + 3 * k, 42 + k, 43 + k, 30 + k] for k in range(6)]
+    assert len(mesh.boundary_loops) == 2 and "T-junctions" in mesh.validation_warnings[0]
+    with pytest.raises(SupportError, match="free vertices hang below their supports"):
+        form_find(ThrustNetwork(mesh, "outer", LoadCase()))
+    fixed = mesh.split_t_junctions()
+    reference = PolygonMesh.from_faces(v, joined)
+    assert not fixed.validation_warnings and len(fixed.boundary_loops) == 1 and len(fixed.t_junctions) == 0
+    np.testing.assert_array_equal(fixed.face_offsets, reference.face_offsets)
+    np.testing.assert_array_equal(fixed.face_indices, reference.face_indices)
+    r = form_find(ThrustNetwork(fixed, "outer", LoadCase()))
+    assert r.converged and r.residual_max_rel < 1e-9
+    np.testing.assert_array_equal(r.vertices, form_find(ThrustNetwork(reference, "outer", LoadCase())).vertices)
+
+
+def test_t_junctions_inside_the_mesh_and_several_on_one_edge():
+    """A coarse 3 x 3 grid whose middle face is four finer ones (an interior seam: a boundary loop of its own)
+    and a coarse face beside three finer ones (two T vertices on one edge): each is found, and joined in order
+    along the edge; a mesh without T-junctions is returned as it is."""
+    grid = {(i, j): 4 * j + i for j in range(4) for i in range(4)}
+    v = [[i, j, 0.0] for j in range(4) for i in range(4)] + [[1.5, 1, 0], [2, 1.5, 0], [1.5, 2, 0], [1, 1.5, 0],
+                                                             [1.5, 1.5, 0]]
+    q = lambda i, j: [grid[(i, j)], grid[(i + 1, j)], grid[(i + 1, j + 1)], grid[(i, j + 1)]]
+    faces = [q(i, j) for j in range(3) for i in range(3) if (i, j) != (1, 1)]
+    faces += [[5, 16, 20, 19], [16, 6, 17, 20], [20, 17, 10, 18], [19, 20, 18, 9]]
+    with pytest.warns(FormfindWarning, match="4 vertices lie on a boundary edge"):
+        mesh = PolygonMesh.from_faces(v, faces)
+    assert sorted(mesh.t_junctions[:, 0].tolist()) == [16, 17, 18, 19]
+    joined = mesh.split_t_junctions()
+    assert joined.face_degrees.tolist() == [4, 5, 4, 5, 5, 4, 5, 4, 4, 4, 4, 4]
+    assert joined.faces[1].tolist() == [1, 2, 6, 16, 5] and len(joined.boundary_loops) == 1
+    with pytest.warns(FormfindWarning, match="2 vertices lie on a boundary edge"):
+        three = PolygonMesh.from_faces([[0, 0, 0], [1, 0, 0], [1, 3, 0], [0, 3, 0], [2, 0, 0], [2, 1, 0],
+                                        [1, 1, 0], [2, 2, 0], [1, 2, 0], [2, 3, 0]],
+                                       [[0, 1, 2, 3], [1, 4, 5, 6], [6, 5, 7, 8], [8, 7, 9, 2]])
+    assert three.t_junctions.tolist() == [[6, 1, 2, 0], [8, 1, 2, 0]]
+    assert three.split_t_junctions().faces[0].tolist() == [0, 1, 6, 8, 2, 3]
+    plain = PolygonMesh.from_faces(v[:16], [q(i, j) for j in range(3) for i in range(3)])
+    assert len(plain.t_junctions) == 0 and plain.split_t_junctions() is plain
+    # a sliver face's own corner near its opposite edge is no T-junction (a second part far away makes the mesh
+    # searched)
+    sliver = PolygonMesh.from_faces([[0, 0, 0], [1, 0, 0], [0.5, 0.05, 0], [5, 0, 0], [6, 0, 0], [5, 1, 0]],
+                                    [[0, 1, 2], [3, 4, 5]])
+    assert len(sliver.t_junctions) == 0
+
+
+@pytest.mark.parametrize("name", ["vault-openings", "dome-oculus", "hex-shell", "fan-vault", "cross-vault"])
+def test_no_t_junctions_in_the_catalogue(name):
+    from formfind.structures import load_structure
+    assert len(load_structure(name, size=400).mesh.t_junctions) == 0
+
+
 def test_a_seam_welded_only_at_its_ends_is_named():
     """A vault whose middle column is duplicated for the faces on its right, welded only at its two boundary
     ends: one connected part with a slit, which solved without a word as a cracked vault (deviation 0.37 of the
