@@ -177,7 +177,8 @@ def test_3dm_written_by_rhino3dm(tmp_path):
     np.testing.assert_array_equal(r.mesh.vertices, expected)
     assert [f.tolist() for f in r.mesh.faces] == [[0, 1, 2, 3], [1, 4, 2], [1, 5, 4]]
     assert canon_lines(r.mesh.lines) == [(4, 6)]
-    with pytest.warns(FormfindWarning, match="declares its lengths in mm"):
+    with pytest.warns(FormfindWarning, match="declares its lengths in mm"), \
+            pytest.warns(FormfindWarning, match="spans 3000 m in plan read in m"):
         r_m = F.read_mesh_file(path, units="m")
     np.testing.assert_array_equal(r_m.mesh.vertices, expected * 1e3)
 
