@@ -479,8 +479,9 @@ class PolygonMesh:
         without being a corner of ``f``: a T-junction, where a finer row of faces meets a coarser one (or a patch
         meets another) and the faces are not joined, so no force passes across that seam. "On" is within
         ``T_JUNCTION_REL`` (10 %) of the edge's length of the segment (a vertex placed on the curved surface rather
-        than on the straight edge is off it by the sagitta), and that far from both ends. Rows are sorted by edge,
-        then along it.
+        than on the straight edge is off it by the sagitta), and that far from both ends; and the vertices on one
+        edge, in order, join its ends by boundary edges (the finer side's), so a thin hole beside an edge is not
+        one. Rows are sorted by edge, then along it.
 
         Searched where the mesh has several boundary loops, a vertex on more than two boundary edges or several
         parts (a T-junction leaves one of these), and not where it is unwelded (:attr:`unwelded_pairs`, the repair
@@ -515,10 +516,19 @@ class PolygonMesh:
         edge, vert, t = edge[inside], vert[inside], t[inside]
         order = np.lexsort((t, edge))
         edge, vert = edge[order], vert[order]
-        face = self.edge_faces[bedge_ids[edge]].max(axis=1)       # the one face of a boundary edge
+        # the finer side runs from a to b through the vertices on the edge, along boundary edges: a vertex of a thin
+        # hole or gap beside the edge is not on such a chain
         n = self.n_vertices
+        first = np.r_[True, edge[1:] != edge[:-1]]
+        last = np.r_[edge[1:] != edge[:-1], True]
+        before = np.where(first, bedges[edge, 0], np.roll(vert, 1))
+        after = np.where(last, bedges[edge, 1], np.roll(vert, -1))
+        bkeys = bedges[:, 0] * n + bedges[:, 1]
+        chained = (np.isin(np.minimum(before, vert) * n + np.maximum(before, vert), bkeys)
+                   & np.isin(np.minimum(after, vert) * n + np.maximum(after, vert), bkeys))
+        face = self.edge_faces[bedge_ids[edge]].max(axis=1)       # the one face of a boundary edge
         own = np.isin(face * n + vert, self.halfedge_face * n + self.face_indices)   # a corner of that face (a sliver)
-        out = np.column_stack([vert, bedges[edge], face])[~own].astype(np.int64)
+        out = np.column_stack([vert, bedges[edge], face])[chained & ~own].astype(np.int64)
         out.setflags(write=False)
         return out
 

@@ -961,6 +961,12 @@ def test_t_junctions_inside_the_mesh_and_several_on_one_edge():
     sliver = PolygonMesh.from_faces([[0, 0, 0], [1, 0, 0], [0.5, 0.05, 0], [5, 0, 0], [6, 0, 0], [5, 1, 0]],
                                     [[0, 1, 2], [3, 4, 5]])
     assert len(sliver.t_junctions) == 0
+    # nor is the corner of a thin hole beside an edge (the middle face of a 3 x 3 grid left out, its corner 10 moved
+    # to 0.05 from the hole's opposite edge (5, 6)): nothing joins it to 5 and 6 along the boundary
+    holed = np.array(v[:16])
+    holed[10] = [1.5, 1.05, 0.0]
+    thin = PolygonMesh.from_faces(holed, [q(i, j) for j in range(3) for i in range(3) if (i, j) != (1, 1)])
+    assert len(thin.boundary_loops) == 2 and len(thin.t_junctions) == 0
 
 
 @pytest.mark.parametrize("name", ["vault-openings", "dome-oculus", "hex-shell", "fan-vault", "cross-vault"])
