@@ -969,6 +969,39 @@ def test_t_junctions_inside_the_mesh_and_several_on_one_edge():
     assert len(thin.boundary_loops) == 2 and len(thin.t_junctions) == 0
 
 
+def test_t_junctions_of_random_coarse_blocks():
+    """A curved 8 x 8 grid in which random 2 x 2 blocks of faces are one coarse face: the midpoint of a coarse
+    face's edge beside a fine block is a T-junction, and only those are (a coarse face beside two or three fine
+    blocks has several); split_t_junctions() joins every one, leaving one boundary loop."""
+    rng = np.random.default_rng(1)
+    n = 8
+    vid = lambda i, j: (n + 1) * j + i
+    v = np.array([[i, j, 0.0] for j in range(n + 1) for i in range(n + 1)])
+    v[:, 2] = 0.02 * ((v[:, 0] - 4) ** 2 + (v[:, 1] - 4) ** 2)
+    for _ in range(20):
+        coarse = rng.random((n // 2, n // 2)) < 0.4
+        faces, expected = [], set()
+        for bj in range(n // 2):
+            for bi in range(n // 2):
+                i, j = 2 * bi, 2 * bj
+                if not coarse[bj, bi]:
+                    faces += [[vid(x, y), vid(x + 1, y), vid(x + 1, y + 1), vid(x, y + 1)]
+                              for x, y in ((i, j), (i + 1, j), (i + 1, j + 1), (i, j + 1))]
+                    continue
+                faces.append([vid(i, j), vid(i + 2, j), vid(i + 2, j + 2), vid(i, j + 2)])
+                for (ni, nj), mid in (((bi + 1, bj), vid(i + 2, j + 1)), ((bi - 1, bj), vid(i, j + 1)),
+                                      ((bi, bj + 1), vid(i + 1, j + 2)), ((bi, bj - 1), vid(i + 1, j))):
+                    if 0 <= ni < n // 2 and 0 <= nj < n // 2 and not coarse[nj, ni]:
+                        expected.add(mid)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")            # the coarse faces' centres are unreferenced
+            mesh = PolygonMesh.from_faces(v, faces)
+            joined = mesh.split_t_junctions()
+        assert set(mesh.t_junctions[:, 0].tolist()) == expected
+        assert len(joined.t_junctions) == 0 and len(joined.boundary_loops) == 1
+        assert not any("T-junction" in w for w in joined.validation_warnings)
+
+
 @pytest.mark.parametrize("name", ["vault-openings", "dome-oculus", "hex-shell", "fan-vault", "cross-vault"])
 def test_no_t_junctions_in_the_catalogue(name):
     from formfind.structures import load_structure
