@@ -110,6 +110,13 @@ def local_frame_origin(mesh: "PolygonMesh") -> np.ndarray | None:
     return np.where(far, centre, 0.0) if far.any() else None
 
 
+def _plan_turn(vertices: np.ndarray, a: int, b: int, c: int) -> float:
+    """Signed plan turning angle (rad, counter-clockwise positive) of the path a -> b -> c."""
+    u = vertices[b, :2] - vertices[a, :2]
+    v = vertices[c, :2] - vertices[b, :2]
+    return float(np.arctan2(u[0] * v[1] - u[1] * v[0], u[0] * v[0] + u[1] * v[1]))
+
+
 def weld_points(points: np.ndarray, rel: float = WELD_REL) -> tuple[np.ndarray, np.ndarray]:
     """Merge coincident points; return ``(unique (n, 3), inverse (k,))``, numbered by first appearance.
 
@@ -403,8 +410,13 @@ class PolygonMesh:
     def boundary_loops(self) -> list[np.ndarray]:
         """Boundary loops as int64 vertex arrays, each following the faces' orientation (several: holes).
 
-        Walks the boundary half-edges (those whose twin is missing). Loops are ordered by decreasing plan
-        (x, y) area, so ``boundary_loops[0]`` is the outer loop of a disc-like mesh.
+        Walks the boundary half-edges (those whose twin is missing). Where a loop touches another at a vertex (a
+        pinch: a hole meeting a notch corner to corner, the ends of an unjoined T-junction seam), the walk turns
+        there as far clockwise in plan as it can, hugging the empty side, so each opening is a loop of its own
+        whatever the vertex numbering (the first half-edge in index order merged a hole into the outer loop in 86 of
+        200 numberings of a grid with two faces missing corner to corner, and ``outer`` then held the hole too).
+        Loops are ordered by decreasing plan (x, y) area, so ``boundary_loops[0]`` is the outer loop of a disc-like
+        mesh.
         """
         he = self.halfedges
         if he.size == 0:
@@ -429,6 +441,8 @@ class PolygonMesh:
                 cands = [c for c in nxt.get(b, []) if (b, c) not in used]
                 if not cands:
                     break
+                if len(cands) > 1:
+                    cands.sort(key=lambda c: _plan_turn(self.vertices, a, b, c))
                 a, b = b, cands[0]
                 used.add((a, b))
             loops.append(np.asarray(loop, dtype=np.int64))

@@ -911,17 +911,19 @@ def test_t_junctions_are_named_and_joined(on_the_edge):
     """A mesh whose finer half meets a coarser one at T-junctions validated without a word; its faces are not
     joined across the seam, and the outer boundary walk went astray at the seam's ends, so 'outer' held only half
     the boundary and the solve was refused ("free vertices hang below their supports"). Validation now names the
-    T-junctions, and PolygonMesh.split_t_junctions() makes each such vertex a corner of the coarse face beside it:
-    the very mesh one would build joined, which solves as that one does."""
+    T-junctions; the walk keeps to the outer boundary at the seam's ends, so the mesh solves as what it is, a
+    vault cracked along the seam; PolygonMesh.split_t_junctions() makes each such vertex a corner of the coarse
+    face beside it: the very mesh one would build joined, which solves as that one does."""
     v, faces, joined = _coarse_fine_vault(on_the_edge)
     with pytest.warns(FormfindWarning, match=r"6 vertices lie on a boundary edge of a face they are not a corner of "
                                              r"\(T-junctions; first: vertex 51, at 0, -5, .*, on edge \(42, 43\) of "
                                              r"face 30\).*in Python mesh.split_t_junctions\(\)"):
         mesh = PolygonMesh.from_faces(v, faces)
     assert mesh.t_junctions.tolist() == [[51 + 3 * k, 42 + k, 43 + k, 30 + k] for k in range(6)]
-    assert len(mesh.boundary_loops) == 2 and "T-junctions" in mesh.validation_warnings[0]
-    with pytest.raises(SupportError, match="free vertices hang below their supports"):
-        form_find(ThrustNetwork(mesh, "outer", LoadCase()))
+    assert "T-junctions" in mesh.validation_warnings[0]
+    # the outer loop (42 vertices) and a slit of three at each T-junction
+    assert [len(loop) for loop in mesh.boundary_loops] == [42] + [3] * 6
+    cracked = form_find(ThrustNetwork(mesh, "outer", LoadCase()))
     fixed = mesh.split_t_junctions()
     reference = PolygonMesh.from_faces(v, joined)
     assert not fixed.validation_warnings and len(fixed.boundary_loops) == 1 and len(fixed.t_junctions) == 0
@@ -930,6 +932,30 @@ def test_t_junctions_are_named_and_joined(on_the_edge):
     r = form_find(ThrustNetwork(fixed, "outer", LoadCase()))
     assert r.converged and r.residual_max_rel < 1e-9
     np.testing.assert_array_equal(r.vertices, form_find(ThrustNetwork(reference, "outer", LoadCase())).vertices)
+    assert np.array_equal(cracked.supports, r.supports)
+    assert fixed.n_edges == mesh.n_edges - 6                 # each coarse edge (a, b) is (a, v) + (v, b) now
+    assert np.abs(cracked.vertices - r.vertices).max() > 1e-4 * fixed.bbox_diagonal   # no force across the seam
+
+
+def test_a_hole_touching_a_notch_at_a_vertex_is_a_loop_of_its_own():
+    """A 4 x 4 grid without its corner face and the face diagonally beside it: the hole touches the notch at one
+    vertex. The boundary walk took the first half-edge out of that vertex in index order, and in 86 of 200 vertex
+    and face numberings merged the hole into the outer loop, so 'outer' held the hole's 4 vertices too (19
+    supports instead of 16). It turns as far clockwise as it can there now, whatever the numbering."""
+    g = lambda i, j: 5 * j + i
+    v = np.array([[i, j, 0.0] for j in range(5) for i in range(5)])
+    faces = np.array([[g(i, j), g(i + 1, j), g(i + 1, j + 1), g(i, j + 1)] for j in range(4) for i in range(4)
+                      if (i, j) not in ((0, 0), (1, 1))])
+    rng = np.random.default_rng(0)
+    for _ in range(40):
+        perm = rng.permutation(len(v))
+        inverse = np.argsort(perm)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")                  # the missing corner's vertex is unreferenced
+            mesh = PolygonMesh.from_faces(v[perm], inverse[faces[rng.permutation(len(faces))]])
+        assert [len(loop) for loop in mesh.boundary_loops] == [16, 4]
+        assert sorted(perm[resolve_supports(mesh, "outer")].tolist()) == sorted(
+            {g(i, j) for i in range(5) for j in range(5) if i in (0, 4) or j in (0, 4)} - {0} | {6})
 
 
 def test_t_junctions_inside_the_mesh_and_several_on_one_edge():
