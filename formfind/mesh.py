@@ -610,9 +610,9 @@ class PolygonMesh:
         v, a, b, f = (int(k) for k in tj[0])
         return (f"{len(tj)} vertices lie on a boundary edge of a face they are not a corner of (T-junctions; "
                 f"first: vertex {v}, at {', '.join(f'{c:.6g}' for c in self.vertices[v])}, on edge ({a}, {b}) of "
-                f"face {f}): the faces are not joined there, so no force passes across that seam and a boundary "
-                f"rule such as 'outer' may miss the true boundary; join them if it is one structure (split those "
-                f"edges at those vertices; in Python mesh.split_t_junctions())")
+                f"face {f}): the faces are not joined there, so no force passes across that seam and the structure "
+                f"is cracked along it; join them if it is one structure (split those edges at those vertices; in "
+                f"Python mesh.split_t_junctions())")
 
     def unheld_components(self, held: np.ndarray) -> list[tuple[int, int]]:
         """Connected components with referenced vertices but none of them in ``held`` (n,) bool.
