@@ -614,6 +614,8 @@ def _check_generator_values(where: str, label: str, spec: dict, gen_params: list
             if named and named.group(1) in keys:
                 key = named.group(1)
                 refused.setdefault((key, _canonical(trial["parameters"][key])), named.group(2))
+        except Exception:          # anything else is the variant's to report (its row), not the spec's: no verdict
+            continue
         else:
             accepted |= pairs
     others = " with every value of the other generator parameters swept" if len(keys) > 1 else ""
