@@ -5,6 +5,8 @@ import warnings
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from formfind.errors import OptionError, SupportError
 from formfind.mesh import PolygonMesh
@@ -184,6 +186,29 @@ def test_check_rule_leaves_to_the_mesh_what_only_it_can_tell(g4, tmp_path):
         assert check_rule(rule) is None
     with pytest.raises(SupportError):
         resolve_supports(g4, "0,99")
+
+
+_RULE_PIECES = st.sampled_from(list("outerbcnsfilwxyz0123456789.,:+- ") + [
+    "corners", "near:", "box:", "below:", "file:", "outer", "boundary-all", "1e+3", "nan", "inf"])
+
+
+@settings(max_examples=300, deadline=None, database=None)
+@given(st.lists(_RULE_PIECES, max_size=12).map("".join))
+def test_check_rule_refuses_exactly_what_resolving_refuses_as_malformed(rule):
+    """Random rule strings: check_rule (no mesh) raises OptionError exactly where resolve_supports on a mesh does,
+    and nothing else (a well-formed rule the mesh cannot satisfy is resolve_supports' SupportError)."""
+    try:
+        check_rule(rule)
+        well_formed = True
+    except OptionError:
+        well_formed = False
+    try:
+        resolve_supports(grid(), rule)
+        assert well_formed, rule
+    except OptionError:
+        assert not well_formed, rule
+    except SupportError:
+        assert well_formed, rule
 
 
 def test_index_out_of_range_names_the_index(g4):
