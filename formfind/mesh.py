@@ -30,6 +30,7 @@ __all__ = ["PolygonMesh", "as_index_array", "check_mesh", "describe_values", "fa
 
 MAX_COORDINATE = 1e100  # beyond this, squared lengths and areas overflow float64
 T_JUNCTION_REL = 0.1   # a boundary vertex this share of an edge's length from it, inside it, is a T-junction
+ZERO_AREA_REL = 1e-9  # a face whose vector area is at most this share of its squared perimeter has no area
 WELD_REL = 1e-9        # vertices within this share of the bounding-box diagonal are at one point (as formats welds)
 LOCAL_FRAME_AT = 10.0   # a mesh whose bounding-box centre lies farther than this many diagonals from the origin
                         # (site coordinates: Swiss LV95 x = 2.6e6 m, UTM northings ~5e6 m) is solved in a frame at
@@ -614,6 +615,42 @@ class PolygonMesh:
                 f"is cracked along it; join them if it is one structure (split those edges at those vertices; in "
                 f"Python mesh.split_t_junctions())")
 
+    @cached_property
+    def zero_area_faces(self) -> np.ndarray:
+        """(k,) int64 faces without area: the norm of the vector area at most ``ZERO_AREA_REL`` (1e-9) of the
+        squared perimeter (a square's is 1/16; the catalogue's smallest 0.006): corners on one line, or a face that
+        folds over itself (a planar bow-tie, its two halves cancelling). Such a face carries no self-weight and
+        has no normal."""
+        found = []
+        degrees = self.face_degrees
+        for d in np.unique(degrees).tolist():            # faces of one degree at a time: (k, d, 3) corners
+            of_d = np.flatnonzero(degrees == d)
+            corners = self.face_indices[self.face_offsets[of_d][:, None] + np.arange(d)]
+            p = self.vertices[corners]
+            p = p - p[:, :1]                                 # from the first corner, as the areas are summed
+            twice_area = np.zeros((len(of_d), 3))
+            for i in range(1, d - 1):
+                twice_area += np.cross(p[:, i], p[:, i + 1])
+            perimeter = np.linalg.norm(np.roll(p, -1, axis=1) - p, axis=2).sum(axis=1)
+            found.append(of_d[np.linalg.norm(twice_area, axis=1) <= 2 * ZERO_AREA_REL * perimeter ** 2])
+        out = np.sort(np.concatenate(found)).astype(np.int64) if found else np.zeros(0, dtype=np.int64)
+        out.setflags(write=False)
+        return out
+
+    def zero_area_note(self) -> str:
+        """The sentence of validation's warning naming the faces without area (:attr:`zero_area_faces`), or
+        ``""``."""
+        faces = self.zero_area_faces
+        if not len(faces):
+            return ""
+        f = int(faces[0])
+        corners = self.faces[f]
+        centre = self.vertices[corners].mean(axis=0)
+        return (f"{len(faces)} faces have no area (first: face {f}, corners {corners.tolist()}, at "
+                f"{', '.join(f'{c:.6g}' for c in centre)}): its corners lie on one line or it folds over itself "
+                f"(corners out of order), so it carries no self-weight and has no normal; remove it, move a corner "
+                f"or put its corners in order around it")
+
     def unheld_components(self, held: np.ndarray) -> list[tuple[int, int]]:
         """Connected components with referenced vertices but none of them in ``held`` (n,) bool.
 
@@ -796,7 +833,7 @@ class PolygonMesh:
                    f"are kept as inert vertices")
             notes.append(msg)
             warnings.warn(msg, FormfindWarning, stacklevel=3)
-        for msg in (mesh.unwelded_note(where=True, lead=""), mesh.t_junction_note()):
+        for msg in (mesh.unwelded_note(where=True, lead=""), mesh.t_junction_note(), mesh.zero_area_note()):
             if msg:
                 notes.append(msg)
                 warnings.warn(msg, FormfindWarning, stacklevel=3)

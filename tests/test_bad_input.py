@@ -1028,10 +1028,31 @@ def test_t_junctions_of_random_coarse_blocks():
         assert not any("T-junction" in w for w in joined.validation_warnings)
 
 
-@pytest.mark.parametrize("name", ["vault-openings", "dome-oculus", "hex-shell", "fan-vault", "cross-vault"])
-def test_no_t_junctions_in_the_catalogue(name):
+@pytest.mark.parametrize("name", ["vault-openings", "dome-oculus", "hex-shell", "fan-vault", "cross-vault", "dome-quad",
+                                  "dome-tri"])
+def test_no_t_junctions_nor_faces_without_area_in_the_catalogue(name):
     from formfind.structures import load_structure
-    assert len(load_structure(name, size=400).mesh.t_junctions) == 0
+    mesh = load_structure(name, size=400).mesh
+    assert len(mesh.t_junctions) == 0 and len(mesh.zero_area_faces) == 0
+
+
+def test_faces_without_area_are_named():
+    """A triangle whose corners lie on one line (an exporter's sliver) and a quad whose corners are out of order
+    (a planar bow-tie: its halves cancel) validated without a word; they carry no self-weight and have no
+    normal. Validation names them now; a thin but real face is not one."""
+    square = [[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]]
+    with pytest.warns(FormfindWarning, match=r"1 faces have no area \(first: face 1, corners \[1, 0, 4\], at 0\.5, "
+                                             r"0, 0\): its corners lie on one line"):
+        sliver = PolygonMesh.from_faces(square + [[0.5, 0, 0], [2, 0, 0], [2, 1, 0]],
+                                        [[0, 1, 2, 3], [1, 0, 4], [1, 5, 6, 2]])
+    assert sliver.zero_area_faces.tolist() == [1]
+    with pytest.warns(FormfindWarning, match=r"face 0, corners \[0, 1, 3, 2\].*folds over itself"):
+        bowtie = PolygonMesh.from_faces(square, [[0, 1, 3, 2]])
+    assert bowtie.zero_area_faces.tolist() == [0]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        thin = PolygonMesh.from_faces([[0, 0, 0], [1, 0, 0], [0.5, 1e-4, 0]], [[0, 1, 2]])
+    assert len(thin.zero_area_faces) == 0
 
 
 def test_a_seam_welded_only_at_its_ends_is_named():
