@@ -45,6 +45,8 @@ PLUGINS = {
               "formfind param mesh.obj -o out/param"),
     "schema": ("formfind.schema", "JSON schemas of structure specs and results: write or validate",
                "formfind schema out/vault"),
+    "repair": ("formfind.repair", "weld a mesh file's unwelded seams and join its T-junctions",
+               "formfind repair model.obj -o out/model-repaired"),
 }
 
 

@@ -125,7 +125,7 @@ def atomic_write_text(path, text: str) -> Path:
 #: The main file of the folders the commands other than solve / perfect write (a result folder reader may be
 #: pointed at one), and the command that writes it.
 OTHER_FOLDERS = (("param.json", "param"), ("assess.json", "assess"), ("comparison.json", "compare"),
-                 ("sweep.json", "sweep"), ("bench.json", "bench"))
+                 ("sweep.json", "sweep"), ("bench.json", "bench"), ("repair.json", "repair"))
 #: The files that mark a folder as formfind's own output (a result folder's result.json, or one of
 #: :data:`OTHER_FOLDERS`): only such a folder, or an empty one, is replaced whole by a new result.
 OUTPUT_MARKERS = ("result.json", *(name for name, _ in OTHER_FOLDERS))
