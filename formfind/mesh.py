@@ -599,8 +599,8 @@ class PolygonMesh:
                       f"{'part' if parts == 1 else 'parts'}")
         return (f"{lead}{len(pairs)} vertices coincide with a vertex no edge joins them to (first: {i} and {j}"
                 f"{detail}): the mesh is not welded there, so no force passes across that seam; weld it if it is one "
-                f"structure (coincident vertices merged: Rhino _Weld, Blender Merge by Distance; in Python "
-                f"mesh.welded())")
+                f"structure (coincident vertices merged: Rhino _Weld, Blender Merge by Distance; formfind repair "
+                f"FILE; in Python mesh.welded())")
 
     def t_junction_note(self) -> str:
         """The sentence of validation's warning naming the T-junctions (:attr:`t_junctions`) and their repair, or
@@ -612,8 +612,8 @@ class PolygonMesh:
         return (f"{len(tj)} vertices lie on a boundary edge of a face they are not a corner of (T-junctions; "
                 f"first: vertex {v}, at {', '.join(f'{c:.6g}' for c in self.vertices[v])}, on edge ({a}, {b}) of "
                 f"face {f}): the faces are not joined there, so no force passes across that seam and the structure "
-                f"is cracked along it; join them if it is one structure (split those edges at those vertices; in "
-                f"Python mesh.split_t_junctions())")
+                f"is cracked along it; join them if it is one structure (split those edges at those vertices; "
+                f"formfind repair FILE; in Python mesh.split_t_junctions())")
 
     @cached_property
     def zero_area_faces(self) -> np.ndarray:
