@@ -44,7 +44,7 @@ LOCAL_FRAME_AT = 10.0   # a mesh whose bounding-box centre lies farther than thi
 _COMBINATORIAL_CACHES = ("face_degrees", "faces", "halfedge_face", "halfedges", "_edge_table", "edges",
                          "halfedge_edge", "line_edge", "edge_face_count", "edge_faces", "face_edge_matrix",
                          "boundary_edge_mask", "vertex_degree", "referenced", "boundary_vertex_mask",
-                         "component_labels")
+                         "component_labels", "n_parts")
 
 _KIND_NAMES = {"U": "text", "S": "text", "b": "booleans", "c": "complex numbers", "O": "objects",
                "M": "dates", "m": "time spans", "V": "records"}
@@ -460,6 +460,12 @@ class PolygonMesh:
         return connected_components(adj, directed=False)
 
     @cached_property
+    def n_parts(self) -> int:
+        """Number of connected components with a referenced vertex (the parts of the structure; an unreferenced
+        vertex is a component of its own in :attr:`component_labels` but no part)."""
+        return int(len(np.unique(self.component_labels[1][self.referenced])))
+
+    @cached_property
     def unwelded_pairs(self) -> np.ndarray:
         """(k, 2) int64 pairs ``(i, j)``, ``i < j``, of referenced vertices at one point (within 1e-9 of the
         bounding-box diagonal) that no edge joins: seams the mesh is not welded along, across which no force
@@ -467,18 +473,13 @@ class PolygonMesh:
         within one (a seam welded at its ends only, which leaves a boundary loop of its own). Each vertex is
         paired with the first of its point's group. Searched only where the mesh has several parts or several
         boundary loops (empty otherwise)."""
-        ncomp, labels = self.component_labels
         ref = np.flatnonzero(self.referenced)
         none = np.zeros((0, 2), dtype=np.int64)
-        if len(ref) < 2 or (len(np.unique(labels[ref])) < 2 and len(self.boundary_loops) < 2):
+        if len(ref) < 2 or (self.n_parts < 2 and len(self.boundary_loops) < 2):
             return none
-        p = self.vertices[ref]
-        tol = WELD_REL * self.bbox_diagonal if self.bbox_diagonal > 0 else 1.0
-        _, group = np.unique(np.round((p - p.min(axis=0)) / tol).astype(np.int64), axis=0, return_inverse=True)
-        group = group.ravel()
-        order = np.lexsort((ref, group))
-        first = np.empty(group.max() + 1, dtype=np.int64)
-        first[group[order[::-1]]] = ref[order[::-1]]      # the smallest index of each group wins (written last)
+        points, group = weld_points(self.vertices[ref])    # the weld's own grouping (its bounding box is ours)
+        first = np.empty(len(points), dtype=np.int64)
+        first[group[::-1]] = ref[::-1]                     # the smallest index of each point wins (written last)
         partner = first[group]
         pairs = np.column_stack([partner, ref])[partner != ref]
         if len(pairs) and len(self.edges):       # joined ones are a zero-length edge, another error
@@ -508,8 +509,7 @@ class PolygonMesh:
         bedge_ids = np.flatnonzero(bmask)
         bedges = self.edges[bedge_ids]
         on_many = np.bincount(bedges.ravel(), minlength=self.n_vertices).max() > 2
-        parts = len(np.unique(self.component_labels[1][self.referenced]))
-        if not (on_many or parts > 1 or len(self.boundary_loops) > 1) or len(self.unwelded_pairs):
+        if not (on_many or self.n_parts > 1 or len(self.boundary_loops) > 1) or len(self.unwelded_pairs):
             return none
         from scipy.spatial import cKDTree
         verts = np.unique(bedges.ravel())
@@ -594,7 +594,7 @@ class PolygonMesh:
         i, j = (int(k) for k in pairs[0])
         detail = ""
         if where:
-            parts = len(np.unique(self.component_labels[1][self.referenced]))
+            parts = self.n_parts
             detail = (f", at {', '.join(f'{c:.6g}' for c in self.vertices[i])}; {parts} connected "
                       f"{'part' if parts == 1 else 'parts'}")
         return (f"{lead}{len(pairs)} vertices coincide with a vertex no edge joins them to (first: {i} and {j}"

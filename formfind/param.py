@@ -244,9 +244,8 @@ def _check_disc(mesh: PolygonMesh) -> np.ndarray:
     if len(loops) > 1:
         raise MeshError(f"the mesh has {len(loops)} boundary loops (holes): parameterization needs a disc; fill the "
                         f"holes or cut the mesh (loop 1 starts at vertex {int(loops[1][0])})")
-    ncomp, labels = mesh.component_labels
     ref = mesh.referenced
-    if len(np.unique(labels[ref])) > 1:
+    if mesh.n_parts > 1:
         raise MeshError("the mesh has several connected components: parameterize each one separately")
     chi = int(ref.sum()) - mesh.n_edges + mesh.n_faces
     if chi != 1:
