@@ -86,6 +86,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import breadth_first_order, connected_components
 
 from .errors import FormfindInputError, MeshError, OptionError, SupportError
+from .io import _face_block, _floats
 from .mesh import PolygonMesh, check_mesh
 from .metrics import active_edge_mask
 from .options import did_you_mean
@@ -805,10 +806,10 @@ def write_force_diagram_obj(path, fd: ForceDiagram) -> Path:
     out = [f"# formfind force diagram ({fd.convention} convention, J(a, b) = (-b, a)); units kN",
            f"# {len(fd.vertices)} vertices, {len(fd.face_form_vertex)} dual faces, {len(fd.edges)} dual edges",
            f"# dual_closure_max {_r(fd.dual_closure_max)}"]
-    out += [f"v {_r(a)} {_r(b)} 0.0" for a, b in fd.vertices.tolist()]
-    out += ["f " + " ".join(str(v + 1) for v in face.tolist()) for face in fd.faces]
-    out += [f"l {a + 1} {b + 1}" for a, b in fd.edges.tolist()]
-    return _atomic_write_text(path, "\n".join(out) + "\n")
+    body = (_floats("v", np.column_stack([fd.vertices, np.zeros(len(fd.vertices))]))
+            + _face_block("f", np.diff(fd.face_offsets), (fd.face_indices + 1).tolist(), "%d")
+            + ("l %d %d\n" * len(fd.edges)) % tuple((fd.edges + 1).ravel().tolist()))
+    return _atomic_write_text(path, "\n".join(out) + "\n" + body)
 
 
 def write_airy_obj(path, lift: AiryLift, z_scale: float = 1.0) -> Path:
@@ -816,9 +817,10 @@ def write_airy_obj(path, lift: AiryLift, z_scale: float = 1.0) -> Path:
     out = ["# formfind Airy stress function: x, y in m, z = phi in kN*m"
            + ("" if z_scale == 1.0 else f" times {_r(z_scale)}"),
            f"# cut edges (torn): {len(lift.cut_edges)}"]
-    out += [f"v {_r(a)} {_r(b)} {_r(z_scale * c)}" for a, b, c in lift.vertices.tolist()]
-    out += ["f " + " ".join(str(v + 1) for v in face.tolist()) for face in lift.faces]
-    return _atomic_write_text(path, "\n".join(out) + "\n")
+    v = lift.vertices
+    body = (_floats("v", np.column_stack([v[:, 0], v[:, 1], z_scale * v[:, 2]]))
+            + _face_block("f", np.diff(lift.face_offsets), (lift.face_indices + 1).tolist(), "%d"))
+    return _atomic_write_text(path, "\n".join(out) + "\n" + body)
 
 
 def write_force_diagram_vtp(path, fd: ForceDiagram) -> Path:
@@ -911,11 +913,17 @@ def write_diagrams_json(path, mesh: PolygonMesh, vertices, fixed, fd: ForceDiagr
 _RAMP = np.array([[68, 1, 84], [59, 82, 139], [33, 145, 140], [94, 201, 98], [253, 231, 37]], dtype=float)
 
 
-def _colour(u: float) -> str:
-    u = min(max(u, 0.0), 1.0) * (len(_RAMP) - 1)
-    k = min(int(u), len(_RAMP) - 2)
-    c = _RAMP[k] + (u - k) * (_RAMP[k + 1] - _RAMP[k])
-    return "#%02x%02x%02x" % tuple(int(round(v)) for v in c)
+_HEX_BYTE = np.array([f"{b:02x}" for b in range(256)], dtype=object)
+
+
+def _colours(u: np.ndarray) -> np.ndarray:
+    """(k,) object array of ``#rrggbb`` strings: the ramp's colours at ``u`` (k,), clipped to [0, 1]; the
+    channels are rounded half to even, as Python's ``round``."""
+    u = np.minimum(np.maximum(np.asarray(u, dtype=np.float64), 0.0), 1.0) * (len(_RAMP) - 1)
+    k = np.minimum(u.astype(np.int64), len(_RAMP) - 2)
+    c = _RAMP[k] + (u - k)[:, None] * (_RAMP[k + 1] - _RAMP[k])
+    b = np.rint(c).astype(np.int64)
+    return "#" + _HEX_BYTE[b[:, 0]] + _HEX_BYTE[b[:, 1]] + _HEX_BYTE[b[:, 2]]
 
 
 def _nice(x: float) -> float:
@@ -943,12 +951,22 @@ def _panel(segs: np.ndarray, values: np.ndarray, vmax: float, ox: float, title: 
         return cx + k * (q[..., 0] - lo[0]), cy + k * (hi[1] - q[..., 1])
     out.append(f'<text x="{ox + 20:.1f}" y="30" font-size="16" font-family="sans-serif">{title}</text>')
     out.append('<g stroke-linecap="round">')
-    for r in np.argsort(values, kind="stable").tolist():
-        (x1, y1), (x2, y2) = [tx(q) for q in segs[r]]
-        u = values[r] / vmax if vmax > 0 else 0.0
-        dash = ' stroke-dasharray="4 3"' if dashed[r] else ""
-        out.append(f'<line x1="{x1:.2f}" y1="{y1:.2f}" x2="{x2:.2f}" y2="{y2:.2f}" stroke="{_colour(u)}" '
-                   f'stroke-width="{0.5 + 4.5 * u:.2f}"{dash}/>')
+    order = np.argsort(values, kind="stable")
+    if order.size:
+        # one element an edge, lightest first; formatted by one %-operation over all of them (a Python loop
+        # over 4e5 edges of a 1e5-vertex vault took 12 s for the two panels)
+        ends = segs[order]
+        x1, y1 = tx(ends[:, 0])
+        x2, y2 = tx(ends[:, 1])
+        u = values[order] / vmax if vmax > 0 else np.zeros(order.size)
+        fields = np.empty((order.size, 7), dtype=object)
+        for j, column in enumerate((x1, y1, x2, y2)):
+            fields[:, j] = column.tolist()
+        fields[:, 4] = _colours(u)
+        fields[:, 5] = (0.5 + 4.5 * u).tolist()
+        fields[:, 6] = np.where(np.asarray(dashed, dtype=bool)[order], ' stroke-dasharray="4 3"', "")
+        line = '<line x1="%.2f" y1="%.2f" x2="%.2f" y2="%.2f" stroke="%s" stroke-width="%.2f"%s/>\n'
+        out.append((line * order.size % tuple(fields.ravel().tolist()))[:-1])
     out.append("</g>")
     if points is not None and len(points):
         for q in points:
@@ -988,8 +1006,8 @@ def write_force_diagram_svg(path, mesh: PolygonMesh, vertices, fixed, fd: ForceD
     out += _panel(form_segs, vals, vmax, 0.0, "Form diagram (plan)", "m", dashed, points=sup)
     out += _panel(force_segs, vals, vmax, 600.0, f"Force diagram ({fd.convention})", "kN", dashed)
     # colour legend
-    for q in range(50):
-        out.append(f'<rect x="{900 + 4 * q}" y="{H - 30}" width="4" height="10" fill="{_colour(q / 49)}"/>')
+    for q, colour in enumerate(_colours(np.arange(50) / 49)):
+        out.append(f'<rect x="{900 + 4 * q}" y="{H - 30}" width="4" height="10" fill="{colour}"/>')
     out.append(f'<text x="{895}" y="{H - 21}" font-size="11" text-anchor="end" font-family="sans-serif">'
                f'horizontal force 0</text>')
     out.append(f'<text x="{1105}" y="{H - 21}" font-size="11" font-family="sans-serif">{vmax:.4g} kN</text>')

@@ -380,6 +380,75 @@ def test_write_diagrams_round_trips(tmp_path, name):
     ET.fromstring(svg)  # well-formed
 
 
+def test_airy_obj_scales_phi(tmp_path):
+    """``write_airy_obj(z_scale=s)`` writes z = s * phi (the header says so) and the plan as it is, floats read
+    back bit for bit; ``force_diagram.obj``'s vertices have z = 0."""
+    from formfind.dual import write_airy_obj, write_force_diagram_obj
+    mesh, x, w, fixed = case("grid_lifted")
+    lift = airy_lift(mesh, x, w, fixed)
+    write_airy_obj(tmp_path / "a.obj", lift, z_scale=0.37)
+    v, faces, _ = read_obj(tmp_path / "a.obj")
+    np.testing.assert_array_equal(v[:, :2], lift.vertices[:, :2])
+    np.testing.assert_array_equal(v[:, 2], 0.37 * lift.vertices[:, 2])
+    assert [list(f) for f in lift.faces] == faces
+    assert "times 0.37" in (tmp_path / "a.obj").read_text().splitlines()[0]
+    fd = force_diagram(mesh, x, w, fixed)
+    write_force_diagram_obj(tmp_path / "f.obj", fd)
+    v, _, _ = read_obj(tmp_path / "f.obj")
+    assert v.shape == (len(fd.vertices), 3) and not v[:, 2].any()
+
+
+def _panel_lines_by_loop(segs, values, vmax, ox, dashed, box=(560.0, 470.0)):
+    """The SVG panel's edge elements as the first implementation wrote them, one edge at a time: the reference
+    for the vectorised writer (same scale, same colour ramp with Python's round, same formatting)."""
+    import math
+    ramp = np.array([[68, 1, 84], [59, 82, 139], [33, 145, 140], [94, 201, 98], [253, 231, 37]], dtype=float)
+
+    def colour(u):
+        u = min(max(u, 0.0), 1.0) * (len(ramp) - 1)
+        k = min(int(u), len(ramp) - 2)
+        c = ramp[k] + (u - k) * (ramp[k + 1] - ramp[k])
+        return "#%02x%02x%02x" % tuple(int(round(v)) for v in c)
+
+    pts = segs.reshape(-1, 2)
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    ext = hi - lo
+    k = min(box[0] / ext[0] if ext[0] > 0 else math.inf, box[1] / ext[1] if ext[1] > 0 else math.inf)
+    if not math.isfinite(k):
+        k = 1.0
+    cx, cy = ox + 20 + 0.5 * (box[0] - k * (hi[0] - lo[0])), 60 + 0.5 * (box[1] - k * (hi[1] - lo[1]))
+    out = []
+    for r in np.argsort(values, kind="stable").tolist():
+        (x1, y1), (x2, y2) = [(cx + k * (q[0] - lo[0]), cy + k * (hi[1] - q[1])) for q in segs[r]]
+        u = values[r] / vmax if vmax > 0 else 0.0
+        dash = ' stroke-dasharray="4 3"' if dashed[r] else ""
+        out.append(f'<line x1="{x1:.2f}" y1="{y1:.2f}" x2="{x2:.2f}" y2="{y2:.2f}" stroke="{colour(u)}" '
+                   f'stroke-width="{0.5 + 4.5 * u:.2f}"{dash}/>')
+    return out
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_svg_panel_writes_what_the_edge_loop_wrote(seed):
+    """The force diagram SVG's edges, formatted in one pass over all of them, are byte for byte the elements
+    the edge-by-edge loop wrote: ties in force (stable order), forces at ramp stops (u = 0.25: half-even
+    rounding of the channels), zero forces (vmax 0), dashed cut edges, a degenerate (vertical) extent."""
+    from formfind.dual import _panel
+    rng = np.random.default_rng(seed)
+    m = 300
+    segs = rng.normal(size=(m, 2, 2)) * 10.0 ** rng.uniform(-3, 3)
+    if seed == 3:
+        segs[:, :, 0] = 1.5   # no horizontal extent
+    values = np.round(rng.uniform(0, 4, m), 1 if seed == 1 else 12)   # seed 1: many ties and ramp stops
+    if seed == 2:
+        values[:] = 0.0
+    vmax = float(values.max())
+    dashed = rng.random(m) < 0.2
+    ox = 600.0 * (seed % 2)
+    got = [line for chunk in _panel(segs, values, vmax, ox, "t", "m", dashed) for line in chunk.split("\n")
+           if line.startswith("<line") and "stroke-linecap" not in line and 'stroke="black"' not in line]
+    assert got == _panel_lines_by_loop(segs, values, vmax, ox, dashed)
+
+
 def test_write_diagrams_forces_travel_with_the_edges(tmp_path):
     mesh, x, w, fixed = case("grid_lifted")
     forces = np.arange(mesh.n_edges, dtype=float) + 0.5
