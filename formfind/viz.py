@@ -741,6 +741,34 @@ def plot_convergence(path, histories: Mapping[str, Mapping[str, Sequence[float]]
 
 
 # ---------------------------------------------------------------------------------------------- form and force
+def _add_force_lines(ax, segments: np.ndarray, forces: np.ndarray, colours: np.ndarray, widths: np.ndarray):
+    """Draw ``segments`` (k, 2, 2) with their RGBA ``colours`` (k, 4) and ``widths`` (k,) as one compound path
+    per colour (a colormap has 256: at most 256 paths), the groups of smaller mean ``forces`` (k,) first, so
+    heavy edges lie on top; each group is drawn with its mean width (the widths within a colour differ by at most
+    1/256 of the range). A LineCollection makes a matplotlib Path per segment: 8 s for the two panels of a
+    1e5-vertex vault (4e5 edges)."""
+    from matplotlib.collections import PathCollection
+    from matplotlib.path import Path as MplPath
+
+    packed = np.rint(np.clip(colours, 0.0, 1.0) * 255).astype(np.uint32) @ np.array([1 << 24, 1 << 16, 1 << 8, 1],
+                                                                                     dtype=np.uint32)
+    _, first, group = np.unique(packed, return_index=True, return_inverse=True)
+    group = group.reshape(-1)
+    count = np.bincount(group)
+    mean_force = np.bincount(group, weights=np.abs(forces)) / count
+    mean_width = np.bincount(group, weights=widths) / count
+    by_group = np.argsort(group, kind="stable")
+    starts = np.concatenate([[0], np.cumsum(count)])
+    paths = []
+    order = np.argsort(mean_force, kind="stable")
+    for g in order.tolist():
+        members = segments[by_group[starts[g]:starts[g + 1]]]
+        codes = np.tile(np.array([MplPath.MOVETO, MplPath.LINETO], dtype=MplPath.code_type), len(members))
+        paths.append(MplPath(members.reshape(-1, 2), codes))
+    ax.add_collection(PathCollection(paths, facecolors="none", edgecolors=colours[first[order]],
+                                     linewidths=mean_width[order], capstyle="round"))
+
+
 def plot_form_and_force(path, form_segments, force_segments, forces, title: str | None = None,
                         force_label: str = _FORCE_LABEL) -> Path:
     """The form diagram beside the force diagram, both coloured and width-scaled by force.
@@ -767,7 +795,6 @@ def plot_form_and_force(path, form_segments, force_segments, forces, title: str 
         The PNG written.
     """
     from matplotlib.cm import ScalarMappable
-    from matplotlib.collections import LineCollection
 
     a = np.asarray(form_segments, dtype=np.float64)
     b = np.asarray(force_segments, dtype=np.float64)
@@ -783,8 +810,7 @@ def plot_form_and_force(path, form_segments, force_segments, forces, title: str 
     for ax, seg, name, unit in ((axes[0], a, "form diagram", "m"), (axes[1], b, "force diagram", "kN")):
         ok = np.isfinite(seg).all(axis=(1, 2)) & np.isfinite(f)
         if ok.any():
-            ax.add_collection(LineCollection(seg[ok], colors=cmap(norm(f[ok])), linewidths=widths[ok],
-                                             capstyle="round"))
+            _add_force_lines(ax, seg[ok], f[ok], cmap(norm(f[ok])), widths[ok])
             lo, hi = seg[ok].reshape(-1, 2).min(axis=0), seg[ok].reshape(-1, 2).max(axis=0)
             pad = 0.05 * float((hi - lo).max() or 1.0)
             ax.set_xlim(lo[0] - pad, hi[0] + pad)

@@ -271,6 +271,39 @@ def test_plot_form_and_force(tmp_path, meshes):
         viz.plot_form_and_force(tmp_path / "x.png", form, force[:-1], f)
 
 
+def test_force_lines_drawn_as_one_path_per_colour():
+    """The form and force panels draw every segment once, in the colour the colormap gives its force, one
+    compound path per colour with the lighter groups first, and widths within the group's range (a
+    LineCollection, one path per segment, took 8 s at 4e5 edges); tension (diverging colormap) too."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.path import Path as MplPath
+    rng = np.random.default_rng(3)
+    for forces in (rng.uniform(0.0, 5.0, 2000), rng.uniform(-2.0, 5.0, 2000)):
+        segs = rng.normal(size=(forces.size, 2, 2))
+        norm, cmap = viz._force_norm_cmap(forces)
+        colours = cmap(norm(forces))
+        widths = viz._force_widths(forces, thin=0.5, thick=3.5)
+        fig, ax = plt.subplots()
+        viz._add_force_lines(ax, segs, forces, colours, widths)
+        (coll,) = ax.collections
+        paths = coll.get_paths()
+        assert 1 < len(paths) <= 256
+        drawn = []
+        for path, colour, width in zip(paths, coll.get_edgecolor(), coll.get_linewidths()):
+            assert np.array_equal(path.codes[::2], np.full(len(path.codes) // 2, MplPath.MOVETO))
+            ends = path.vertices.reshape(-1, 2, 2)
+            rows = [int(np.flatnonzero((segs == e).all(axis=(1, 2)))[0]) for e in ends]
+            np.testing.assert_allclose(colours[rows], np.broadcast_to(colour, (len(rows), 4)), atol=0.5 / 255)
+            assert widths[rows].min() - 1e-12 <= width <= widths[rows].max() + 1e-12
+            drawn.append((float(np.abs(forces[rows]).mean()), rows))
+        assert sorted(r for _, rows in drawn for r in rows) == list(range(forces.size))   # each segment once
+        means = [m for m, _ in drawn]
+        assert means == sorted(means)   # light groups under heavy ones
+        plt.close(fig)
+
+
 def test_result_folder_force_diagram_is_labelled_and_laid_out(tmp_path, monkeypatch):
     """The result folder's force_diagram.png colours by the horizontal force but its colour bar said axial force;
     and a force diagram with five-digit tick labels (kN) had its y label drawn over the form diagram (corpus
