@@ -870,7 +870,7 @@ def diagrams_record(mesh: PolygonMesh, vertices, fixed, fd: ForceDiagram, lift: 
             "vertices": x[:, :2].tolist(),
             "z": x[:, 2].tolist() if x.shape[1] == 3 else [0.0] * len(x),
             "edges": e.tolist(),
-            "faces": [f.tolist() for f in mesh.faces],
+            "faces": _face_lists(mesh.face_offsets, mesh.face_indices),
             "fixed": np.asarray(fixed, dtype=bool).tolist(),
             "reactions_h": fd.reactions_h.tolist(),
             "closure_gaps": fd.closure_gaps.tolist(),
@@ -880,7 +880,7 @@ def diagrams_record(mesh: PolygonMesh, vertices, fixed, fd: ForceDiagram, lift: 
             "vertex_kind": fd.vertex_kind.tolist(),
             "vertex_source": fd.vertex_source.tolist(),
             "edges": fd.edges.tolist(),
-            "faces": [f.tolist() for f in fd.faces],
+            "faces": _face_lists(fd.face_offsets, fd.face_indices),
             "face_form_vertex": fd.face_form_vertex.tolist(),
             "outer_runs": fd.outer_runs.tolist(),
         },
@@ -894,7 +894,7 @@ def diagrams_record(mesh: PolygonMesh, vertices, fixed, fd: ForceDiagram, lift: 
     }
     if lift is not None:
         rec["airy"] = {"vertices": lift.vertices.tolist(), "vertex_source": lift.vertex_source.tolist(),
-                       "faces": [f.tolist() for f in lift.faces],
+                       "faces": _face_lists(lift.face_offsets, lift.face_indices),
                        "continuity_error_max": float(lift.continuity_error_max)}
     return rec
 
@@ -1018,6 +1018,14 @@ def write_force_diagram_svg(path, mesh: PolygonMesh, vertices, fixed, fd: ForceD
 
 
 # ------------------------------------------------------------------------------------------- COMPAS
+def _face_lists(offsets: np.ndarray, indices: np.ndarray) -> list[list[int]]:
+    """Faces as lists of ints from offsets (f + 1,) and indices: slices of one list (a NumPy split and a
+    ``tolist`` a face took 3 s for the 2e5 faces of a 1e5-vertex result's diagrams)."""
+    flat = np.asarray(indices).tolist()
+    bounds = np.asarray(offsets).tolist()
+    return [flat[a:b] for a, b in zip(bounds[:-1], bounds[1:])]
+
+
 def compas_form_diagram_data(mesh: PolygonMesh, vertices, weights, fixed, loads=None, forces=None) -> dict:
     """A COMPAS 2 JSON document of the form diagram (``compas_tna.diagrams/FormDiagram``, a Mesh).
 
@@ -1048,14 +1056,14 @@ def compas_form_diagram_data(mesh: PolygonMesh, vertices, weights, fixed, loads=
                                                                                       minlength=n)
     r[:, 2] += F
     r[~fx] = 0.0
-    vertex = {str(i): {"x": float(x[i, 0]), "y": float(x[i, 1]), "z": float(x[i, 2]), "pz": float(F[i]),
-                       "is_support": bool(fx[i]), "is_fixed": bool(fx[i]),
-                       "_rx": float(r[i, 0]), "_ry": float(r[i, 1]), "_rz": float(r[i, 2])}
-              for i in range(n) if mesh.referenced[i]}
-    face = {str(t): f.tolist() for t, f in enumerate(mesh.faces)}
-    edgedata = {f"({int(a)}, {int(b)})": {"q": float(w[k]), "_f": float(axial[k]), "_h": float(horiz[k]),
-                                          "_l": float(length[k]), "_is_edge": bool(active[k])}
-                for k, (a, b) in enumerate(e.tolist())}
+    ids = np.flatnonzero(mesh.referenced)
+    vertex = {str(i): {"x": a, "y": b, "z": c, "pz": p, "is_support": s, "is_fixed": s, "_rx": rx, "_ry": ry, "_rz": rz}
+              for i, a, b, c, p, s, rx, ry, rz in zip(ids.tolist(), *x[ids].T.tolist(), F[ids].tolist(),
+                                                      fx[ids].tolist(), *r[ids].T.tolist())}
+    face = {str(t): f for t, f in enumerate(_face_lists(mesh.face_offsets, mesh.face_indices))}
+    edgedata = {f"({a}, {b})": {"q": q, "_f": f, "_h": h, "_l": ln, "_is_edge": act}
+                for (a, b), q, f, h, ln, act in zip(e.tolist(), w.tolist(), axial.tolist(), horiz.tolist(),
+                                                     length.tolist(), active.tolist())}
     data = {
         "attributes": {"name": "FormDiagram"},
         "default_vertex_attributes": {"x": 0.0, "y": 0.0, "z": 0.0, "px": 0.0, "py": 0.0, "pz": 0.0, "t": 1.0,
@@ -1082,16 +1090,17 @@ def compas_force_diagram_data(fd: ForceDiagram) -> dict:
     ``q``, ``_l`` (= horizontal force) and ``_f`` (axial force) for every dual edge between two used vertices.
     """
     used = np.unique(np.r_[fd.face_indices, fd.edges.ravel()]) if len(fd.edges) else np.zeros(0, dtype=np.int64)
-    vertex = {str(int(v)): {"x": float(fd.vertices[v, 0]), "y": float(fd.vertices[v, 1]), "z": 0.0,
-                            "kind": int(fd.vertex_kind[v]), "source": int(fd.vertex_source[v])}
-              for v in used.tolist()}
-    face = {str(int(i)): f.tolist() for i, f in zip(fd.face_form_vertex.tolist(), fd.faces) if len(f) >= 3}
-    edgedata = {}
-    for r, (a, b) in enumerate(fd.edges.tolist()):
-        u, v = min(a, b), max(a, b)
-        edgedata[f"({u}, {v})"] = {"form_edge": int(fd.form_edge[r]), "q": float(fd.force_density[r]),
-                                   "_l": float(fd.horizontal_force[r]), "_f": float(fd.axial_force[r]),
-                                   "_is_cut": bool(fd.edge_is_cut[r])}
+    vertex = {str(v): {"x": a, "y": b, "z": 0.0, "kind": k, "source": src}
+              for v, a, b, k, src in zip(used.tolist(), *fd.vertices[used].T.tolist(),
+                                         np.asarray(fd.vertex_kind)[used].tolist(),
+                                         np.asarray(fd.vertex_source)[used].tolist())}
+    face = {str(i): f for i, f in zip(fd.face_form_vertex.tolist(), _face_lists(fd.face_offsets, fd.face_indices))
+            if len(f) >= 3}
+    ends = np.sort(fd.edges, axis=1).tolist() if len(fd.edges) else []
+    edgedata = {f"({u}, {v})": {"form_edge": g, "q": q, "_l": h, "_f": f, "_is_cut": cut}
+                for (u, v), g, q, h, f, cut in zip(ends, fd.form_edge.tolist(), fd.force_density.tolist(),
+                                                   fd.horizontal_force.tolist(), fd.axial_force.tolist(),
+                                                   fd.edge_is_cut.tolist())}
     data = {
         "attributes": {"name": "ForceDiagram", "convention": fd.convention},
         "default_vertex_attributes": {"x": 0.0, "y": 0.0, "z": 0.0, "is_fixed": False},
