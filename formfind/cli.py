@@ -117,6 +117,9 @@ def _common(p, solver=True, units=True):
             add_mesh_file_arguments(p)
         p.add_argument("--time-limit", type=float, default=None, help="seconds")
         p.add_argument("--no-pictures", action="store_true", help="skip the PNG pictures")
+        p.add_argument("--diagrams", choices=["auto", "all", "none"], default="auto",
+                       help="the force diagram files: all; none; auto (default): all up to 2e5 edges, above that "
+                            "all but force_diagram.svg and the COMPAS documents (formfind dual OUTDIR writes them)")
         p.add_argument("--resume", metavar="OUTDIR", help="start from the force densities saved in OUTDIR")
         p.add_argument("--record-iterates", action="store_true",
                        help="save every iterate's positions (iterates.npz) for the viewer: formfind render OUTDIR --show")
@@ -330,7 +333,8 @@ def _finish(args, result, outdir, input_path):
     summary = result.summary()
     if outdir:
         summary = write_result_folder(result, outdir, command=command, input_path=input_path,
-                                      pictures=not getattr(args, "no_pictures", False))
+                                      pictures=not getattr(args, "no_pictures", False),
+                                      diagrams=getattr(args, "diagrams", "auto"))
     if args.json:
         print(json.dumps(summary, default=str))
     else:
@@ -433,7 +437,7 @@ def cmd_perfect(args):
 def cmd_dual(args):
     import numpy as np
     from .dual import write_diagrams
-    from .output import read_result_folder, read_state, rewrite_result_json
+    from .output import LEAN_DIAGRAMS_WARNING, read_result_folder, read_state, rewrite_result_json
     saved = read_result_folder(args.outdir)
     if saved["result"].get("kind") == "perfect" and not saved["result"].get("planar", False):
         from .errors import OptionError
@@ -448,7 +452,11 @@ def cmd_dual(args):
     compas = loads is not None or saved["result"].get("kind") != "thrust"    # a perfect Laplacian has no loads
     closure = write_diagrams(args.outdir, saved["mesh"], state["vertices"], state["weights"], state["fixed"],
                              compas=compas, loads=loads)
-    rewrite_result_json(args.outdir, saved["result"], dual_closure_max=float(closure))
+    # the run's warning that the SVG and the COMPAS documents were left out (--diagrams auto, a large network)
+    # no longer holds once they are written
+    kept_warnings = [w for w in saved["result"].get("warnings", [])
+                     if not (compas and str(w).startswith(LEAN_DIAGRAMS_WARNING))]
+    rewrite_result_json(args.outdir, saved["result"], dual_closure_max=float(closure), warnings=kept_warnings)
     if args.json:
         print(json.dumps({"dual_closure_max": float(closure)}))
     elif not args.quiet:

@@ -1124,8 +1124,8 @@ def write_compas_json(path, document: dict) -> Path:
 
 # ------------------------------------------------------------------------------------------- all at once
 def write_diagrams(outdir, mesh: PolygonMesh, vertices, weights, fixed, forces=None,
-                   convention: str = "perpendicular", compas: bool = False, loads=None) -> float:
-    """Write ``force_diagram.obj``, ``force_diagram.svg``, ``diagrams.json``, ``airy.obj`` (and
+                   convention: str = "perpendicular", compas: bool = False, loads=None, svg: bool = True) -> float:
+    """Write ``force_diagram.obj``, ``force_diagram.svg`` (with ``svg=True``), ``diagrams.json``, ``airy.obj`` (and
     ``force_diagram.vtp`` when pyvista imports; ``form_diagram.compas.json`` and ``force_diagram.compas.json``
     with ``compas=True``) into ``outdir``. Every file is written atomically.
 
@@ -1138,6 +1138,8 @@ def write_diagrams(outdir, mesh: PolygonMesh, vertices, weights, fixed, forces=N
     convention : {"perpendicular", "parallel"}
     compas : bool
         Also write the COMPAS form/force diagram JSON documents.
+    svg : bool
+        Write ``force_diagram.svg`` (a picture: one element an edge, 370 MB at 1e6 vertices).
     loads : (n,) float64, optional
         Vertex loads (kN, downward positive) for the COMPAS form diagram.
 
@@ -1156,7 +1158,8 @@ def write_diagrams(outdir, mesh: PolygonMesh, vertices, weights, fixed, forces=N
     fd = _force_from(mesh, ig, x, convention, forces)
     lift = _airy_from(mesh, ig)
     write_force_diagram_obj(outdir / "force_diagram.obj", fd)
-    write_force_diagram_svg(outdir / "force_diagram.svg", mesh, x, fixed, fd)
+    if svg:
+        write_force_diagram_svg(outdir / "force_diagram.svg", mesh, x, fixed, fd)
     write_diagrams_json(outdir / "diagrams.json", mesh, x, fixed, fd, lift)
     write_airy_obj(outdir / "airy.obj", lift)
     try:

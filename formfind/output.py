@@ -22,6 +22,7 @@ import numpy as np
 
 from .errors import FileFormatError, OptionError
 from .io import OTHER_FOLDERS, atomic_output_dir, atomic_write_text, read_obj, write_obj
+from .options import did_you_mean
 from .results import FormFindingResult, ThrustResult, check_result
 
 __all__ = ["write_result_folder", "read_result_folder", "versions", "file_sha256", "forces_csv"]
@@ -180,8 +181,30 @@ def _report_html(summary: dict, pictures: list[str]) -> str:
             f"</body></html>")
 
 
+DIAGRAMS = ("auto", "all", "none")
+LEAN_DIAGRAMS_EDGES = 200_000
+"""Above this many edges ``diagrams="auto"`` leaves out ``force_diagram.svg`` and the two COMPAS documents (with
+a warning naming ``formfind dual``, which writes them): for a planar perfect Laplacian of 1e6 vertices (2e6 edges)
+they were 370 MB and 1 GB and took 105 s of the 221 s its folder took to write, against 42 s for the solve; the
+1e5-vertex vaults of the benchmark (2e5 edges) still get them."""
+LEAN_DIAGRAMS_WARNING = "force_diagram.svg and the COMPAS documents"   # how that warning starts
+
+
+def _diagrams_mode(diagrams) -> str:
+    """``"auto"``, ``"all"`` or ``"none"`` from a :func:`write_result_folder` ``diagrams`` value (True is auto,
+    False none)."""
+    if diagrams is True:
+        return "auto"
+    if diagrams is False:
+        return "none"
+    if isinstance(diagrams, str) and diagrams in DIAGRAMS:
+        return diagrams
+    raise OptionError(f"diagrams={diagrams!r} is not one of {', '.join(DIAGRAMS)} (or True = auto, False = none)"
+                      f"{did_you_mean(str(diagrams), DIAGRAMS)}")
+
+
 def write_result_folder(result: FormFindingResult, outdir, command: str | None = None, input_path=None,
-                        pictures: bool = True, diagrams: bool = True, vtp: bool = True,
+                        pictures: bool = True, diagrams: bool | str = True, vtp: bool = True,
                         extra_summary: dict | None = None) -> dict:
     """Write the CONTRACT.md result folder for ``result`` atomically; return the ``result.json`` dict.
 
@@ -191,9 +214,16 @@ def write_result_folder(result: FormFindingResult, outdir, command: str | None =
     outdir : folder to create (replaced whole if it exists; absent if this call fails).
     command : the command line that made it (provenance).
     input_path : input file, hashed into ``input_sha256``.
-    pictures, diagrams, vtp : write the PNGs / duals / VTK file (each skipped with a warning if it fails).
+    pictures, vtp : write the PNGs / the VTK file (each skipped with a warning if it fails).
+    diagrams : {"auto", "all", "none"} or bool
+        The duals (a thrust network, or a planar perfect Laplacian): ``"all"`` writes force_diagram.obj, .svg
+        and .vtp, diagrams.json, airy.obj and the two COMPAS documents; ``"auto"`` (or True, the default) the
+        same up to ``LEAN_DIAGRAMS_EDGES`` edges, and above it all but the SVG and the COMPAS documents, with a
+        warning (``formfind dual OUTDIR`` writes them later); ``"none"`` (or False) none of them (and no
+        force_diagram.png).
     """
     check_result(result)
+    diagrams = _diagrams_mode(diagrams)
     if not isinstance(outdir, (str, PathLike)):
         raise OptionError(f"outdir must be a folder path, not {type(outdir).__name__}")
     summary = result.summary()
@@ -223,15 +253,24 @@ def write_result_folder(result: FormFindingResult, outdir, command: str | None =
             except Exception as exc:  # optional output: never lose the result for it
                 summary["warnings"].append(f"network.vtp not written: {exc}")
         planar_perfect = getattr(result, "planar", False) and result.kind == "perfect"
-        if diagrams and (isinstance(result, ThrustResult) or planar_perfect) and result.mesh.n_faces:
+        has_duals = (isinstance(result, ThrustResult) or planar_perfect) and result.mesh.n_faces
+        if has_duals and diagrams != "none":
+            lean = diagrams == "auto" and result.mesh.n_edges > LEAN_DIAGRAMS_EDGES
             try:
                 from .dual import write_diagrams
                 closure = write_diagrams(tmp, result.mesh, result.vertices, result.weights, result.fixed,
-                                         compas=True, loads=getattr(result, "loads", None))
+                                         compas=not lean, svg=not lean, loads=getattr(result, "loads", None))
                 summary["dual_closure_max"] = None if closure is None else float(closure)
+                if lean:
+                    summary["warnings"].append(
+                        f"{LEAN_DIAGRAMS_WARNING} (form_diagram.compas.json, force_diagram.compas.json) were not "
+                        f"written: {result.mesh.n_edges} edges, over {LEAN_DIAGRAMS_EDGES} (at 1e6 vertices they "
+                        f"are 1.4 GB and take minutes); formfind dual OUTDIR writes them, or give --diagrams all")
             except Exception as exc:
                 summary["dual_closure_max"] = None
                 summary["warnings"].append(f"force diagram not written: {exc}")
+        elif has_duals:
+            summary["dual_closure_max"] = None    # --diagrams none: formfind dual OUTDIR writes them
         if pictures:
             _pictures(result, tmp, summary)
         # the manifest and the report's pictures are what the folder holds (the two COMPAS documents were missing

@@ -52,7 +52,8 @@ Spec fields (TOML shown; JSON has the same structure)::
                          samples = N and seed = S (default 0) for random
     [method]      table  form_find options (method, accel, tol, max_iters, memory, weight_floor, time_limit,
                          update_loads, rise, fixed_plan, backend, ridge)
-    [output]      table  diagrams (true), vtp (true): what the variant folders contain; thumbnail (true),
+    [output]      table  diagrams (true: "auto" of write_result_folder), vtp (true): what the variant folders
+                         contain; thumbnail (true),
                          thumbnail_view ("iso"), thumbnail_backend ("matplotlib": fast, no GL needed on workers),
                          thumbnail_size ([480, 360] pixels)
     [plot]        table  metrics (["total_thrust", "deviation_max"]) against every swept parameter;

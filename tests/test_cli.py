@@ -421,6 +421,56 @@ def test_dual_and_render_keep_the_folder_whole(tmp_path, capsys):
     assert 'src="network_top.png"' in (out / "report.html").read_text()     # the report shows it too
 
 
+def test_diagrams_option_leaves_out_the_bulky_duals_of_large_networks(tmp_path, capsys, monkeypatch):
+    """A planar perfect Laplacian of 1e6 vertices took 276 s through `formfind perfect`, 42 s of it the solve and
+    221 s the result folder: 2.4 GB, force_diagram.svg 370 MB and the two COMPAS documents 1 GB of it. Now
+    `--diagrams auto` (the default) leaves those three out above LEAN_DIAGRAMS_EDGES edges and says so (stderr,
+    result.json, report.html), `formfind dual` writes them and drops the warning, `--diagrams all` writes them
+    at any size and `--diagrams none` writes no dual file (dual_closure_max null)."""
+    from formfind import output
+    monkeypatch.setattr(output, "LEAN_DIAGRAMS_EDGES", 100)    # the 100-vertex vault has 180 edges
+    bulky = {"force_diagram.svg", "form_diagram.compas.json", "force_diagram.compas.json"}
+    kept = {"force_diagram.obj", "diagrams.json", "airy.obj", "force_diagram.vtp"}
+    base = ["solve", "pavilion-vault", "--size", "100", "--no-pictures"]
+
+    def folder(name, *extra):
+        out = tmp_path / name
+        assert main(base + ["-o", str(out), *extra]) == 0
+        doc = json.loads((out / "result.json").read_text())
+        assert doc["files"] == sorted(f.name for f in out.iterdir())
+        return out, doc, capsys.readouterr().err
+
+    out, doc, err = folder("auto")
+    assert kept <= set(doc["files"]) and not bulky & set(doc["files"])
+    note = [w for w in doc["warnings"] if w.startswith(output.LEAN_DIAGRAMS_WARNING)]
+    assert len(note) == 1 and "180 edges, over 100" in note[0] and "formfind dual" in note[0]
+    assert "warning: force_diagram.svg and the COMPAS documents" in err
+    assert "COMPAS documents" in (out / "report.html").read_text()
+    assert doc["dual_closure_max"] is not None
+    assert main(["dual", str(out), "--quiet"]) == 0
+    doc = json.loads((out / "result.json").read_text())
+    assert bulky | kept <= set(doc["files"]) == {f.name for f in out.iterdir()}
+    assert not [w for w in doc["warnings"] if w.startswith(output.LEAN_DIAGRAMS_WARNING)]
+    assert "COMPAS documents" not in (out / "report.html").read_text()
+
+    _, doc, err = folder("all", "--diagrams", "all")
+    assert bulky | kept <= set(doc["files"]) and "COMPAS documents" not in err
+
+    _, doc, _ = folder("none", "--diagrams", "none")
+    assert not (bulky | kept) & set(doc["files"]) and doc["dual_closure_max"] is None
+
+    with pytest.raises(SystemExit) as exc:      # a usage error: argparse's exit 2
+        main(base + ["-o", str(tmp_path / "never"), "--diagrams", "some"])
+    assert exc.value.code == 2 and "--diagrams" in capsys.readouterr().err and not (tmp_path / "never").exists()
+    from formfind.errors import OptionError
+    from formfind.structures import load_structure
+    from formfind.thrust import form_find
+    with pytest.raises(OptionError, match="diagrams='svg' is not one of auto, all, none"):
+        output.write_result_folder(form_find(load_structure("pavilion-vault", size=100)), tmp_path / "py",
+                                   diagrams="svg")
+    assert not (tmp_path / "py").exists()
+
+
 def test_perfect_fixed_rule_also_named_supports(tmp_path, capsys):
     """`formfind perfect --fixed RULE` (default boundary-all, CONTRACT.md) is also `--supports RULE`, the name the
     other commands share; both give the same run."""
