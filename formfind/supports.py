@@ -100,6 +100,8 @@ def resolve_supports(mesh: PolygonMesh, rule=None, *, default: str = "outer", ba
         return resolve_supports(mesh, default, default=None, base_dir=base_dir)
     if isinstance(rule, str):
         parts = _split_rule(rule)
+        for part in parts:   # every part's syntax first: 'file:o+near:' named the missing file o, not the bad 'near:'
+            _parse_one(part)
         chosen = np.zeros(n, dtype=bool)
         for part in parts:
             sel = _resolve_one(mesh, part, base_dir)

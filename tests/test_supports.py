@@ -333,3 +333,17 @@ def test_topological_rules_ignore_rigid_motions():
     mr = m.with_vertices(m.vertices @ rot.T + [10.0, -3.0, 2.0])
     for rule in ("outer", "boundary-all", "corners"):
         assert sel(mr, rule) == sel(m, rule)
+
+
+def test_a_malformed_part_is_named_before_a_missing_file_or_an_empty_selection(g4, tmp_path):
+    """resolve_supports checked the parts of a rule one after the other, evaluating each: `file:o+near:` was
+    refused for the missing file o (SupportError) where check_rule (no mesh) refused the malformed `near:`
+    (OptionError; found by the property test above). Every part's syntax is now checked first, so a malformed
+    part is the error whatever comes before it."""
+    for rule in ("file:o+near:", "below:-50+box:1,2", "file:" + str(tmp_path / "none.txt") + "+below:x"):
+        with pytest.raises(OptionError):
+            check_rule(rule)
+        with pytest.raises(OptionError):
+            resolve_supports(g4, rule)
+    with pytest.raises(SupportError, match="cannot read"):
+        resolve_supports(g4, "file:o+corners")
