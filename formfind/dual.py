@@ -1148,6 +1148,15 @@ def write_diagrams(outdir, mesh: PolygonMesh, vertices, weights, fixed, forces=N
     float
         ``dual_closure_max``.
     """
+    return write_diagrams_returning_dual(outdir, mesh, vertices, weights, fixed, forces=forces, convention=convention,
+                                         compas=compas, loads=loads, svg=svg)[0]
+
+
+def write_diagrams_returning_dual(outdir, mesh: PolygonMesh, vertices, weights, fixed, forces=None,
+                                  convention: str = "perpendicular", compas: bool = False, loads=None,
+                                  svg: bool = True) -> tuple[float, ForceDiagram]:
+    """:func:`write_diagrams`, returning ``(dual_closure_max, force diagram)``: the result folder draws
+    force_diagram.png from the same force diagram (computing it again took 7 s at 1e6 vertices)."""
     if convention not in CONVENTIONS:
         raise OptionError(f"unknown convention {convention!r}{did_you_mean(convention, CONVENTIONS)}; "
                           f"use one of {', '.join(CONVENTIONS)}")
@@ -1170,4 +1179,4 @@ def write_diagrams(outdir, mesh: PolygonMesh, vertices, weights, fixed, forces=N
         write_compas_json(outdir / "form_diagram.compas.json",
                           compas_form_diagram_data(mesh, x, weights, fixed, loads=loads, forces=forces))
         write_compas_json(outdir / "force_diagram.compas.json", compas_force_diagram_data(fd))
-    return float(fd.dual_closure_max)
+    return float(fd.dual_closure_max), fd
