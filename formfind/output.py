@@ -51,34 +51,38 @@ def file_sha256(path) -> str | None:
         return None
 
 
-def _r(x: float) -> str:
-    return repr(float(x))
+def _csv(header: str, row_format: str, columns: list) -> str:
+    """``header``, then one line ``row_format % (columns[0][k], columns[1][k], ...)`` a record, formatted by one
+    %-operation over all of them (``columns``: lists of Python ints and floats, ``%r`` is a float's repr, the
+    shortest form that reads back bit for bit). A Python step an edge took 11 s for 2e6 edges."""
+    n = len(columns[0]) if columns else 0
+    if n == 0:
+        return header + "\n"
+    fields = np.empty((n, len(columns)), dtype=object)
+    for j, column in enumerate(columns):
+        fields[:, j] = column
+    return header + "\n" + (row_format + "\n") * n % tuple(fields.ravel().tolist())
 
 
 def forces_csv(result: FormFindingResult) -> str:
     """``i,j,force_density,force,horizontal_force`` per canonical edge (floats with 17 significant digits)."""
     fr = result.forces
-    lines = ["i,j,force_density,force,horizontal_force"]
-    e = result.edges
-    for k in range(len(e)):
-        lines.append(f"{e[k, 0]},{e[k, 1]},{_r(fr['force_density'][k])},{_r(fr['force'][k])},"
-                     f"{_r(fr['horizontal_force'][k])}")
-    return "\n".join(lines) + "\n"
+    e = np.asarray(result.edges)
+    values = [np.asarray(fr[k], dtype=np.float64).tolist() for k in ("force_density", "force", "horizontal_force")]
+    return _csv("i,j,force_density,force,horizontal_force", "%d,%d,%r,%r,%r",
+                [e[:, 0].tolist(), e[:, 1].tolist()] + values)
 
 
 def _vanishing_csv(result) -> str:
-    lines = ["i,j,force_density"]
-    for k in result.vanishing_edges:
-        i, j = result.edges[k]
-        lines.append(f"{i},{j},{_r(result.weights[k])}")
-    return "\n".join(lines) + "\n"
+    k = np.asarray(result.vanishing_edges, dtype=np.int64)
+    e = np.asarray(result.edges)[k]
+    return _csv("i,j,force_density", "%d,%d,%r",
+                [e[:, 0].tolist(), e[:, 1].tolist(), np.asarray(result.weights, dtype=np.float64)[k].tolist()])
 
 
 def _reactions_csv(result: ThrustResult) -> str:
-    lines = ["i,rx,ry,rz"]
-    for s, r in zip(result.supports.tolist(), result.reactions):
-        lines.append(f"{s},{_r(r[0])},{_r(r[1])},{_r(r[2])}")
-    return "\n".join(lines) + "\n"
+    r = np.asarray(result.reactions, dtype=np.float64).reshape(-1, 3)
+    return _csv("i,rx,ry,rz", "%d,%r,%r,%r", [np.asarray(result.supports).tolist()] + r.T.tolist())
 
 
 def json_default(o):
@@ -254,12 +258,14 @@ def write_result_folder(result: FormFindingResult, outdir, command: str | None =
                 summary["warnings"].append(f"network.vtp not written: {exc}")
         planar_perfect = getattr(result, "planar", False) and result.kind == "perfect"
         has_duals = (isinstance(result, ThrustResult) or planar_perfect) and result.mesh.n_faces
+        written_dual = None   # the force diagram written, which force_diagram.png draws
         if has_duals and diagrams != "none":
             lean = diagrams == "auto" and result.mesh.n_edges > LEAN_DIAGRAMS_EDGES
             try:
-                from .dual import write_diagrams
-                closure = write_diagrams(tmp, result.mesh, result.vertices, result.weights, result.fixed,
-                                         compas=not lean, svg=not lean, loads=getattr(result, "loads", None))
+                from .dual import write_diagrams_returning_dual
+                closure, written_dual = write_diagrams_returning_dual(
+                    tmp, result.mesh, result.vertices, result.weights, result.fixed, compas=not lean, svg=not lean,
+                    loads=getattr(result, "loads", None))
                 summary["dual_closure_max"] = None if closure is None else float(closure)
                 if lean:
                     summary["warnings"].append(
@@ -272,7 +278,7 @@ def write_result_folder(result: FormFindingResult, outdir, command: str | None =
         elif has_duals:
             summary["dual_closure_max"] = None    # --diagrams none: formfind dual OUTDIR writes them
         if pictures:
-            _pictures(result, tmp, summary)
+            _pictures(result, tmp, summary, written_dual)
         # the manifest and the report's pictures are what the folder holds (the two COMPAS documents were missing
         # from a list kept by hand)
         summary = rewrite_result_json(tmp, summary)
@@ -303,8 +309,9 @@ def rewrite_result_json(outdir, summary: dict, **changes) -> dict:
     return summary
 
 
-def _pictures(result, tmp: Path, summary: dict) -> None:
-    """Draw network.png, convergence.png and force_diagram.png (PICTURE_ORDER) into ``tmp``, each where it can be
+def _pictures(result, tmp: Path, summary: dict, dual=None) -> None:
+    """Draw network.png, convergence.png and force_diagram.png (PICTURE_ORDER, the last from ``dual``, the
+    ForceDiagram the folder's dual files hold, where they were written) into ``tmp``, each where it can be
     drawn; a failure is logged and costs the pictures, never the result."""
     try:
         from . import viz
@@ -321,9 +328,8 @@ def _pictures(result, tmp: Path, summary: dict) -> None:
         if len(h.get("change", [])) > 1:
             viz.plot_convergence(tmp / "convergence.png", {result.method: h},
                                  keys=("residual", "change", "distance", "deviation"))
-        if (tmp / "diagrams.json").exists():
-            from .dual import force_diagram
-            fd = force_diagram(result.mesh, result.vertices, result.weights, result.fixed)
+        if dual is not None:
+            fd = dual
             e = result.edges
             form = np.stack([result.vertices[e[:, 0], :2], result.vertices[e[:, 1], :2]], axis=1)
             force = np.full_like(form, np.nan)

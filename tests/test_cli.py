@@ -471,6 +471,28 @@ def test_diagrams_option_leaves_out_the_bulky_duals_of_large_networks(tmp_path, 
     assert not (tmp_path / "py").exists()
 
 
+def test_csv_files_as_the_row_loop_wrote_them():
+    """forces.csv, reactions.csv and vanishing_edges.csv, formatted by one %-operation over all rows, are the text
+    the row-by-row loop wrote (ints, repr floats), here on a dome whose compression-only state drops edges; the
+    floats read back bit for bit."""
+    from formfind.output import _reactions_csv, _vanishing_csv, forces_csv
+    from formfind.structures import load_structure
+    from formfind.thrust import form_find
+    res = form_find(load_structure("dome-tri", size=150))
+    assert len(res.vanishing_edges) > 0
+    e, fr = res.edges, res.forces
+    rows = [f"{e[k, 0]},{e[k, 1]},{float(fr['force_density'][k])!r},{float(fr['force'][k])!r},"
+            f"{float(fr['horizontal_force'][k])!r}" for k in range(len(e))]
+    assert forces_csv(res) == "\n".join(["i,j,force_density,force,horizontal_force"] + rows) + "\n"
+    rows = [f"{res.edges[k][0]},{res.edges[k][1]},{float(res.weights[k])!r}" for k in res.vanishing_edges]
+    assert _vanishing_csv(res) == "\n".join(["i,j,force_density"] + rows) + "\n"
+    rows = [f"{s},{float(r[0])!r},{float(r[1])!r},{float(r[2])!r}" for s, r in zip(res.supports.tolist(),
+                                                                                 res.reactions)]
+    assert _reactions_csv(res) == "\n".join(["i,rx,ry,rz"] + rows) + "\n"
+    back = np.loadtxt(forces_csv(res).splitlines()[1:], delimiter=",")
+    np.testing.assert_array_equal(back[:, 2], fr["force_density"])
+
+
 def test_perfect_fixed_rule_also_named_supports(tmp_path, capsys):
     """`formfind perfect --fixed RULE` (default boundary-all, CONTRACT.md) is also `--supports RULE`, the name the
     other commands share; both give the same run."""
