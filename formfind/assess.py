@@ -788,14 +788,22 @@ def _state_from_pattern(vault, plan, wa_bar, lp, problem, beta, method, t0, info
                        bounds_ok and q_ok, method, time.perf_counter() - t0, info)
 
 
+_ASSESS_SUGGESTION = ("an assessment keeps the structure's plan as the thrust network's form diagram: give supports "
+                      "under which this plan can carry the load in compression (--supports; supports= in Python), "
+                      "or a mesh whose plan can")
+
+
 def start_pattern(vault: Vault) -> np.ndarray:
     """(m,) the fixed-plan QP force densities that best fit the middle surface (:func:`fixed_plan_weights`)."""
-    from .fixedplan import fixed_plan_weights
+    from .fixedplan import _SUGGEST as _FIXED_PLAN_SUGGESTION, fixed_plan_weights
     supported = np.zeros(vault.n, dtype=bool)
     supported[vault.supports] = True
     qp = fixed_plan_weights(vault.mesh, supported, vault.loads, vault.mesh.vertices[:, 2])
     if qp["status"] != "ok":
-        raise SupportError(f"no compression pattern on this plan: {qp['message']}")
+        # the fixed-plan solver's advice (form finding's moving plan) is no option here: an assessment keeps the
+        # plan (`formfind assess cross-vault` was told to drop a --fixed-plan it never had)
+        message = qp["message"].replace(_FIXED_PLAN_SUGGESTION, _ASSESS_SUGGESTION)
+        raise SupportError(f"no compression pattern on this plan: {message}")
     return qp["weights"]
 
 

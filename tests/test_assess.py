@@ -274,3 +274,17 @@ def test_min_thickness_is_a_certificate_not_an_lp_tolerance_away(shift):
     assert st.status == "ok" and 0.70 < st.beta < 0.71
     assert st.info.get("beta_raised", 0.0) <= 1e-4
     _exact(v, st)
+
+
+def test_a_plan_without_a_compression_pattern_gets_advice_that_applies_to_an_assessment():
+    """`formfind assess cross-vault` (a groin vault on its four corners, a square grid plan with straight free
+    edges) is refused, rightly: the plan has no compression-only network. The message ended with the fixed-plan
+    solver's advice for form finding, to use the moving plan ("no --fixed-plan"), an option assess does not
+    have; it now says that an assessment keeps the plan and names --supports."""
+    vault = A.vault_from_structure("cross-vault", size=120, thickness=0.3)
+    with pytest.raises(SupportError) as exc:
+        A.feasibility(vault)
+    message = str(exc.value)
+    assert message.startswith("no compression pattern on this plan")
+    assert "--supports" in message and "keeps the structure's plan" in message
+    assert "fixed_plan" not in message and "--fixed-plan" not in message
