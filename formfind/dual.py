@@ -86,7 +86,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import breadth_first_order, connected_components
 
 from .errors import FormfindInputError, MeshError, OptionError, SupportError
-from .io import _face_block, _floats
+from .io import _face_block, _floats, _rows
 from .mesh import PolygonMesh, check_mesh
 from .metrics import active_edge_mask
 from .options import did_you_mean
@@ -959,14 +959,10 @@ def _panel(segs: np.ndarray, values: np.ndarray, vmax: float, ox: float, title: 
         x1, y1 = tx(ends[:, 0])
         x2, y2 = tx(ends[:, 1])
         u = values[order] / vmax if vmax > 0 else np.zeros(order.size)
-        fields = np.empty((order.size, 7), dtype=object)
-        for j, column in enumerate((x1, y1, x2, y2)):
-            fields[:, j] = column.tolist()
-        fields[:, 4] = _colours(u)
-        fields[:, 5] = (0.5 + 4.5 * u).tolist()
-        fields[:, 6] = np.where(np.asarray(dashed, dtype=bool)[order], ' stroke-dasharray="4 3"', "")
-        line = '<line x1="%.2f" y1="%.2f" x2="%.2f" y2="%.2f" stroke="%s" stroke-width="%.2f"%s/>\n'
-        out.append((line * order.size % tuple(fields.ravel().tolist()))[:-1])
+        dash = np.where(np.asarray(dashed, dtype=bool)[order], ' stroke-dasharray="4 3"', "")
+        out.append(_rows('<line x1="%.2f" y1="%.2f" x2="%.2f" y2="%.2f" stroke="%s" stroke-width="%.2f"%s/>',
+                         [x1.tolist(), y1.tolist(), x2.tolist(), y2.tolist(), _colours(u), (0.5 + 4.5 * u).tolist(),
+                          dash.tolist()])[:-1])
     out.append("</g>")
     if points is not None and len(points):
         for q in points:

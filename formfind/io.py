@@ -1388,6 +1388,19 @@ def _face_block(prefix: str, degrees: np.ndarray, values, per_corner: str) -> st
     return "".join([pieces[d] for d in degrees.tolist()]) % tuple(values)
 
 
+def _rows(row_format: str, columns: list) -> str:
+    """One line ``row_format % (columns[0][k], columns[1][k], ...)`` a record, each ending in a newline, formatted
+    by one ``%``-operation over all of them (``columns``: equal-length lists or arrays of Python objects; ``%r`` of
+    a float is its repr, the shortest form that reads back bit for bit): no Python step a record."""
+    n = len(columns[0]) if len(columns) else 0
+    if n == 0:
+        return ""
+    fields = np.empty((n, len(columns)), dtype=object)
+    for j, column in enumerate(columns):
+        fields[:, j] = column
+    return (row_format + "\n") * n % tuple(fields.ravel().tolist())
+
+
 def _floats(prefix: str, arr: np.ndarray) -> str:
     """``prefix x y z`` lines with :func:`repr` floats (shortest round-trip form), one ``%``-operation."""
     n, d = arr.shape

@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import FileFormatError, OptionError
-from .io import OTHER_FOLDERS, atomic_output_dir, atomic_write_text, read_obj, write_obj
+from .io import OTHER_FOLDERS, _rows, atomic_output_dir, atomic_write_text, read_obj, write_obj
 from .options import did_you_mean
 from .results import FormFindingResult, ThrustResult, check_result
 
@@ -52,16 +52,9 @@ def file_sha256(path) -> str | None:
 
 
 def _csv(header: str, row_format: str, columns: list) -> str:
-    """``header``, then one line ``row_format % (columns[0][k], columns[1][k], ...)`` a record, formatted by one
-    %-operation over all of them (``columns``: lists of Python ints and floats, ``%r`` is a float's repr, the
-    shortest form that reads back bit for bit). A Python step an edge took 11 s for 2e6 edges."""
-    n = len(columns[0]) if columns else 0
-    if n == 0:
-        return header + "\n"
-    fields = np.empty((n, len(columns)), dtype=object)
-    for j, column in enumerate(columns):
-        fields[:, j] = column
-    return header + "\n" + (row_format + "\n") * n % tuple(fields.ravel().tolist())
+    """``header``, then one line ``row_format % (columns[0][k], ...)`` a record (:func:`formfind.io._rows`; a
+    Python step an edge took 11 s for 2e6 edges)."""
+    return header + "\n" + _rows(row_format, columns)
 
 
 def forces_csv(result: FormFindingResult) -> str:
@@ -266,7 +259,7 @@ def write_result_folder(result: FormFindingResult, outdir, command: str | None =
                 closure, written_dual = write_diagrams_returning_dual(
                     tmp, result.mesh, result.vertices, result.weights, result.fixed, compas=not lean, svg=not lean,
                     loads=getattr(result, "loads", None))
-                summary["dual_closure_max"] = None if closure is None else float(closure)
+                summary["dual_closure_max"] = float(closure)
                 if lean:
                     summary["warnings"].append(
                         f"{LEAN_DIAGRAMS_WARNING} (form_diagram.compas.json, force_diagram.compas.json) were not "
@@ -309,8 +302,8 @@ def rewrite_result_json(outdir, summary: dict, **changes) -> dict:
     return summary
 
 
-def _pictures(result, tmp: Path, summary: dict, dual=None) -> None:
-    """Draw network.png, convergence.png and force_diagram.png (PICTURE_ORDER, the last from ``dual``, the
+def _pictures(result, tmp: Path, summary: dict, fd=None) -> None:
+    """Draw network.png, convergence.png and force_diagram.png (PICTURE_ORDER, the last from ``fd``, the
     ForceDiagram the folder's dual files hold, where they were written) into ``tmp``, each where it can be
     drawn; a failure is logged and costs the pictures, never the result."""
     try:
@@ -328,8 +321,7 @@ def _pictures(result, tmp: Path, summary: dict, dual=None) -> None:
         if len(h.get("change", [])) > 1:
             viz.plot_convergence(tmp / "convergence.png", {result.method: h},
                                  keys=("residual", "change", "distance", "deviation"))
-        if dual is not None:
-            fd = dual
+        if fd is not None:
             e = result.edges
             form = np.stack([result.vertices[e[:, 0], :2], result.vertices[e[:, 1], :2]], axis=1)
             force = np.full_like(form, np.nan)

@@ -99,12 +99,9 @@ def resolve_supports(mesh: PolygonMesh, rule=None, *, default: str = "outer", ba
             raise SupportError("no support rule given and no default; give a rule such as 'outer'")
         return resolve_supports(mesh, default, default=None, base_dir=base_dir)
     if isinstance(rule, str):
-        parts = _split_rule(rule)
-        for part in parts:   # every part's syntax first: 'file:o+near:' named the missing file o, not the bad 'near:'
-            _parse_one(part)
         chosen = np.zeros(n, dtype=bool)
-        for part in parts:
-            sel = _resolve_one(mesh, part, base_dir)
+        for part, parsed in _parse_rule(rule):
+            sel = _resolve_one(mesh, part, parsed, base_dir)
             if sel.size == 0:
                 raise SupportError(f"support rule '{part}' selects no vertex{_hint(mesh, part)}")
             chosen[sel] = True
@@ -131,8 +128,14 @@ def check_rule(rule) -> None:
     formfind.errors.OptionError: unknown support rule 'outr' (did you mean 'outer'?); valid rules: ...
     """
     if isinstance(rule, str) and rule.strip():
-        for part in _split_rule(rule):
-            _parse_one(part)
+        _parse_rule(rule)
+
+
+def _parse_rule(rule: str) -> list[tuple[str, tuple]]:
+    """``(part, parsed)`` for every ``+``-part of a rule string (:func:`_parse_one`), all parsed before any is
+    evaluated on a mesh: a malformed part is the error whatever comes before it ('file:o+near:' was refused for
+    the missing file o, not for the bad 'near:' that check_rule named)."""
+    return [(part, _parse_one(part)) for part in _split_rule(rule)]
 
 
 def support_mask(mesh: PolygonMesh, rule=None, *, default: str = "outer", base_dir=None) -> np.ndarray:
@@ -272,8 +275,9 @@ def _parse_one(part: str) -> tuple:
     return name, arg.strip()
 
 
-def _resolve_one(mesh: PolygonMesh, part: str, base_dir) -> np.ndarray:
-    name, *values = _parse_one(part)
+def _resolve_one(mesh: PolygonMesh, part: str, parsed: tuple, base_dir) -> np.ndarray:
+    """The vertices one rule part selects; ``parsed`` is its :func:`_parse_one` tuple."""
+    name, *values = parsed
     n = mesh.n_vertices
     if name == "list":
         return np.unique(_as_indices(np.asarray(values[0], dtype=np.int64), n, f"support rule '{part}'"))

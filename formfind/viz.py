@@ -744,9 +744,9 @@ def plot_convergence(path, histories: Mapping[str, Mapping[str, Sequence[float]]
 def _add_force_lines(ax, segments: np.ndarray, forces: np.ndarray, colours: np.ndarray, widths: np.ndarray):
     """Draw ``segments`` (k, 2, 2) with their RGBA ``colours`` (k, 4) and ``widths`` (k,) as one compound path
     per colour (a colormap has 256: at most 256 paths), the groups of smaller mean ``forces`` (k,) first, so
-    heavy edges lie on top; each group is drawn with its mean width (the widths within a colour differ by at most
-    1/256 of the range). A LineCollection makes a matplotlib Path per segment: 8 s for the two panels of a
-    1e5-vertex vault (4e5 edges)."""
+    heavy edges lie on top; each group is drawn with its mean width (the widths within a colour differ by about
+    1/256 of their range, 1/128 on the tension side of a diverging colormap). A LineCollection makes a matplotlib
+    Path per segment: 8 s for the two panels of a 1e5-vertex vault (4e5 edges)."""
     from matplotlib.collections import PathCollection
     from matplotlib.path import Path as MplPath
 
