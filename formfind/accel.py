@@ -422,8 +422,11 @@ def _plain_steps_needed(ratios: list, change: float, tol: float):
 def _stalled_message(k, stalled_at, steps, rho, left, n_floored):
     """The message of a run ended because the plain update cannot reach tol within the iterations left."""
     need = "an unbounded number of" if not np.isfinite(steps) else f"about {int(np.ceil(steps))}"
+    # a typical step ratio of 1 or more is no contraction: the plain steps stay as large or grow
+    rate = (f"contracts by only about {rho:.6g} per iteration" if rho < 1.0 else
+            f"does not contract (the ratio of successive steps is about {rho:.6g})")
     return (f"stalled at iteration {k}: Anderson acceleration stagnated at iteration {stalled_at} and the plain "
-            f"update contracts by only about {rho:.6g} per iteration (observed), so reaching tol needs {need} more iterations, more "
+            f"update {rate} (observed), so reaching tol needs {need} more iterations, more "
             f"than the {left} left; {n_floored} edges have vanished (force density at the floor): what is left is "
             f"typically a near-mechanism held by weak edges, whose fixed point the update approaches far too "
             f"slowly (see README, Known limitations); the last exact state is returned; use --method ipopt, or "

@@ -23,6 +23,14 @@ def test_stalled_message_counts_whole_iterations():
     assert "about 12346 more" in _stalled_message(10, 5, 12345.2, 0.9999, 90, 0)
 
 
+def test_stalled_message_does_not_call_growing_steps_a_contraction():
+    """Two collinear supports (a network folding into their plane): the plain steps grew by 1.22 an iteration and
+    the message said the update "contracts by only about 1.22475 per iteration"."""
+    msg = _stalled_message(1136, 1087, np.inf, 1.22475, 3864, 2)
+    assert "contracts" not in msg and "does not contract (the ratio of successive steps is about 1.22475)" in msg
+    assert "update contracts by only about 0.9999 per iteration" in _stalled_message(10, 5, 12345.2, 0.9999, 90, 0)
+
+
 def test_plain_steps_needed_uses_the_typical_ratio_and_waits_for_enough_steps():
     assert _plain_steps_needed([0.9] * (STALL_PROBE - 1), 1e-3, 1e-6) is None
     ratios = [0.9] * (STALL_PROBE - 2) + [5.0, 5.0]   # two outliers do not make the run hopeless
