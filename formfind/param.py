@@ -870,16 +870,27 @@ def main(args) -> int:
     if args.json:
         print(json.dumps(res.summary(), default=_json_default))
     if not args.quiet:
-        m = res.maps[res.method]
-        print(f"param [{res.method}, {res.boundary}]: {len(m.flipped)} flipped, {len(m.degenerate)} degenerate, "
-              f"conformal mean {m.distortion.get('conformal_mean')}, {res.n_floored} weights floored -> {outdir}",
-              file=sys.stderr)
+        print(_summary_line(res, outdir), file=sys.stderr)
         if args.verbose:
             print(res.table(), file=sys.stderr)
         for w in res.warnings:
             print(f"warning: {w}", file=sys.stderr)
     ok = res.flip_free and (res.perfect is None or res.perfect.converged)
     return 0 if ok else 1
+
+
+def _summary_line(res: ParamResult, outdir) -> str:
+    """The command's one line on stderr: the main map's checks, and for the perfect weights how their run ended
+    (``converged`` or why not: with exit code 1 the line says which of the two failed)."""
+    m = res.maps[res.method]
+    mean = m.distortion.get("conformal_mean")
+    weights = ""
+    if res.perfect is not None:
+        weights = (f"; perfect weights {res.perfect.status} in {res.perfect.iterations} iterations, "
+                   f"{res.n_floored} floored")
+    return (f"param [{res.method}, {res.boundary}]: {'flip-free' if res.flip_free else 'NOT flip-free'}, "
+            f"{len(m.flipped)} flipped, {len(m.degenerate)} degenerate"
+            + ("" if mean is None else f", conformal mean {mean:.4g}") + f"{weights} -> {outdir}")
 
 
 def _module_main(argv=None) -> int:

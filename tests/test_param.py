@@ -368,3 +368,18 @@ def test_a_mesh_in_site_coordinates_maps_as_at_the_origin():
     # the perfect map's update is path-sensitive on such a cap (moved by (0.1, 0.2, 0.3) m at the origin: 186
     # iterations instead of 304, 8e-7 apart), so its map agrees to its convergence, not to rounding
     assert a.perfect.converged and np.abs(a.maps["perfect"].uv - b.maps["perfect"].uv).max() < 1e-4
+
+
+def test_cli_line_says_how_the_weights_ended(tmp_path, capsys):
+    """The summary line printed the conformal mean as a bare float (``1.1454077397332216``) and said nothing of the
+    perfect weights' run, so an exit code 1 for weights stopped at ``--max-iters`` had no reason on its line."""
+    from formfind.cli import main
+    out = tmp_path / "uv"
+    code = main(["param", "dome-tri", "--size", "150", "-o", str(out), "--no-compare", "--no-pictures",
+                 "--max-iters", "2"])
+    line = capsys.readouterr().err.splitlines()[0]
+    assert code == 1
+    assert line.startswith("param [perfect, circle]: flip-free, 0 flipped, 0 degenerate, conformal mean ")
+    assert "; perfect weights max_iters in 2 iterations, 0 floored -> " in line
+    mean = line.split("conformal mean ")[1].split(";")[0]
+    assert len(mean) <= 6 and float(mean) > 1.0
