@@ -642,6 +642,9 @@ def _plain(value):
     return copy.deepcopy(value)
 
 
+_SAMPLE_COUNT_NAMES = ("n", "num", "number", "count", "n_samples", "num_samples", "size")  # [sampling] typos
+
+
 def read_sweep_spec(source, base_dir=None) -> SweepSpec:
     """Read and validate a sweep spec.
 
@@ -718,9 +721,10 @@ def read_sweep_spec(source, base_dir=None) -> SweepSpec:
     sampling = raw.get("sampling", {})
     bad = [k for k in sampling if k not in ("mode", "samples", "seed")]
     if bad:
-        raise _err(where, f"sampling.{bad[0]}", f"is not a sampling field"
-                                                f"{did_you_mean(bad[0], ('mode', 'samples', 'seed'))}; valid: mode, "
-                                                f"samples, seed")
+        # a count by another name (a range's ``num``, numpy's ``n``) is nowhere near 'samples' for difflib
+        hint = (" (the number of random variants is 'samples')" if bad[0] in _SAMPLE_COUNT_NAMES
+                else did_you_mean(bad[0], ("mode", "samples", "seed")))
+        raise _err(where, f"sampling.{bad[0]}", f"is not a sampling field{hint}; valid: mode, samples, seed")
     mode = sampling.get("mode", "grid")
     if mode not in ("grid", "random"):
         raise _err(where, "sampling.mode", f"must be 'grid' or 'random', got {_describe(mode)}")

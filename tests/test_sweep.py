@@ -115,6 +115,11 @@ def serial(tmp_path_factory):
     ({"metrics": ["speed"]}, r"field 'metrics\[0\]' = 'speed' is not a metric"),
     ({"sampling": {"mode": "random"}}, r"field 'sampling.samples' must be an integer"),
     ({"sampling": {"mode": "latin"}}, r"field 'sampling.mode' must be 'grid' or 'random'"),
+    # a count by a range's name had no hint ('n' and 'num' are nowhere near 'samples' for difflib)
+    ({"sampling": {"mode": "random", "n": 4}}, r"field 'sampling.n' is not a sampling field \(the number of random "
+                                               r"variants is 'samples'\); valid: mode, samples, seed"),
+    ({"sampling": {"num": 4}}, r"field 'sampling.num' is not a sampling field \(the number of random variants"),
+    ({"sampling": {"sed": 4}}, r"field 'sampling.sed' is not a sampling field \(did you mean 'seed'\?\)"),
     ({"output": {"thumbnail_view": "side"}}, r"field 'output.thumbnail_view'"),
     ({"plot": {"metrics": ["label"]}}, r"field 'plot.metrics' must be a non-empty list of numeric columns"),
 ])
