@@ -411,6 +411,11 @@ def _check_structures(structures) -> list[str]:
         what = "is a directory, not a mesh file or spec" if Path(paths[0]).is_dir() else "no such file"
         raise OptionError(f"{paths[0]}: {what}; check the path (a mesh file or a .toml spec), or give a catalogue "
                           f"name such as pavilion-vault")
+    parts = [p.strip() for p in bad[0].split(",")] if bad else []
+    if len(parts) > 1 and all(p in known or Path(p).is_file() for p in parts):
+        # --sizes and --methods take comma lists, the structures do not (a file name may hold a comma)
+        raise OptionError(f"unknown structure {bad[0]!r}: give the structures as separate arguments, not a comma "
+                          f"list (formfind compare {' '.join(parts)}; a list in Python)")
     if bad:
         raise OptionError(f"unknown structure {bad[0]!r}{did_you_mean(bad[0], known)}; choose catalogue names from "
                           f"{', '.join(sorted(known))} or give the path of a .toml spec or of a mesh file")

@@ -109,6 +109,10 @@ def test_tna_row_skipped_when_compas_tna_missing(monkeypatch):
     ({"structures": ["arch", "designs/vault.obj"]}, r"^designs/vault.obj: no such file; check the path \(a mesh file "
                                                     r"or a .toml spec\), or give a catalogue name"),
     ({"structures": ["/"]}, r"^/: is a directory, not a mesh file or spec"),
+    # --sizes and --methods take comma lists; the structures did too, by analogy, and were told 'did you mean arch'
+    ({"structures": ["arch,dome-tri"]}, r"^unknown structure 'arch,dome-tri': give the structures as separate "
+                                        r"arguments, not a comma list \(formfind compare arch dome-tri; a list"),
+    ({"structures": ["arch,dom"]}, r"^unknown structure 'arch,dom' \(did you mean 'arch'\?\)"),
     ({"structures": ["arch"], "methods": ("update", "newton")}, "unknown method"),
     ({"structures": ["arch"], "sizes": [5]}, "sizes"),
     ({"structures": ["arch"], "time_limit": -1}, "time limit"),
