@@ -229,6 +229,11 @@ def write_result_folder(result: FormFindingResult, outdir, command: str | None =
     summary["command"] = command if command is not None else " ".join(sys.argv)
     summary["input_sha256"] = file_sha256(input_path) if input_path is not None else None
     summary["versions"] = versions()
+    if pictures:
+        # the off-screen probe (2 s, a child process) runs while the data files are written and the matplotlib
+        # pictures drawn; network.png, drawn last, waits for its verdict
+        from .viz import start_pyvista_probe
+        start_pyvista_probe()
     with atomic_output_dir(outdir) as tmp:
         tmp = Path(tmp)
         write_obj(tmp / "network.obj", result.mesh, vertices=result.vertices)
@@ -303,37 +308,49 @@ def rewrite_result_json(outdir, summary: dict, **changes) -> dict:
 
 
 def _pictures(result, tmp: Path, summary: dict, fd=None) -> None:
-    """Draw network.png, convergence.png and force_diagram.png (PICTURE_ORDER, the last from ``fd``, the
-    ForceDiagram the folder's dual files hold, where they were written) into ``tmp``, each where it can be
-    drawn; a failure is logged and costs the pictures, never the result."""
-    try:
-        from . import viz
-        f = result.forces["force"]
-        supports = getattr(result, "supports", np.flatnonzero(result.fixed & result.mesh.referenced))
-        reactions = result.reactions if isinstance(result, ThrustResult) else None
-        r = viz.render_network(tmp / "network.png", result.mesh, result.vertices, f, supports, reactions=reactions,
-                               input_vertices=result.mesh.vertices,
-                               view="top" if getattr(result, "planar", False) else "iso",
-                               title=f"{result.kind}: {result.status}")
-        summary["render_backend"] = r.backend
+    """Draw convergence.png, force_diagram.png (from ``fd``, the ForceDiagram the folder's dual files hold, where
+    they were written) and network.png into ``tmp``, each where it can be drawn: a picture that fails is logged
+    and named in the warnings (``pictures incomplete: network.png: ...``) and costs neither the others nor the
+    result. network.png comes last: with pyvista it waits for the off-screen probe
+    (:func:`formfind.viz.start_pyvista_probe`), which runs meanwhile."""
+    from . import viz
+
+    def convergence():
         h = {k: np.asarray(v) for k, v in result.history.items() if k in ("residual", "change", "deviation",
                                                                            "distance")}
         if len(h.get("change", [])) > 1:
             viz.plot_convergence(tmp / "convergence.png", {result.method: h},
                                  keys=("residual", "change", "distance", "deviation"))
-        if fd is not None:
-            e = result.edges
-            form = np.stack([result.vertices[e[:, 0], :2], result.vertices[e[:, 1], :2]], axis=1)
-            force = np.full_like(form, np.nan)
-            dv = fd.vertices
-            de = fd.edges
-            force[fd.form_edge] = np.stack([dv[de[:, 0]], dv[de[:, 1]]], axis=1)
-            viz.plot_form_and_force(tmp / "force_diagram.png", form, force, result.forces["horizontal_force"],
-                                    title="form diagram | force diagram (horizontal force, kN)",
-                                    force_label="horizontal force (kN), compression +")
-    except Exception as exc:
-        log.warning("pictures incomplete: %s", exc)
-        summary["warnings"].append(f"pictures incomplete: {exc}")
+
+    def form_and_force():
+        if fd is None:
+            return
+        e = result.edges
+        form = np.stack([result.vertices[e[:, 0], :2], result.vertices[e[:, 1], :2]], axis=1)
+        force = np.full_like(form, np.nan)
+        dv = fd.vertices
+        de = fd.edges
+        force[fd.form_edge] = np.stack([dv[de[:, 0]], dv[de[:, 1]]], axis=1)
+        viz.plot_form_and_force(tmp / "force_diagram.png", form, force, result.forces["horizontal_force"],
+                                title="form diagram | force diagram (horizontal force, kN)",
+                                force_label="horizontal force (kN), compression +")
+
+    def network():
+        supports = getattr(result, "supports", np.flatnonzero(result.fixed & result.mesh.referenced))
+        reactions = result.reactions if isinstance(result, ThrustResult) else None
+        r = viz.render_network(tmp / "network.png", result.mesh, result.vertices, result.forces["force"], supports,
+                               reactions=reactions, input_vertices=result.mesh.vertices,
+                               view="top" if getattr(result, "planar", False) else "iso",
+                               title=f"{result.kind}: {result.status}")
+        summary["render_backend"] = r.backend
+
+    for name, draw in (("convergence.png", convergence), ("force_diagram.png", form_and_force),
+                       ("network.png", network)):
+        try:
+            draw()
+        except Exception as exc:
+            log.warning("pictures incomplete: %s: %s", name, exc)
+            summary["warnings"].append(f"pictures incomplete: {name}: {exc}")
 
 
 def _npz_arrays(path: Path, names, fix: str) -> dict:

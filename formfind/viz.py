@@ -278,13 +278,78 @@ def _has_display() -> bool:
     return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
 
 
+PROBE_TIMEOUT_S = 90.0
+_started_probe: subprocess.Popen | None = None    # the probe start_pyvista_probe() started, not yet asked ...
+_started_by: int | None = None                      # ... by this process id (a forked child leaves it alone)
+
+
+def _take_started_probe() -> subprocess.Popen | None:
+    """The probe this process started and nobody has asked yet (then no longer pending), or None."""
+    global _started_probe
+    proc, _started_probe = _started_probe, None
+    return proc if proc is not None and _started_by == os.getpid() else None
+
+
+def _pyvista_missing() -> str | None:
+    """Why pyvista cannot be used at all (not installed, broken), or None."""
+    try:
+        import importlib.util
+
+        if importlib.util.find_spec("pyvista") is None or importlib.util.find_spec("vtkmodules") is None:
+            return "pyvista/vtk are not installed (pip install pyvista)"
+    except (ImportError, ValueError) as exc:  # pragma: no cover - broken installs
+        return f"pyvista cannot be imported: {exc}"
+    return None
+
+
+def _probe_process() -> subprocess.Popen:
+    """The probe's child process, started (raises OSError where it cannot be)."""
+    env = dict(os.environ)
+    if not _has_display():
+        env.setdefault("VTK_DEFAULT_OPENGL_WINDOW", "vtkEGLRenderWindow")
+    return subprocess.Popen([sys.executable, "-c", _PROBE], env=env, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, stdin=subprocess.DEVNULL, text=True)
+
+
+def _stop_started_probe() -> None:
+    """atexit: a probe started for pictures a run never drew (refused input, an error, Ctrl-C) is ended."""
+    proc = _take_started_probe()
+    if proc is not None and proc.poll() is None:
+        proc.kill()
+        proc.communicate()
+
+
+def start_pyvista_probe() -> None:
+    """Start :func:`pyvista_status`'s probe in the background, so that it runs while the caller solves.
+
+    The probe costs about 2 s (a child process imports pyvista and renders a test scene), longer than a whole
+    solve of a 1e3-vertex vault. :func:`formfind.output.write_result_folder` starts it before it writes the
+    data files and draws the matplotlib pictures, and :func:`pyvista_status` then waits for its verdict instead
+    of starting another (``formfind demo``: 7.6 -> 6.3 s). A no-op where the verdict is known already, the probe
+    runs, or pyvista is not installed. A probe nobody asked for is ended when the process exits.
+    """
+    global _started_probe, _started_by
+    cached = getattr(pyvista_status, "cache_info", None)     # None: replaced (a test's stand-in), nothing to probe
+    pending = _started_probe is not None and _started_by == os.getpid()
+    if pending or cached is None or cached().currsize or _pyvista_missing() is not None:
+        return
+    import atexit
+    try:
+        _started_probe, _started_by = _probe_process(), os.getpid()
+    except OSError:
+        _started_probe = None
+        return          # pyvista_status tries again, and says why it could not
+    atexit.register(_stop_started_probe)
+
+
 @functools.lru_cache(maxsize=1)
 def pyvista_status() -> OffscreenStatus:
     """Probe (once per process, in a child process) whether pyvista can render off-screen here.
 
     The probe renders a tiny scene with ``Plotter(off_screen=True)`` in ``sys.executable``. A child process is
     needed because vtk crashes (segfault) rather than raising when no OpenGL context (X, EGL or OSMesa) can be
-    created. Without a display the child asks VTK for an EGL window, which VTK falls back from to OSMesa.
+    created. Without a display the child asks VTK for an EGL window, which VTK falls back from to OSMesa. The
+    probe :func:`start_pyvista_probe` started, if any, gives the verdict (waited for here).
 
     Returns
     -------
@@ -292,22 +357,22 @@ def pyvista_status() -> OffscreenStatus:
         ``available``, the ``window_class`` that worked, and a ``message`` (with the Debian packages to install
         when rendering is impossible).
     """
+    missing = _pyvista_missing()
+    if missing is not None:
+        return OffscreenStatus(False, None, missing)
+    proc = _take_started_probe()
     try:
-        import importlib.util
-
-        if importlib.util.find_spec("pyvista") is None or importlib.util.find_spec("vtkmodules") is None:
-            return OffscreenStatus(False, None, "pyvista/vtk are not installed (pip install pyvista)")
-    except (ImportError, ValueError) as exc:  # pragma: no cover - broken installs
-        return OffscreenStatus(False, None, f"pyvista cannot be imported: {exc}")
-    env = dict(os.environ)
-    if not _has_display():
-        env.setdefault("VTK_DEFAULT_OPENGL_WINDOW", "vtkEGLRenderWindow")
-    try:
-        proc = subprocess.run([sys.executable, "-c", _PROBE], env=env, capture_output=True, text=True, timeout=90)
-    except (OSError, subprocess.TimeoutExpired) as exc:
+        if proc is None:
+            proc = _probe_process()
+        stdout, stderr = proc.communicate(timeout=PROBE_TIMEOUT_S)
+    except subprocess.TimeoutExpired as exc:
+        proc.kill()
+        proc.communicate()
+        return OffscreenStatus(False, None, f"the off-screen rendering probe did not finish ({exc})")
+    except OSError as exc:
         return OffscreenStatus(False, None, f"the off-screen rendering probe did not finish ({exc})")
     fix = f"install the system packages {_DEBIAN_PACKAGES} (EGL) or libosmesa6 (OSMesa)"
-    for line in proc.stdout.splitlines():
+    for line in stdout.splitlines():
         if line.startswith("FORMFIND_PROBE"):
             _, name, verdict = line.split()
             if verdict == "ok":
@@ -316,7 +381,7 @@ def pyvista_status() -> OffscreenStatus:
     if proc.returncode < 0:
         why = f"vtk crashed with signal {-proc.returncode} while opening an off-screen OpenGL window"
     else:
-        tail = (proc.stderr.strip().splitlines() or ["no output"])[-1][:300]
+        tail = (stderr.strip().splitlines() or ["no output"])[-1][:300]
         why = f"off-screen rendering failed (exit code {proc.returncode}: {tail})"
     return OffscreenStatus(False, None, f"{why}; {fix}")
 

@@ -148,6 +148,78 @@ def test_auto_backend_falls_back_when_pyvista_unavailable(tmp_path, meshes, monk
     assert not (tmp_path / "p.png").exists()
 
 
+def _fake_probe(script: str, calls: list):
+    """A stand-in for viz._probe_process: a child process running ``script``, counted in ``calls``."""
+    def start():
+        calls.append(script)
+        return subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                text=True)
+    return start
+
+
+@pytest.fixture
+def fresh_probe(monkeypatch):
+    """pyvista_status with no verdict yet and pyvista reported installed; its cache is cleared again after the
+    test (the next pyvista_status probes for real), and a probe left running is ended."""
+    monkeypatch.setattr(viz, "_pyvista_missing", lambda: None)
+    monkeypatch.setattr(viz, "_started_probe", None)
+    viz.pyvista_status.cache_clear()
+    yield
+    viz._stop_started_probe()
+    viz.pyvista_status.cache_clear()
+
+
+def test_a_probe_started_early_gives_the_verdict(fresh_probe, monkeypatch):
+    """write_result_folder starts the off-screen probe (2 s) before the data files and the matplotlib pictures,
+    and pyvista_status waits for that probe rather than starting a second one (formfind demo: 7.6 -> 5.5 s)."""
+    calls = []
+    monkeypatch.setattr(viz, "_probe_process", _fake_probe("print('FORMFIND_PROBE vtkFakeWindow ok')", calls))
+    viz.start_pyvista_probe()
+    viz.start_pyvista_probe()              # one probe at a time
+    assert len(calls) == 1
+    status = viz.pyvista_status()
+    assert status.available and status.window_class == "vtkFakeWindow" and len(calls) == 1
+    viz.start_pyvista_probe()              # the verdict is known: no probe
+    assert len(calls) == 1 and viz._started_probe is None
+    # a probe another process started (a child forked after it) is not this process's to read: it probes itself
+    viz.pyvista_status.cache_clear()
+    viz.start_pyvista_probe()
+    monkeypatch.setattr(viz, "_started_by", -1)
+    assert viz.pyvista_status().available and len(calls) == 3
+
+
+def test_a_probe_nobody_asks_is_ended_and_a_hung_one_times_out(fresh_probe, monkeypatch):
+    calls = []
+    monkeypatch.setattr(viz, "_probe_process", _fake_probe("import time; time.sleep(120)", calls))
+    viz.start_pyvista_probe()
+    proc = viz._started_probe
+    viz._stop_started_probe()              # what atexit runs: a run refused before its pictures
+    assert proc.poll() is not None and viz._started_probe is None
+    monkeypatch.setattr(viz, "PROBE_TIMEOUT_S", 0.5)
+    viz.start_pyvista_probe()
+    proc = viz._started_probe
+    status = viz.pyvista_status()
+    assert not status.available and "did not finish" in status.message and proc.poll() is not None
+
+
+def test_a_failed_picture_costs_only_itself(tmp_path, monkeypatch):
+    """The three pictures were drawn in one try block: a network picture that failed took convergence.png and
+    force_diagram.png with it."""
+    from formfind.output import write_result_folder
+    from formfind.structures import load_structure
+    from formfind.thrust import form_find
+
+    def broken(*args, **kwargs):
+        raise RuntimeError("no OpenGL (test)")
+    monkeypatch.setattr(viz, "render_network", broken)
+    res = form_find(load_structure("pavilion-vault", size=100))
+    summary = write_result_folder(res, tmp_path / "r")
+    files = set(summary["files"])
+    assert {"convergence.png", "force_diagram.png"} <= files and "network.png" not in files
+    assert "pictures incomplete: network.png: no OpenGL (test)" in summary["warnings"]
+    assert "render_backend" not in summary
+
+
 def test_auto_backend_reports_what_it_used(tmp_path, meshes):
     a, _ = meshes
     f, s, _ = network_data(a)
