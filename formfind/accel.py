@@ -100,6 +100,8 @@ class IterationOptions:
     rescue_wait : ... and in either case up to this many iterations later while the estimated distance to the
         fixed point is within ``RESCUE_NEAR`` tol or a convergence claim is being verified (a run about to
         converge on its own).
+    divergence_fix : what the message of a ``diverged`` run advises (a thrust network: more supports, or a rise;
+        a larger one where a rise was given).
     check_claims : a run that meets the stopping rule before the rescue was asked asks it then, as
         ``rescue(ev, from_claim=True)``, and claims convergence only if the log-weights it returns solve to
         positions within tol of the claim; otherwise it jumps there and goes on. The stopping rule sees the
@@ -120,6 +122,7 @@ class IterationOptions:
     rescue_vanishing_after: int | None = None
     rescue_wait: int = 10
     check_claims: bool = False
+    divergence_fix: str = "add supports, or give a rise"
 
     def __post_init__(self):
         check_iteration_options(self)
@@ -961,7 +964,7 @@ def _iterate_weights(evaluate: Callable[[np.ndarray], Evaluation], u0: np.ndarra
                 message = (f"no equilibrium with finite forces: the largest force density keeps growing "
                            f"(x{hist['max_weight'][-1] / hist['max_weight'][-GROWTH_WINDOW - 1]:.4g} over the last "
                            f"{GROWTH_WINDOW} iterations) while the positions settle; the supports cannot carry the "
-                           f"load compression-only near this shape (add supports, or give a rise)")
+                           f"load compression-only near this shape ({options.divergence_fix})")
                 break
             if _growing_edges(u, r, options, heavier_than=1e-6).size:
                 # force densities still redistributing although the positions barely move: not there yet
@@ -991,8 +994,8 @@ def _iterate_weights(evaluate: Callable[[np.ndarray], Evaluation], u0: np.ndarra
             diverged_edges = np.flatnonzero(u > float(u.max()) - 1.0)
             message = (f"no equilibrium with finite forces: at iteration {k} the largest force density is "
                        f"{np.exp(spread):.3g} times the median and still growing ({diverged_edges.size} edges); "
-                       f"the supports cannot carry the load compression-only near this shape (add supports, "
-                       f"or give a rise)")
+                       f"the supports cannot carry the load compression-only near this shape "
+                       f"({options.divergence_fix})")
             break
         if stalled_at is not None:
             # after a stagnation only plain steps follow: end now if they cannot reach tol in the budget left

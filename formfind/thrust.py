@@ -284,7 +284,17 @@ class ThrustOptions:
                                 weight_floor=self.weight_floor, time_limit=self.time_limit,
                                 record_iterates=self.record_iterates, detect_divergence=True,
                                 rescue_after=rescue_after, rescue_vanishing_after=early,
-                                check_claims=self.accel != "none" and self.steady == "auto")
+                                check_claims=self.accel != "none" and self.steady == "auto",
+                                divergence_fix=_divergence_fix(self.rise))
+
+
+def _divergence_fix(rise: float | None) -> str:
+    """The advice of a diverged run. A rise given too low for the links' lengths diverges where the input's own
+    heights converge (dome-tri at 1000 vertices: rise 1 and 2 m diverge, its own 3.5 m converges; the pavilion
+    vault at 25 vertices: 0.5 m diverges, 1 m converges), so it names a larger one."""
+    if rise is None:
+        return "add supports, or give a rise"
+    return f"add supports, a larger rise than {rise:g} m (--rise; rise= in Python), or no rise (the input's heights)"
 
 
 def _as_thrust_network(network) -> ThrustNetwork:

@@ -406,3 +406,22 @@ def test_the_same_input_gives_bit_identical_results(tmp_path, vault):
     sa, sb = (np.load(o / "state.npz") for o in outs)
     assert np.array_equal(sa["vertices"], sb["vertices"]) and np.array_equal(sa["weights"], sb["weights"])
     assert np.array_equal(sa["vertices"], a.vertices) and np.array_equal(sa["weights"], a.weights)
+
+
+def test_a_diverged_run_under_a_given_rise_is_told_a_larger_one():
+    """A rise too low for the links' lengths diverges where the input's own heights converge (dome-tri at 1000
+    vertices: --rise 1 and 2 diverge, its own 3.5 m converges), and the message advised 'add supports, or give a
+    rise' to a run that had been given one. Without a rise the advice stays."""
+    import warnings
+    from formfind.structures import load_structure
+    from formfind.thrust import _divergence_fix
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        r = form_find(load_structure("dome-tri"), rise=1.0)
+    assert r.status == "diverged" and r.message.startswith("no equilibrium with finite forces"), r.message
+    assert ("(add supports, a larger rise than 1 m (--rise; rise= in Python), or no rise (the input's heights))"
+            in r.message), r.message
+    assert r.residual_max_rel <= 1e-9
+    assert _divergence_fix(None) == "add supports, or give a rise"
+    assert _divergence_fix(2.5) == ("add supports, a larger rise than 2.5 m (--rise; rise= in Python), or no rise "
+                                    "(the input's heights)")
