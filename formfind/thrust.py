@@ -493,6 +493,7 @@ def form_find(network: ThrustNetwork, options: ThrustOptions | None = None, call
     True
     """
     network = _as_thrust_network(network)
+    _refuse_network_fields(kwargs)
     opts = make_options(ThrustOptions, options, **kwargs)
     callable_or_none("callback", callback)
     origin = local_frame_origin(network.mesh)
@@ -500,6 +501,20 @@ def form_find(network: ThrustNetwork, options: ThrustOptions | None = None, call
         local = replace(network, mesh=network.mesh.with_vertices(network.mesh.vertices - origin))
         return in_input_frame(_form_find(local, opts, moved_callback(callback, origin), w0), network.mesh, origin)
     return _form_find(network, opts, callback, w0)
+
+
+def _refuse_network_fields(kwargs: dict) -> None:
+    """OptionError for a keyword of :func:`form_find` that belongs to the network (its supports, a LoadCase
+    field): ``form_find(net, supports="corners")`` was "unknown option(s) supports for ThrustOptions", which
+    did not say where supports go."""
+    from dataclasses import fields
+    network_fields = ["supports"] + [f.name for f in fields(LoadCase)]
+    given = [k for k in kwargs if k in network_fields]
+    if given:
+        example = ", ".join(f"{k}=..." for k in given)
+        raise OptionError(f"{', '.join(given)}: {'a field' if len(given) == 1 else 'fields'} of the network, not "
+                          f"an option of form_find: form_find(network.replaced({example})) (a ThrustNetwork; "
+                          f"ThrustNetwork.from_structure(structure) for a catalogue structure)")
 
 
 def _form_find(network: ThrustNetwork, opts: ThrustOptions, callback, w0) -> ThrustResult:

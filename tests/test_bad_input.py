@@ -470,6 +470,13 @@ def test_unknown_option_names(tmp_path, capsys):
         form_find(net, bogus=3)
     with pytest.raises(OptionError, match=r"unknown option\(s\) frobnicate for PerfectOptions; valid: accel"):
         perfect_laplacian(net.mesh, frobnicate=True)
+    # the network's own fields were "unknown option(s) supports for ThrustOptions", without where they go
+    with pytest.raises(OptionError, match=r"^supports: a field of the network, not an option of form_find: "
+                                          r"form_find\(network.replaced\(supports=...\)\)"):
+        form_find(net, supports="corners")
+    with pytest.raises(OptionError, match=r"^thickness, live_load: fields of the network, not an option of "
+                                          r"form_find: form_find\(network.replaced\(thickness=..., live_load=...\)\)"):
+        form_find(net, thickness=0.2, live_load=1.0, tol=1e-6)
     with pytest.raises(OptionError, match=r"unknown accel 'andersen' \(did you mean 'anderson'\?\); choose one of "
                                           r"auto, anderson, newton, none"):
         form_find(net, accel="andersen")
