@@ -314,7 +314,8 @@ def perfect_laplacian(mesh: PolygonMesh, fixed=None, rhs="auto", w0=None, option
     Parameters
     ----------
     mesh : PolygonMesh (planar or in space; faces of any degree).
-    fixed : (n,) bool mask or index array of held vertices; default every boundary vertex (all loops).
+    fixed : (n,) bool mask or index array of held vertices, or a support rule (``"outer"``, ``"corners"``,
+        ``"box:..."``, ... as ``formfind perfect --fixed``); default every boundary vertex (all loops).
     rhs : ``"auto"`` (planar: 0; spatial: :func:`mean_curvature_normal` of the input, eq. 10, which needs faces:
         a mesh in space with line edges only is a MeshError), ``"zero"``, or an (n, 3) array ``g`` of
         ``sum_j w_ij (x_j - x_i) = g_i``.
@@ -346,10 +347,17 @@ def perfect_laplacian(mesh: PolygonMesh, fixed=None, rhs="auto", w0=None, option
     >>> r.converged, bool(np.allclose(r.vertices, V, atol=1e-8))
     (True, True)
     """
+    if "supports" in kwargs:
+        # the command line takes --supports for --fixed; in Python the held vertices are the argument fixed
+        raise OptionError("supports: not an option of perfect_laplacian; its held vertices are fixed= (a rule "
+                          "such as 'outer', indices or a mask), e.g. perfect_laplacian(mesh, fixed='outer')")
     opts = make_options(PerfectOptions, options, **kwargs)
     check_mesh(mesh)
     callable_or_none("callback", callback)
     callable_or_none("observe", observe)
+    if isinstance(fixed, str):   # a rule, resolved on the input's own coordinates (near:, box: and below: name them)
+        from .supports import resolve_supports
+        fixed = resolve_supports(mesh, fixed)
     origin = local_frame_origin(mesh)
     if origin is not None:   # site coordinates: solved in a frame at the mesh's centre, returned in the input's
         local = perfect_laplacian(mesh.with_vertices(mesh.vertices - origin), fixed, rhs, w0, opts,

@@ -477,6 +477,9 @@ def test_unknown_option_names(tmp_path, capsys):
     with pytest.raises(OptionError, match=r"^thickness, live_load: fields of the network, not an option of "
                                           r"form_find: form_find\(network.replaced\(thickness=..., live_load=...\)\)"):
         form_find(net, thickness=0.2, live_load=1.0, tol=1e-6)
+    with pytest.raises(OptionError, match=r"^supports: not an option of perfect_laplacian; its held vertices are "
+                                          r"fixed= .*perfect_laplacian\(mesh, fixed='outer'\)"):
+        perfect_laplacian(net.mesh, supports="outer")      # formfind perfect takes --supports for --fixed
     with pytest.raises(OptionError, match=r"unknown accel 'andersen' \(did you mean 'anderson'\?\); choose one of "
                                           r"auto, anderson, newton, none"):
         form_find(net, accel="andersen")

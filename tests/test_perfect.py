@@ -373,3 +373,21 @@ def test_mean_curvature_normal_does_not_depend_on_where_the_mesh_lies():
         near = far.with_vertices(far.vertices - site)       # exact: the same mesh, at the origin
         a, b = mean_curvature_normal(far), mean_curvature_normal(near)
         assert np.abs(a - b).max() <= 1e-12 * np.abs(b).max()
+
+
+def test_fixed_takes_a_support_rule_as_the_command_line_does():
+    """``formfind perfect --fixed corners`` took a rule, perfect_laplacian(mesh, fixed="corners") refused it
+    ("fixed must be integer vertex indices"); the rule now resolves on the input's own coordinates (also at
+    site coordinates, where the solve moves the mesh to a local frame)."""
+    from formfind.structures import load_structure
+    from formfind.supports import resolve_supports
+    mesh = load_structure("pavilion-vault", size=50).mesh
+    by_rule = perfect_laplacian(mesh, fixed="boundary-all+near:0,0,2.5:0.5", max_iters=50)
+    by_index = perfect_laplacian(mesh, fixed=resolve_supports(mesh, "boundary-all+near:0,0,2.5:0.5"), max_iters=50)
+    assert np.array_equal(by_rule.fixed, by_index.fixed) and np.array_equal(by_rule.vertices, by_index.vertices)
+    assert by_rule.fixed.sum() > mesh.boundary_vertex_mask.sum()       # the crown vertex is held too
+    site = mesh.with_vertices(mesh.vertices + [2.6e6, 1.2e6, 430.0])
+    assert np.array_equal(perfect_laplacian(site, fixed="below:430.01", max_iters=50).fixed,
+                          perfect_laplacian(mesh, fixed="below:0.01", max_iters=50).fixed)
+    with pytest.raises(OptionError, match=r"unknown support rule 'outr' \(did you mean 'outer'\?\)"):
+        perfect_laplacian(mesh, fixed="outr")
