@@ -146,6 +146,24 @@ class FormFindingResult:
     def forces(self) -> dict:
         return metrics.axial_forces(self.vertices, self.weights, self.edges)
 
+    def save(self, outdir, **options) -> dict:
+        """Write this result's folder (CONTRACT.md) to ``outdir``, as ``formfind solve`` / ``perfect`` do:
+        :func:`formfind.output.write_result_folder` with its keyword ``options`` (``pictures=False``,
+        ``diagrams="none"``, ``input_path=...``, ...). Returns the ``result.json`` dict (``files``: what it holds).
+
+        >>> res.save("out/vault", pictures=False)["files"][:3]       # doctest: +SKIP
+        ['airy.obj', 'diagrams.json', 'force_diagram.compas.json']
+        """
+        import inspect
+        from .options import did_you_mean
+        from .output import write_result_folder
+        valid = [p for p in inspect.signature(write_result_folder).parameters if p not in ("result", "outdir")]
+        unknown = [k for k in options if k not in valid]
+        if unknown:
+            raise OptionError(f"unknown option {unknown[0]!r} of save{did_you_mean(unknown[0], valid)}; valid: "
+                              f"{', '.join(valid)}")
+        return write_result_folder(self, outdir, **options)
+
     def summary(self) -> dict:
         """The figures of ``result.json`` that every kind shares (CONTRACT.md)."""
         w_act = self.weights[self.active]

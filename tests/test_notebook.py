@@ -148,3 +148,21 @@ def test_results_of_the_other_tools_print_as_one_line(results, tmp_path):
     assert texts[3].startswith("<ParamMap uniform: ok, 0 flipped, 0 degenerate, conformal mean ")
     assert texts[4].startswith(f"<SweepResult {tmp_path / 'sweep'}: 2 variants, 2 run, 0 already done, 2 converged, "
                                f"0 failed, ")
+
+
+def test_a_result_saves_its_own_folder(results, tmp_path):
+    """``res.save(outdir)`` is write_result_folder(res, outdir) (a notebook had to import formfind.output for it),
+    with the same keywords; a mistyped one is an OptionError naming the nearest, not a raw TypeError."""
+    import json
+    from formfind.errors import OptionError
+    from formfind.output import write_result_folder
+    res = results[1]
+    saved = res.save(tmp_path / "a", pictures=False, diagrams="none")
+    direct = write_result_folder(res, tmp_path / "b", pictures=False, diagrams="none")
+    assert saved["files"] == direct["files"] and "network.obj" in saved["files"]
+    assert (tmp_path / "a" / "forces.csv").read_text() == (tmp_path / "b" / "forces.csv").read_text()
+    assert json.loads((tmp_path / "a" / "result.json").read_text())["status"] == res.status
+    assert not any(f.endswith(".png") for f in saved["files"])
+    with pytest.raises(OptionError, match=r"unknown option 'picture' of save \(did you mean 'pictures'\?\)"):
+        res.save(tmp_path / "c", picture=False)
+    assert not (tmp_path / "c").exists()
