@@ -167,6 +167,10 @@ class ParamResult:
                 + ("" if mean is None else f", conformal mean {mean:.4g}")
                 + f"; maps {', '.join(self.maps)}; {self.mesh.n_vertices} vertices, {self.mesh.n_faces} faces>")
 
+    def save(self, outdir, pictures: bool = True, command: str | None = None, input_path=None) -> Path:
+        """Write this result's folder to ``outdir``, as ``formfind param`` does (:func:`write_param_folder`)."""
+        return write_param_folder(self, outdir, pictures=pictures, command=command, input_path=input_path)
+
     @property
     def flip_free(self) -> bool:
         """True when the main map has no flipped and no degenerate face."""

@@ -348,6 +348,9 @@ def test_cli_takes_a_catalogue_name_and_every_mesh_format(tmp_path):
 def test_write_param_folder_without_pictures(tmp_path):
     r = parameterize(T.spherical_cap_triangles(), boundary="square", **FAST)
     out = write_param_folder(r, tmp_path / "p", pictures=False)
+    saved = r.save(tmp_path / "q", pictures=False)           # the same folder from the result
+    assert sorted(f.name for f in saved.iterdir()) == sorted(f.name for f in out.iterdir())
+    assert (saved / "uv.obj").read_text() == (out / "uv.obj").read_text()
     assert not (out / "uv_layouts.png").exists()
     s = json.loads((out / "param.json").read_text())
     assert s["boundary"] == "square" and len(s["corners"]) == 4 and s["flip_free"] is True
