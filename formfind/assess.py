@@ -1419,22 +1419,26 @@ def _table(rows) -> str:
     head = ("state", "status", "thrust (kN)", "beta", "safety factor", "excursion (m)", "worst vertex", "residual",
             "bounds ok", "method", "time (s)")
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+
+    def number(value, spec):
+        """``-`` where a state has no such figure (None, or NaN/inf: an infeasible state's thrust, residual)."""
+        return "-" if value is None or not np.isfinite(value) else format(value, spec)
     for r in rows:
-        gsf = r["geometric_safety_factor"]
         lines.append("| " + " | ".join([
-            r["label"], r["status"], f"{r['thrust']:.6g}", f"{r['beta']:.6g}",
-            "-" if gsf is None else f"{gsf:.4g}", f"{r['excursion_max']:.3g}", str(r["worst_vertex"]),
-            f"{r['residual_max_rel']:.1e}", str(r["bounds_ok"]), r["method"], f"{r['time_s']:.2f}"]) + " |")
+            r["label"], r["status"], number(r["thrust"], ".6g"), number(r["beta"], ".6g"),
+            number(r["geometric_safety_factor"], ".4g"), number(r["excursion_max"], ".3g"), str(r["worst_vertex"]),
+            number(r["residual_max_rel"], ".1e"), str(r["bounds_ok"]), r["method"], f"{r['time_s']:.2f}"]) + " |")
     return "\n".join(lines) + "\n"
 
 
 def write_assessment(states: dict, outdir, command: str | None = None, pictures: bool = True) -> dict:
     """Write the assessment folder atomically: one result folder per state (``OUTDIR/<key>/``, CONTRACT.md
     layout plus ``section.png``), ``assess.json`` and ``assess.md`` (the table of figures). Returns the JSON dict.
+    ``states``: key (the state's folder name) -> ``(label, AssessState, Vault)``.
     """
     from pathlib import Path
     from .io import atomic_output_dir, atomic_write_text
-    from .output import rewrite_result_json, versions, write_result_folder
+    from .output import json_text, rewrite_result_json, versions, write_result_folder
     rows = []
     with atomic_output_dir(outdir) as tmp:
         tmp = Path(tmp)
@@ -1455,7 +1459,7 @@ def write_assessment(states: dict, outdir, command: str | None = None, pictures:
                 rewrite_result_json(tmp / key, {**written, "assess": summ})
         doc = {"schema_version": 1, "kind": "assess", "command": command, "versions": versions(),
                "states": rows}
-        atomic_write_text(tmp / "assess.json", json.dumps(doc, indent=2, default=_json_default) + "\n")
+        atomic_write_text(tmp / "assess.json", json_text(doc))
         atomic_write_text(tmp / "assess.md", "# formfind assess\n\n" + _table(rows))
     return doc
 

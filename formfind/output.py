@@ -90,6 +90,29 @@ def json_default(o):
 _json_default = json_default
 
 
+def finite_json(value):
+    """``value`` (dicts, lists, tuples, numpy arrays and scalars, numbers, ...) with every float that is NaN or
+    infinite replaced by None, for :func:`json_text`."""
+    if isinstance(value, float):
+        return value if np.isfinite(value) else None
+    if isinstance(value, dict):
+        return {k: finite_json(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [finite_json(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return finite_json(value.tolist())
+    if isinstance(value, np.generic):
+        return finite_json(value.item())
+    return value
+
+
+def json_text(document, indent: int | None = 2) -> str:
+    """The JSON text of a result document (result.json, assess.json, param.json), a non-finite number written as
+    ``null``: JSON (RFC 8259) has no NaN or Infinity, which Python's json module writes and reads but jq and
+    JavaScript refuse (an infeasible assessment state's thrust was ``NaN``, its residual ``Infinity``)."""
+    return json.dumps(finite_json(document), indent=indent, default=_json_default, allow_nan=False) + "\n"
+
+
 def _write_vtp(path: Path, result: FormFindingResult) -> None:
     import pyvista as pv
     x = result.vertices
@@ -303,7 +326,7 @@ def rewrite_result_json(outdir, summary: dict, **changes) -> dict:
     pngs = [f for f in summary["files"] if f.endswith(".png")]
     pictures = [f for f in PICTURE_ORDER if f in pngs] + [f for f in pngs if f not in PICTURE_ORDER]
     atomic_write_text(outdir / "report.html", _report_html(summary, pictures))
-    atomic_write_text(outdir / "result.json", json.dumps(summary, indent=2, default=_json_default) + "\n")
+    atomic_write_text(outdir / "result.json", json_text(summary))
     return summary
 
 

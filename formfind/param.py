@@ -788,6 +788,7 @@ def write_param_folder(result: ParamResult, outdir, pictures: bool = True, comma
     import hashlib
 
     from .io import atomic_output_dir, atomic_write_text, write_obj
+    from .output import json_text
     outdir = Path(outdir)
     summary = result.summary()
     summary["command"] = command
@@ -819,7 +820,7 @@ def write_param_folder(result: ParamResult, outdir, pictures: bool = True, comma
         atomic_write_text(tmp / "param.md", "\n".join(md) + "\n")
         files.append("param.md")
         summary["files"] = files + ["param.json"]
-        atomic_write_text(tmp / "param.json", json.dumps(summary, indent=2, default=_json_default) + "\n")
+        atomic_write_text(tmp / "param.json", json_text(summary))
     return outdir
 
 

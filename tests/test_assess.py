@@ -288,3 +288,35 @@ def test_a_plan_without_a_compression_pattern_gets_advice_that_applies_to_an_ass
     assert message.startswith("no compression pattern on this plan")
     assert "--supports" in message and "keeps the structure's plan" in message
     assert "fixed_plan" not in message and "--fixed-plan" not in message
+
+
+def _strict_json(text: str):
+    """json.loads that refuses NaN and Infinity, as jq and JavaScript do (RFC 8259 has neither)."""
+    def refuse(constant):
+        raise ValueError(f"not JSON: {constant}")
+    return json.loads(text, parse_constant=refuse)
+
+
+def test_an_infeasible_assessment_writes_valid_json(tmp_path):
+    """A pavilion vault 1 cm thick has no network within its section: the minimum and maximum thrust states have
+    no thrust and no residual, which assess.json and their result.json wrote as NaN and Infinity (Python reads
+    them, jq and JavaScript do not) and assess.md as 'nan' and 'inf'. Now null, and '-' in the table."""
+    from formfind.assess import write_assessment
+    from formfind.output import json_text
+    v = A.vault_from_structure("pavilion-vault", size=100, thickness=0.01)
+    states = {"feasible": A.feasibility(v)}
+    states["min_thrust"], states["max_thrust"] = A.thrust_extremes(v)
+    assert states["min_thrust"].status == "infeasible" and not np.isfinite(states["min_thrust"].thrust)
+    labels = {"feasible": "feasibility", "min_thrust": "minimum thrust", "max_thrust": "maximum thrust"}
+    write_assessment({k: (f"self-weight: {labels[k]}", st, v) for k, st in states.items()}, tmp_path / "a",
+                     pictures=False)
+    doc = _strict_json((tmp_path / "a" / "assess.json").read_text())
+    row = next(s for s in doc["states"] if s["key"] == "min_thrust")
+    assert row["status"] == "infeasible" and row["thrust"] is None and row["residual_max_rel"] is None
+    for key in states:
+        _strict_json((tmp_path / "a" / key / "result.json").read_text())
+    table = (tmp_path / "a" / "assess.md").read_text()
+    assert "nan" not in table and "inf |" not in table
+    assert "| self-weight: minimum thrust | infeasible | - | 1 | - |" in table
+    assert _strict_json(json_text({"a": [np.nan, np.float32(np.inf), 1.5], "b": (np.int64(2), -np.inf)})) == \
+        {"a": [None, None, 1.5], "b": [2, None]}
