@@ -50,7 +50,6 @@ between vertices are not checked).
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 from dataclasses import dataclass, field, replace
@@ -1464,11 +1463,6 @@ def write_assessment(states: dict, outdir, command: str | None = None, pictures:
     return doc
 
 
-def _json_default(o):
-    from .output import json_default
-    return json_default(o)
-
-
 # ================================================================================================ command line
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Arguments of ``formfind assess STRUCTURE --thickness T [--load-case ...] -o OUTDIR``."""
@@ -1554,7 +1548,8 @@ def main(args) -> int:
     if args.out:
         doc = write_assessment(states, args.out, command=command, pictures=not args.no_pictures)
     if args.json:
-        print(json.dumps(doc, indent=2, default=_json_default))
+        from .output import json_text
+        sys.stdout.write(json_text(doc))
     if not args.quiet:
         sys.stderr.write(_table(rows))
     ok = all(st.status in ("infeasible", "unbounded")

@@ -791,7 +791,8 @@ def main(args) -> int:
         print("formfind bench: interrupted; no output written", file=sys.stderr)
         return 130
     if args.json:
-        print(json.dumps(bench, indent=1, default=_json_default))
+        from .output import json_text
+        sys.stdout.write(json_text(bench, indent=1))
     else:
         print(table)
         print(f"written {Path(args.out) / 'bench.json'} and {Path(args.out) / 'bench.md'}")

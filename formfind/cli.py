@@ -336,7 +336,8 @@ def _finish(args, result, outdir, input_path):
                                       pictures=not getattr(args, "no_pictures", False),
                                       diagrams=getattr(args, "diagrams", "auto"))
     if args.json:
-        print(json.dumps(summary, default=str))
+        from .output import json_text
+        sys.stdout.write(json_text(summary, indent=None))
     else:
         _say(args, f"{summary['kind']} [{summary['method']}]: {summary['status']} in {summary['iterations']} "
                    f"iterations, {summary['time_s']:.2f} s; residual_max_rel {summary['residual_max_rel']:.2e}, "

@@ -915,7 +915,8 @@ def main(args) -> int:
                      live_load=args.live_load,
                      progress=None if quiet else (lambda line: print(line, file=sys.stderr, flush=True)))
     if args.json:
-        print(json.dumps(result, default=str))
+        from .output import json_text
+        sys.stdout.write(json_text(result, indent=None))
     elif not quiet:
         print(f"{len(result['rows'])} rows -> {args.out}", file=sys.stderr)
     if getattr(args, "verbose", False):

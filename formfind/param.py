@@ -34,7 +34,6 @@ error in degrees. Summaries are area weighted (3D areas) over faces that are nei
 from __future__ import annotations
 
 import argparse
-import json
 import numbers
 import sys
 import time
@@ -824,14 +823,6 @@ def write_param_folder(result: ParamResult, outdir, pictures: bool = True, comma
     return outdir
 
 
-def _json_default(o):
-    if isinstance(o, np.generic):
-        return o.item()
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    return str(o)
-
-
 # ============================================================================================== command line
 def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     """Options of ``formfind param INPUT -o OUTDIR``."""
@@ -873,7 +864,8 @@ def main(args) -> int:
     command = "formfind param " + " ".join(argv[1:] if argv and argv[0] == "param" else (argv or []))
     write_param_folder(res, outdir, pictures=not args.no_pictures, command=command, input_path=args.input)
     if args.json:
-        print(json.dumps(res.summary(), default=_json_default))
+        from .output import json_text
+        sys.stdout.write(json_text(res.summary(), indent=None))
     if not args.quiet:
         print(_summary_line(res, outdir), file=sys.stderr)
         if args.verbose:

@@ -320,3 +320,14 @@ def test_an_infeasible_assessment_writes_valid_json(tmp_path):
     assert "| self-weight: minimum thrust | infeasible | - | 1 | - |" in table
     assert _strict_json(json_text({"a": [np.nan, np.float32(np.inf), 1.5], "b": (np.int64(2), -np.inf)})) == \
         {"a": [None, None, 1.5], "b": [2, None]}
+
+
+def test_json_on_stdout_is_valid_json_too(tmp_path, capsys):
+    """``formfind assess ... --json`` printed the same NaN and Infinity as assess.json (and solve, param, compare
+    and bench print their summaries the same way now)."""
+    from formfind.cli import main
+    code = main(["assess", "pavilion-vault", "--size", "100", "--thickness", "0.01", "--json", "--quiet",
+                 "--no-pictures", "-o", str(tmp_path / "a")])
+    doc = _strict_json(capsys.readouterr().out)
+    assert code == 0          # an infeasible verdict is an answer, not a failure
+    assert {s["key"]: s["thrust"] for s in doc["states"]}["min_thrust"] is None
