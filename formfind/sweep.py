@@ -643,6 +643,7 @@ def _plain(value):
 
 
 _SAMPLE_COUNT_NAMES = ("n", "num", "number", "count", "n_samples", "num_samples", "size")  # [sampling] typos
+_MESH_FILE_NAMES = ("mesh", "file", "path", "input", "mesh_file", "filename")   # [base] names of a mesh file
 
 
 def read_sweep_spec(source, base_dir=None) -> SweepSpec:
@@ -746,6 +747,9 @@ def read_sweep_spec(source, base_dir=None) -> SweepSpec:
         if bad[0] in SPEC_LOAD_FIELDS:      # a load given flat in [base]: it belongs in [base.loads]
             raise _err(where, f"base.{bad[0]}", f"is a load: write it under [base.loads] ({bad[0]} = ...), or sweep "
                                                 f"it under [parameters]")
+        if bad[0] in _MESH_FILE_NAMES:      # the mesh file of a sweep is its structure, as formfind solve FILE
+            raise _err(where, f"base.{bad[0]}", f"is not a base field: a mesh file is the base structure, "
+                                                f"structure = \"{base[bad[0]]}\" (a path relative to the spec)")
         raise _err(where, f"base.{bad[0]}", f"is not a base field{did_you_mean(bad[0], _BASE_FIELDS)}; valid: "
                                             f"{', '.join(_BASE_FIELDS)}")
     base_size = base.get("size")

@@ -120,6 +120,9 @@ def serial(tmp_path_factory):
                                                r"variants is 'samples'\); valid: mode, samples, seed"),
     ({"sampling": {"num": 4}}, r"field 'sampling.num' is not a sampling field \(the number of random variants"),
     ({"sampling": {"sed": 4}}, r"field 'sampling.sed' is not a sampling field \(did you mean 'seed'\?\)"),
+    # a mesh file under the name 'mesh' (or file, path, input) was told only the list of base fields
+    ({"base": {"mesh": "vault.obj"}}, r"field 'base.mesh' is not a base field: a mesh file is the base structure, "
+                                     r"structure = \"vault.obj\" \(a path relative to the spec\)"),
     ({"output": {"thumbnail_view": "side"}}, r"field 'output.thumbnail_view'"),
     ({"plot": {"metrics": ["label"]}}, r"field 'plot.metrics' must be a non-empty list of numeric columns"),
 ])
