@@ -113,9 +113,14 @@ class ParamMap:
 
     def __repr__(self) -> str:
         """One line (the dataclass default printed every UV coordinate and per-face array)."""
+        return f"<ParamMap {self.method}: {self.status}, {self.checks()}>"
+
+    def checks(self) -> str:
+        """``"0 flipped, 0 degenerate, conformal mean 1.018"``: the map's checks, as its repr and the command's
+        summary line give them."""
         mean = self.distortion.get("conformal_mean")
-        return (f"<ParamMap {self.method}: {self.status}, {len(self.flipped)} flipped, {len(self.degenerate)} "
-                f"degenerate" + ("" if mean is None else f", conformal mean {mean:.4g}") + ">")
+        return (f"{len(self.flipped)} flipped, {len(self.degenerate)} degenerate"
+                + ("" if mean is None else f", conformal mean {mean:.4g}"))
 
     def row(self) -> dict:
         """The JSON row of ``param.json`` ``maps``."""
@@ -159,12 +164,12 @@ class ParamResult:
 
     def __repr__(self) -> str:
         """One line: the main map's checks, the competitors and the mesh's sizes."""
-        main = self.maps[self.method]
-        mean = main.distortion.get("conformal_mean")
-        return (f"<ParamResult {self.method}/{self.boundary}: {'flip-free' if self.flip_free else 'NOT flip-free'}, "
-                f"{len(main.flipped)} flipped, {len(main.degenerate)} degenerate"
-                + ("" if mean is None else f", conformal mean {mean:.4g}")
-                + f"; maps {', '.join(self.maps)}; {self.mesh.n_vertices} vertices, {self.mesh.n_faces} faces>")
+        return (f"<ParamResult {self.method}/{self.boundary}: {self.checks()}; maps {', '.join(self.maps)}; "
+                f"{self.mesh.n_vertices} vertices, {self.mesh.n_faces} faces>")
+
+    def checks(self) -> str:
+        """``"flip-free, 0 flipped, 0 degenerate, conformal mean 1.018"``: the main map's checks."""
+        return f"{'flip-free' if self.flip_free else 'NOT flip-free'}, {self.maps[self.method].checks()}"
 
     def save(self, outdir, pictures: bool = True, command: str | None = None, input_path=None) -> Path:
         """Write this result's folder to ``outdir``, as ``formfind param`` does (:func:`write_param_folder`)."""
@@ -879,15 +884,11 @@ def main(args) -> int:
 def _summary_line(res: ParamResult, outdir) -> str:
     """The command's one line on stderr: the main map's checks, and for the perfect weights how their run ended
     (``converged`` or why not: with exit code 1 the line says which of the two failed)."""
-    m = res.maps[res.method]
-    mean = m.distortion.get("conformal_mean")
     weights = ""
     if res.perfect is not None:
         weights = (f"; perfect weights {res.perfect.status} in {res.perfect.iterations} iterations, "
                    f"{res.n_floored} floored")
-    return (f"param [{res.method}, {res.boundary}]: {'flip-free' if res.flip_free else 'NOT flip-free'}, "
-            f"{len(m.flipped)} flipped, {len(m.degenerate)} degenerate"
-            + ("" if mean is None else f", conformal mean {mean:.4g}") + f"{weights} -> {outdir}")
+    return f"param [{res.method}, {res.boundary}]: {res.checks()}{weights} -> {outdir}"
 
 
 def _module_main(argv=None) -> int:

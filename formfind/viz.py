@@ -320,12 +320,12 @@ def _stop_started_probe() -> None:
 
 
 def start_pyvista_probe() -> None:
-    """Start :func:`pyvista_status`'s probe in the background, so that it runs while the caller solves.
+    """Start :func:`pyvista_status`'s probe in the background, so that it runs while the caller does other work.
 
     The probe costs about 2 s (a child process imports pyvista and renders a test scene), longer than a whole
     solve of a 1e3-vertex vault. :func:`formfind.output.write_result_folder` starts it before it writes the
     data files and draws the matplotlib pictures, and :func:`pyvista_status` then waits for its verdict instead
-    of starting another (``formfind demo``: 7.6 -> 6.3 s). A no-op where the verdict is known already, the probe
+    of starting another (``formfind demo``: 7.6 -> 5.5 s). A no-op where the verdict is known already, the probe
     runs, or pyvista is not installed. A probe nobody asked for is ended when the process exits.
     """
     global _started_probe, _started_by
