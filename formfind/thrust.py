@@ -47,7 +47,7 @@ from .supports import resolve_supports, vertex_selection
 __all__ = ["ThrustNetwork", "ThrustOptions", "form_find"]
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, init=False)
 class ThrustNetwork:
     """A polygon mesh with supports, loads and material (SI: m, kN, kN/m³; z up).
 
@@ -58,14 +58,28 @@ class ThrustNetwork:
         mask, or a support rule string (``"outer"``, ``"corners"``, ... as ``--supports``: see
         :func:`formfind.supports.resolve_supports`); stored as sorted unique int64 indices. Fractional, boolean
         (other than a mask) or text indices raise :class:`SupportError`.
-    loads : LoadCase (self-weight from thickness x unit weight, area, line and point loads).
+    loads : LoadCase (self-weight from thickness x unit weight, area, line and point loads); default
+        ``LoadCase()`` (0.1 m x 20 kN/m³).
     name : label for reports.
+    **load_fields : :class:`LoadCase` fields given directly (``ThrustNetwork(mesh, "outer", thickness=0.2)``),
+        replacing those of ``loads``; a name that is not a field is a :class:`LoadError` naming the nearest.
     """
 
     mesh: PolygonMesh
     supports: np.ndarray
     loads: LoadCase = field(default_factory=LoadCase)
     name: str = "network"
+
+    def __init__(self, mesh: PolygonMesh, supports, loads: LoadCase | None = None, name: str = "network",
+                 **load_fields):
+        # written out (not the dataclass's) so that load fields can be given here: the generated one raised a
+        # bare TypeError ("unexpected keyword argument 'thickness'") for ThrustNetwork(mesh, "outer", thickness=0.2)
+        loads = LoadCase() if loads is None else loads
+        if load_fields and isinstance(loads, LoadCase):
+            loads = loads.replaced(**load_fields)
+        for name_, value in (("mesh", mesh), ("supports", supports), ("loads", loads), ("name", name)):
+            object.__setattr__(self, name_, value)
+        self.__post_init__()
 
     def __post_init__(self):
         check_mesh(self.mesh)

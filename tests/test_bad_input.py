@@ -342,6 +342,20 @@ def test_supports_as_a_mask_or_a_rule():
     assert ra.converged and np.array_equal(ra.vertices, rb.vertices)
 
 
+def test_load_fields_given_to_the_network():
+    """``ThrustNetwork(mesh, "outer", thickness=0.2)`` was the dataclass's bare TypeError ("unexpected keyword
+    argument 'thickness'"); load fields given there replace those of ``loads``, and a mistyped one is named."""
+    mesh = PolygonMesh.from_faces(V, F)
+    direct = ThrustNetwork(mesh, "outer", thickness=0.2, name="vault")
+    assert direct.loads == LoadCase(thickness=0.2) and direct.name == "vault"
+    over = ThrustNetwork(mesh, "outer", LoadCase(unit_weight=25.0), live_load=1.5)
+    assert (over.loads.unit_weight, over.loads.live_load, over.loads.thickness) == (25.0, 1.5, 0.1)
+    np.testing.assert_array_equal(form_find(direct).vertices,
+                                  form_find(ThrustNetwork(mesh, "outer", LoadCase(thickness=0.2))).vertices)
+    with pytest.raises(LoadError, match=r"'thicknes' is not a load field \(did you mean 'thickness'\?\)"):
+        ThrustNetwork(mesh, "outer", thicknes=0.2)
+
+
 def test_supports_given_as_unknown_indices(tmp_path, capsys):
     mesh = PolygonMesh.from_faces(V, F)
     with pytest.raises(SupportError, match=r"support 99 is not a vertex of the mesh \(valid 0\.\.15\); fix the"):
