@@ -365,6 +365,12 @@ class AssessState:
         return bool(self.residual_max_rel <= RESIDUAL_TARGET or self.info.get("rounding_limited"))
 
     @property
+    def has_network(self) -> bool:
+        """False for a state without a network (its thrust NaN, every weight 0): the minimum or maximum thrust of a
+        section no network fits, or a failed LP. :func:`write_assessment` writes no result folder for it."""
+        return bool(np.isfinite(self.thrust))
+
+    @property
     def excursion_max(self) -> float:
         return float(self.excursion.max()) if self.excursion.size else 0.0
 
@@ -1431,9 +1437,15 @@ def _table(rows) -> str:
 
 
 def write_assessment(states: dict, outdir, command: str | None = None, pictures: bool = True) -> dict:
-    """Write the assessment folder atomically: one result folder per state (``OUTDIR/<key>/``, CONTRACT.md
-    layout plus ``section.png``), ``assess.json`` and ``assess.md`` (the table of figures). Returns the JSON dict.
-    ``states``: key (the state's folder name) -> ``(label, AssessState, Vault)``.
+    """Write the assessment folder atomically: one result folder per state that has a network (``OUTDIR/<key>/``,
+    CONTRACT.md layout plus ``section.png``), ``assess.json`` and ``assess.md`` (the table of figures). Returns the
+    JSON dict, each state's row with ``folder`` (its key, or None). ``states``: key (the state's folder name) ->
+    ``(label, AssessState, Vault)``.
+
+    A state without a network (:attr:`AssessState.has_network`: the minimum or maximum thrust where no network
+    fits the section) gets no folder: one held the input mesh as ``network.obj`` with zero forces, its pictures
+    drew that mesh as the network (reactions included) and ``section.png`` as lying within the section. Its row
+    says why, and the feasibility state's folder holds the network that leaves the section least.
     """
     from pathlib import Path
     from .io import atomic_output_dir, atomic_write_text
@@ -1445,7 +1457,10 @@ def write_assessment(states: dict, outdir, command: str | None = None, pictures:
             summ = st.summary()
             summ["label"] = label
             summ["key"] = key
+            summ["folder"] = key if st.has_network else None
             rows.append(summ)
+            if not st.has_network:
+                continue
             res = st.to_thrust_result(v)
             written = write_result_folder(res, tmp / key, command=command, pictures=pictures, diagrams=pictures,
                                           vtp=False, extra_summary={"assess": summ})

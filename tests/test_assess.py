@@ -313,13 +313,32 @@ def test_an_infeasible_assessment_writes_valid_json(tmp_path):
     doc = _strict_json((tmp_path / "a" / "assess.json").read_text())
     row = next(s for s in doc["states"] if s["key"] == "min_thrust")
     assert row["status"] == "infeasible" and row["thrust"] is None and row["residual_max_rel"] is None
-    for key in states:
-        _strict_json((tmp_path / "a" / key / "result.json").read_text())
+    _strict_json((tmp_path / "a" / "feasible" / "result.json").read_text())
     table = (tmp_path / "a" / "assess.md").read_text()
     assert "nan" not in table and "inf |" not in table
     assert "| self-weight: minimum thrust | infeasible | - | 1 | - |" in table
     assert _strict_json(json_text({"a": [np.nan, np.float32(np.inf), 1.5], "b": (np.int64(2), -np.inf)})) == \
         {"a": [None, None, 1.5], "b": [2, None]}
+
+
+def test_a_state_without_a_network_writes_no_result_folder(tmp_path, capsys):
+    """The minimum and maximum thrust of a section no network fits (a pavilion vault 1 cm thick) have no network:
+    their folders held the input mesh as network.obj with zero forces, network.png drew it with its reactions and
+    section.png drew it as the network, within the section. They are not written now; their rows say so, and the
+    feasibility state (the network that leaves the section least) keeps its folder."""
+    from formfind.cli import main
+    from formfind.output import nested_result_folders
+    out = tmp_path / "a"
+    assert main(["assess", "pavilion-vault", "--size", "100", "--thickness", "0.01", "--quiet", "-o", str(out)]) == 0
+    doc = json.loads((out / "assess.json").read_text())
+    folders = {row["key"]: row["folder"] for row in doc["states"]}
+    assert folders == {"feasible": "feasible", "min_thrust": None, "max_thrust": None,
+                       "min_thickness": "min_thickness"}
+    assert sorted(p.name for p in out.iterdir() if p.is_dir()) == ["feasible", "min_thickness"]
+    assert [p.name for p in nested_result_folders(out)] == ["feasible", "min_thickness"]
+    assert (out / "feasible" / "section.png").is_file() and (out / "feasible" / "network.obj").is_file()
+    row = next(r for r in doc["states"] if r["key"] == "min_thrust")
+    assert row["message"].startswith("no network within the section was found")
 
 
 def test_json_on_stdout_is_valid_json_too(tmp_path, capsys):
