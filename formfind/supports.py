@@ -80,8 +80,9 @@ def resolve_supports(mesh: PolygonMesh, rule=None, *, default: str = "outer", ba
     OptionError
         Malformed rule: unknown name (the message lists the valid rules), bad or missing numbers.
     SupportError
-        Index out of range (named), a rule that selects no vertex, ``outer`` on a mesh without boundary, a file
-        that cannot be read.
+        Index out of range (named), a rule that selects no vertex, a rule with a region part (``below``,
+        ``box``, ``near``) that selects every vertex an edge uses (nothing would be left free; the message gives
+        the mesh's extent), ``outer`` on a mesh without boundary, a file that cannot be read.
 
     Examples
     --------
@@ -105,6 +106,7 @@ def resolve_supports(mesh: PolygonMesh, rule=None, *, default: str = "outer", ba
             if sel.size == 0:
                 raise SupportError(f"support rule '{part}' selects no vertex{_hint(mesh, part)}")
             chosen[sel] = True
+        _refuse_all_by_region(mesh, rule, chosen)
         return np.flatnonzero(chosen).astype(np.int64)
     idx = _as_indices(vertex_selection(rule, n, "the support list"), n, "the support list")
     if idx.size == 0:
@@ -416,6 +418,25 @@ def _corners(mesh: PolygonMesh, angle_deg: float) -> np.ndarray:
         turn = np.abs(np.arctan2(cross, dot))
         out.append(loop[turn > thr + 1e-9])
     return np.unique(np.concatenate(out)).astype(np.int64) if out else np.zeros(0, dtype=np.int64)
+
+
+def _refuse_all_by_region(mesh: PolygonMesh, rule: str, chosen: np.ndarray) -> None:
+    """A rule with a region part (``below``, ``box``, ``near``) that selects every vertex an edge uses leaves nothing
+    to find (solve) or to solve for (perfect): refused here, with the mesh's extent to narrow the region by. A
+    region in the mesh's own units was the usual cause: ``near:0,0,0:2`` on a shell 1.2 m across said only "every
+    vertex is fixed". (``outer`` or ``boundary-all`` selecting every vertex is left to the solvers' own message,
+    which names an unwelded mesh.)"""
+    used = mesh.referenced
+    k = int(used.sum())
+    if k < 2 or not chosen[used].all():
+        return
+    names = {(_NAME_RE.match(part).group(1).lower() if _NAME_RE.match(part) else "") for part, _ in _parse_rule(rule)}
+    if not names & {"below", "box", "near"}:
+        return
+    lo, hi = mesh.bounding_box
+    raise SupportError(f"support rule '{rule}' selects every vertex ({k} of {k}): free some vertices; the mesh spans "
+                       f"x {lo[0]:.6g}..{hi[0]:.6g}, y {lo[1]:.6g}..{hi[1]:.6g}, z {lo[2]:.6g}..{hi[2]:.6g} m: "
+                       f"narrow the rule")
 
 
 def _hint(mesh: PolygonMesh, part: str) -> str:

@@ -228,8 +228,23 @@ def test_all_vertices_supported(tmp_path, capsys):
     with pytest.raises(SupportError, match=r"every vertex is fixed: nothing to solve for; free some vertices"):
         perfect_laplacian(PolygonMesh.from_faces(V, F), fixed=np.arange(16))
     p = write(tmp_path, "vault.obj", obj_text(V, F))
-    cli_refuses(tmp_path, capsys, ["solve", str(p), "--supports", "box:-1,-1,-1,2,2,2"],
+    cli_refuses(tmp_path, capsys, ["solve", str(p), "--supports", ",".join(map(str, range(16)))],
                 "every vertex is supported", "free some vertices")
+
+
+def test_a_region_rule_that_holds_every_vertex_names_the_rule(tmp_path, capsys):
+    """A region rule in the wrong units (``near:0,0,0:2`` on hex.sss, 1.3 m across) held every vertex, and solve
+    and perfect said only "every vertex is supported / fixed": the rule, the count and the mesh's extent are named
+    now, as a rule that selects no vertex was."""
+    p = write(tmp_path, "vault.obj", obj_text(V, F))
+    for argv in (["solve", str(p), "--supports", "box:-1,-1,-1,2,2,2"],
+                 ["perfect", str(p), "--fixed", "outer+near:0,0,0:5"]):
+        cli_refuses(tmp_path, capsys, argv, f"support rule '{argv[-1]}' selects every vertex (16 of 16): free some "
+                    "vertices; the mesh spans x 0..1, y 0..1, z 0..0.790123 m: narrow the rule")
+    with pytest.raises(SupportError, match=r"support rule 'below:1' selects every vertex \(16 of 16\)"):
+        ThrustNetwork(PolygonMesh.from_faces(V, F), "below:1")
+    mesh = PolygonMesh.from_faces(V, F)
+    assert len(ThrustNetwork(mesh, "outer+below:0.5").supports) == 12     # some left free: no error
 
 
 # -------------------------------------------------------------------- Python inputs of the wrong kind

@@ -85,7 +85,10 @@ def test_below_is_inclusive_with_tolerance():
     assert sel(m, "below:0.5") == set(range(8))
     assert sel(m, "below:0") == {0, 1, 2, 3}
     assert sel(m, "below:-1e-12") == {0, 1, 2, 3}  # within the tolerance
-    assert sel(m, "below:1e+3") == set(range(16))  # the '+' of an exponent does not split the rule
+    # the '+' of an exponent does not split the rule; a region that holds every vertex is refused, naming it
+    with pytest.raises(SupportError, match=r"support rule 'below:1e\+3' selects every vertex \(16 of 16\): free "
+                                           r"some vertices; the mesh spans .*: narrow the rule"):
+        resolve_supports(m, "below:1e+3")
 
 
 def test_box(g4):
@@ -118,7 +121,9 @@ def test_explicit_lists(g4):
 def test_union(g4):
     assert sel(g4, "corners+near:1,1,0:0.1") == {0, 3, 12, 15, 5}
     assert sel(g4, "corners + 6,9") == {0, 3, 12, 15, 6, 9}
-    assert sel(g4, "outer+box:0.5,0.5,-1,2.5,2.5,1") == set(range(16))
+    assert len(sel(g4, "outer+box:0.5,0.5,-1,1.5,1.5,1")) == 13
+    with pytest.raises(SupportError, match=r"'outer\+box:0.5,0.5,-1,2.5,2.5,1' selects every vertex \(16 of 16\)"):
+        resolve_supports(g4, "outer+box:0.5,0.5,-1,2.5,2.5,1")
     assert sel(g4, "corners+corners") == {0, 3, 12, 15}
     out = resolve_supports(g4, "15+0+near:0,0,0:1.01")
     assert out.tolist() == sorted(set(out.tolist())) == [0, 1, 4, 15]
@@ -304,8 +309,10 @@ def test_check_supports_ignores_unreferenced_vertices():
         check_supports(m, [0, 1, 2, 3, 4])
     with pytest.raises(SupportError, match=r"all 1 supported vertices are unreferenced"):
         check_supports(m, [5])
-    # geometric rules look at referenced vertices only
-    assert sel(m, "below:100") == {0, 1, 2, 3, 4}
+    # geometric rules look at referenced vertices only (and every one of them held is refused: 5 of 5)
+    assert sel(m, "below:0.5") == {0, 1, 2, 3}
+    with pytest.raises(SupportError, match=r"'below:100' selects every vertex \(5 of 5\)"):
+        resolve_supports(m, "below:100")
 
 
 def test_check_supports_out_of_range(g4):
