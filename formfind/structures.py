@@ -670,9 +670,10 @@ def vault_openings(size: int, *, span: float = 12.0, rise: float = 3.0,
     on_edge = np.isclose(np.abs(pts), a, rtol=0, atol=1e-9 * span).any(axis=1)
     clash = (hi >= 0) & ((lo != hi) | on_edge)
     if clash.any():
-        raise _param_error("openings", f"are too close to each other or to the edge for a grid of {m} x {m} "
-                                       f"(size {size}): they would share vertex {int(np.flatnonzero(clash)[0])}; "
-                                       f"use a larger size or smaller openings")
+        raise _param_error("openings", f"holds openings too close to each other or to the edge for a grid "
+                                       f"of {m} x {m} (size {size}): they would share vertex "
+                                       f"{int(np.flatnonzero(clash)[0])}; use a larger size (--size) or smaller "
+                                       f"openings")
     quads = quads[~hit]
     used = np.zeros(len(pts), dtype=bool)
     used[quads.ravel()] = True

@@ -350,3 +350,11 @@ def test_generator_options():
         GENERATORS["vault-openings"](500, openings=[[5.0, 0.0, 1.0]])
     with pytest.raises(SpecError, match=r"'parameters\.oculus' must be a diameter"):
         GENERATORS["dome-quad"](500, oculus=9.0)
+
+
+def test_openings_too_close_for_the_grid_read_as_a_sentence():
+    """``formfind solve vault-openings --size 25`` said "field 'parameters.openings' are too close ..."."""
+    with pytest.raises(SpecError, match=r"^catalogue spec vault-openings.toml: field 'parameters.openings' holds "
+                                        r"openings too close to each other or to the edge for a grid of 5 x 5 "
+                                        r"\(size 25\): they would share vertex \d+; use a larger size \(--size\)"):
+        load_structure("vault-openings", size=25)
