@@ -353,7 +353,7 @@ def _maximal_support(A_h, m_a, n, free, ea, nf, info):
         else:
             why = ("no compression-only self-stress of the plan reaches them: e.g. a vertex outside the convex hull "
                    "of its neighbours, such as a reflex or corner vertex of a free edge")
-        return None, None, (f"the fixed plan admits no compression-only equilibrium: {_vertex_list(bad)} "
+        return None, None, (f"no compression-only equilibrium on this fixed plan: {_vertex_list(bad)} "
                             f"cannot be held by compression-only force densities in this plan ({why}); " + _SUGGEST)
     # exact maximal-support equilibrium (used as the floor)
     w_lp, _, _ = _polish(sp.eye(m_a, format="csc"), -lp.x[:m_a], A_h, np.zeros(A_h.shape[0]),
@@ -494,7 +494,7 @@ def fixed_plan_weights(mesh, supported, loads, target_z=None, ridge: float = 1e-
             bad = np.flatnonzero(loaded)
             info["unheld_vertices"] = bad.tolist()
             return result("infeasible",
-                          f"the fixed plan admits no compression-only equilibrium at the target heights: loaded "
+                          f"no compression-only equilibrium on this fixed plan at the target heights: loaded "
                           f"{_vertex_list(bad)} left without force (the plan allows compression there only "
                           f"along edges whose target heights give no lift); " + _SUGGEST)
         w_floor = ZERO_RELATIVE * wmax * w_lp / max(float(w_lp.max()), 1e-300)

@@ -1531,7 +1531,7 @@ def _fixed_plan(network, opts, t0, loads, flat):
             # a "result" of zero forces and residual 1), so the request is refused, as formfind assess refuses it
             if qp["status"] == "failed":
                 raise NumericalBreakdown(qp["message"])
-            raise SupportError(f"no compression-only equilibrium on this fixed plan: {qp['message']}")
+            raise SupportError(qp["message"])    # "no compression-only equilibrium on this fixed plan: ..."
         return (*_vertical_solve(network, qp["weights"], mesh.vertices, f, opts.rise, opts.backend), qp)
 
     state = solve(loads)

@@ -166,6 +166,7 @@ def test_cli_refuses_an_infeasible_fixed_plan(tmp_path, capsys):
     assert main(["solve", "cross-vault", "--size", "150", "--fixed-plan", "-o", str(out), "--no-pictures"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "no compression-only equilibrium on this fixed plan" in err
+    assert err.count("no compression-only equilibrium") == 1, err      # it said so twice ("the fixed plan admits ...")
     assert "moving plan" in err and not out.exists()
 
 
