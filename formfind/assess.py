@@ -808,7 +808,9 @@ def start_pattern(vault: Vault) -> np.ndarray:
         # the fixed-plan solver's advice (form finding's moving plan) is no option here: an assessment keeps the
         # plan (`formfind assess cross-vault` was told to drop a --fixed-plan it never had)
         message = qp["message"].replace(_FIXED_PLAN_SUGGESTION, _ASSESS_SUGGESTION)
-        raise SupportError(f"no compression pattern on this plan: {message}")
+        # its verdict once: ": free vertices ..." or " at the target heights: ..." follow
+        raise SupportError("no compression pattern on this plan"
+                           + message.removeprefix("no compression-only equilibrium on this fixed plan"))
     return qp["weights"]
 
 

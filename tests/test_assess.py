@@ -285,7 +285,8 @@ def test_a_plan_without_a_compression_pattern_gets_advice_that_applies_to_an_ass
     with pytest.raises(SupportError) as exc:
         A.feasibility(vault)
     message = str(exc.value)
-    assert message.startswith("no compression pattern on this plan")
+    assert message.startswith("no compression pattern on this plan: free vertices ")
+    assert "no compression-only equilibrium" not in message     # the verdict once, not twice
     assert "--supports" in message and "keeps the structure's plan" in message
     assert "fixed_plan" not in message and "--fixed-plan" not in message
 
