@@ -671,11 +671,11 @@ def parameterize(mesh: PolygonMesh, boundary: str = "circle", method: str = "per
     flag("compare", compare)
     if method not in METHODS:
         raise OptionError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
-    tri = bool(mesh.n_faces and np.all(mesh.face_degrees == 3))
+    loop0 = _check_disc(mesh)       # first: a mesh without faces has no face degree to name below
+    tri = bool(np.all(mesh.face_degrees == 3))
     if method in _TRIANGLE_ONLY and not tri:
         raise OptionError(f"method {method!r} needs a triangle mesh (this one has faces of degree up to "
                           f"{int(mesh.face_degrees.max())}); use perfect, igl-polygon or uniform")
-    loop0 = _check_disc(mesh)
     loop, uv_b, info = boundary_positions(mesh, boundary, loop0)
     n = mesh.n_vertices
     free = mesh.referenced.copy()

@@ -250,6 +250,12 @@ def test_errors():
         parameterize(T.spherical_cap_triangles(), method="lscm")
     with pytest.raises(OptionError, match="needs a triangle mesh"):
         parameterize(T.spherical_cap_quads(4, rng=0), method="cotan")
+    # a line network with a triangle-only method was numpy's "zero-size array to reduction operation maximum"
+    # (the largest face degree of no faces), found by the random option run on `formfind param arch --method cotan`
+    from formfind.structures import load_structure
+    for method in ("cotan", "perfect"):
+        with pytest.raises(MeshError, match=r"the mesh has no faces: a parameterization needs a polygon mesh"):
+            parameterize(load_structure("arch", size=20).mesh, method=method)
     with pytest.raises(OptionError, match="unknown option"):
         parameterize(T.spherical_cap_triangles(), weight_flor=1e-9)
     with pytest.raises(OptionError, match="weight_floor"):
