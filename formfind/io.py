@@ -162,11 +162,18 @@ def check_output_dir(outdir, option: str = "-o/--out OUTDIR", replaces: bool = T
     return outdir
 
 
+#: Suffixes of the files formfind reads or writes: an output folder not yet made whose name ends in one of them
+#: (``-o vault.obj``) is taken for the file the user meant to get, and refused (:func:`check_writable_dir`).
+FILE_SUFFIXES = (".obj", ".off", ".ply", ".stl", ".sss", ".vtk", ".vtu", ".vtp", ".json", ".3dm", ".dxf", ".csv",
+                 ".png", ".svg", ".html", ".npz", ".md", ".toml")
+
+
 def check_writable_dir(outdir, option: str = "-o/--out OUTDIR") -> Path:
     """The first half of :func:`check_output_dir`, for a folder that files are added to by name (``formfind
     schema --write DIR``), where other files beside them are fine: refuse ``outdir`` when it exists and is not a
-    directory, a part of its path is a file, or its nearest existing folder is not writable. Returns
-    ``Path(outdir)``; creates nothing.
+    directory, a part of its path is a file, its nearest existing folder is not writable, or it does not exist yet
+    and its name ends in a file's suffix (:data:`FILE_SUFFIXES`: ``-o vault.obj`` made a folder ``vault.obj``
+    holding ``network.obj``). Returns ``Path(outdir)``; creates nothing.
 
     Raises
     ------
@@ -177,6 +184,10 @@ def check_writable_dir(outdir, option: str = "-o/--out OUTDIR") -> Path:
     if outdir.exists() and not outdir.is_dir():
         raise OptionError(f"output folder {outdir} exists and is not a directory; choose another {option} "
                           f"or remove that file")
+    if not outdir.exists() and outdir.suffix.lower() in FILE_SUFFIXES:
+        raise OptionError(f"output folder {outdir} is named as a {outdir.suffix} file, but {option} names a folder, "
+                          f"which the files are written into: give a folder such as "
+                          f"{outdir.with_suffix('')}")
     existing = outdir.absolute().parent
     while not os.path.lexists(existing) and existing != existing.parent:
         existing = existing.parent

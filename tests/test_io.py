@@ -561,6 +561,29 @@ def test_atomic_output_dir_refuses_a_file(tmp_path):
     assert (tmp_path / "f").read_text() == "x"
 
 
+def test_an_output_folder_named_as_a_file_is_refused(tmp_path, capsys):
+    """``formfind solve vault.obj -o vault-found.obj`` made a folder named vault-found.obj (holding network.obj),
+    not the file it reads as; such a name is refused before the run, naming the folder to give. A folder of
+    that name that exists already (written by an earlier version) is still replaced, and other dots pass."""
+    from formfind.cli import main
+    from formfind.io import check_output_dir
+    from formfind.thrust import form_find
+    from formfind.structures import load_structure
+    for name in ("vault-found.obj", "result.JSON", "forces.csv"):
+        assert main(["solve", "pavilion-vault", "--size", "100", "--no-pictures", "--quiet",
+                     "-o", str(tmp_path / name)]) == 2
+        err = capsys.readouterr().err
+        stem = name.rsplit(".", 1)[0]
+        assert (f"output folder {tmp_path / name} is named as a .{name.rsplit('.', 1)[1]} file, but -o/--out OUTDIR "
+                f"names a folder, which the files are written into: give a folder such as {tmp_path / stem}") in err
+    assert not list(tmp_path.iterdir())
+    with pytest.raises(OptionError, match=r"named as a \.obj file"):
+        form_find(load_structure("pavilion-vault", size=100)).save(tmp_path / "v.obj", pictures=False)
+    (tmp_path / "old.obj").mkdir()
+    assert check_output_dir(tmp_path / "old.obj") == tmp_path / "old.obj"
+    assert check_output_dir(tmp_path / "run-1.5") == tmp_path / "run-1.5"
+
+
 def test_an_output_folder_that_cannot_be_made_is_refused_before_the_run(tmp_path, monkeypatch):
     """``-o results.txt/run`` (a file in the path) ran the whole solve, then ended in a raw FileExistsError
     traceback (exit 1); every command with -o/--out now refuses it up front, exit 2, one line naming the file,
