@@ -457,6 +457,10 @@ def read_result_folder(outdir) -> dict:
     if not isinstance(outdir, (str, PathLike)):
         raise OptionError(f"a result folder is a path, not {type(outdir).__name__}")
     outdir = Path(outdir)
+    if outdir.is_file() and (outdir.parent / "result.json").is_file():
+        # `formfind render out/vault/result.json` (or network.obj): a file of a result folder, not the folder
+        raise FileFormatError(outdir, f"is a file of the result folder {outdir.parent}, not the folder: give the "
+                                      f"folder ({outdir.parent})")
     if not outdir.is_dir():
         raise FileFormatError(outdir, "no such result folder (or not a folder); give the -o/--out folder of a "
                                       "formfind run")

@@ -785,6 +785,9 @@ def test_damaged_result_folder_is_a_file_error(tmp_path, capsys):
         (damaged("mixed", lambda f: shutil.copy(other / "forces.csv", f / "forces.csv")),
          r"forces\.csv: its \d+ edges are not the \d+ edges of network\.obj"),
         (tmp_path / "missing", "no such result folder"),
+        # a file of a result folder was "no such result folder (or not a folder)": the folder is named now
+        (good / "result.json", r"good/result\.json: is a file of the result folder .*good, not the folder: give the "
+                               r"folder \(.*good\)$"),
         (damaged("param", lambda f: ((f / "result.json").unlink(), (f / "param.json").write_text("{}"))),
          r"param: is the folder of formfind param \(param\.json\), not of formfind solve or perfect"),
         # an assess or sweep folder holds result folders: they are named, one of them was meant (it said only
