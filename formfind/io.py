@@ -241,7 +241,8 @@ def atomic_output_dir(outdir) -> Iterator[Path]:
     Raises
     ------
     OptionError
-        If ``outdir`` could not be written (:func:`check_output_dir`).
+        If ``outdir`` could not be written (:func:`check_output_dir`), or its temporary sibling could not be made
+        (a read-only or virtual file system), naming ``outdir``.
 
     Examples
     --------
@@ -253,14 +254,20 @@ def atomic_output_dir(outdir) -> Iterator[Path]:
     ['result.json']
     """
     outdir = check_output_dir(outdir)
-    outdir.parent.mkdir(parents=True, exist_ok=True)
-    while True:
-        tmp = _tmp_sibling(outdir, "tmp")
-        try:
-            os.mkdir(tmp, 0o777)
-        except FileExistsError:  # pragma: no cover
-            continue
-        break
+    try:
+        outdir.parent.mkdir(parents=True, exist_ok=True)
+        while True:
+            tmp = _tmp_sibling(outdir, "tmp")
+            try:
+                os.mkdir(tmp, 0o777)
+            except FileExistsError:  # pragma: no cover
+                continue
+            break
+    except OSError as exc:
+        # a place check_output_dir cannot foresee (a read-only or virtual file system: -o /proc/x): the error
+        # named the temporary sibling ("/proc/.x.tmp-39ea...: no such file"), which the user never gave
+        raise OptionError(f"output folder {outdir} cannot be made: {exc.strerror or exc}; choose another "
+                          f"-o/--out OUTDIR") from None
     try:
         yield tmp
     except BaseException:

@@ -144,6 +144,8 @@ class FormFindingResult:
 
     @property
     def forces(self) -> dict:
+        """Per-edge figures, each an (m,) array in the order of ``mesh.edges``: ``force_density`` (kN/m, the
+        weights), ``force`` = w |e| (kN, compression positive) and ``horizontal_force`` = w |e_xy| (kN)."""
         return metrics.axial_forces(self.vertices, self.weights, self.edges)
 
     def save(self, outdir, **options) -> dict:

@@ -553,6 +553,23 @@ def test_atomic_output_dir_exception_leaves_nothing_new(tmp_path, exc, previous)
         assert list(tmp_path.iterdir()) == []
 
 
+def test_atomic_output_dir_names_the_folder_where_its_sibling_cannot_be_made(tmp_path, monkeypatch):
+    """On a file system that refuses the temporary sibling though the checks passed (``-o /proc/x``: "no such
+    file", or read-only), the error named ``.x.tmp-<random>``, a path the user never gave; it names OUTDIR now."""
+    real_mkdir = os.mkdir
+
+    def refusing(path, *args):
+        if ".tmp-" in str(path):
+            raise PermissionError(13, "Read-only file system", str(path))
+        return real_mkdir(path, *args)
+    monkeypatch.setattr(os, "mkdir", refusing)
+    with pytest.raises(OptionError, match=r"^output folder .*run cannot be made: Read-only file system; choose "
+                                          r"another -o/--out OUTDIR$"):
+        with atomic_output_dir(tmp_path / "run"):
+            pass  # pragma: no cover
+    assert not list(tmp_path.iterdir())
+
+
 def test_atomic_output_dir_refuses_a_file(tmp_path):
     (tmp_path / "f").write_text("x")
     with pytest.raises(OptionError, match="not a directory"):
