@@ -56,6 +56,18 @@ class _Parser(argparse.ArgumentParser):
         raise SystemExit(2)
 
 
+class _OneRule(argparse.Action):
+    """An option with two names (perfect's ``--fixed`` / ``--supports``) given twice with different rules is
+    refused: argparse kept the last one silently (``--fixed corners --supports outer`` held the outer boundary)."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        before = getattr(namespace, self.dest, None)
+        if before is not None and before != values:
+            parser.error(f"{' and '.join(self.option_strings)} are one option, given twice: {before!r} and "
+                         f"{values!r}; give one rule (combine rules with +, e.g. {before}+{values})")
+        setattr(namespace, self.dest, values)
+
+
 def _option_strings(parser: argparse.ArgumentParser) -> list[str]:
     """Every option string of ``parser`` and of its subcommands' parsers."""
     out = []
@@ -146,7 +158,7 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
                        description=f"Perfect Laplacian (planar or in space). Example: {EXAMPLES['perfect']}")
     p.add_argument("input", help="mesh file (.obj, .off, .ply, .sss, ...) or a catalogue name (its mesh)")
     p.add_argument("--size", type=vertex_count, default=None, help="target vertex count of a catalogue structure")
-    p.add_argument("--fixed", "--supports", dest="fixed", default=None,
+    p.add_argument("--fixed", "--supports", dest="fixed", default=None, action=_OneRule,
                    help="fixed-vertex rule, the support rules of solve (default boundary-all); --supports is the "
                         "same option under the name the other commands use")
     p.add_argument("--steady", choices=["auto", "start", "off"], default="auto",

@@ -507,6 +507,17 @@ def test_perfect_fixed_rule_also_named_supports(tmp_path, capsys):
     assert runs["fixed"]["n_fixed"] == runs["supports"]["n_fixed"] == 28
     a, b = (np.genfromtxt(tmp_path / n / "forces.csv", delimiter=",", names=True) for n in ("fixed", "supports"))
     assert np.array_equal(a["force_density"], b["force_density"])
+    # both names with different rules: the last one was kept silently (--fixed corners --supports outer held the
+    # outer boundary); refused now. The same rule twice is one rule.
+    capsys.readouterr()
+    with pytest.raises(SystemExit) as exc:
+        main(["perfect", "pavilion-vault", "--size", "49", "--fixed", "corners", "--supports", half,
+              "-o", str(tmp_path / "both"), "--no-pictures"])
+    assert exc.value.code == 2 and not (tmp_path / "both").exists()
+    assert (f"formfind: error: --fixed and --supports are one option, given twice: 'corners' and '{half}'; give one "
+            f"rule (combine rules with +, e.g. corners+{half})") in capsys.readouterr().err
+    assert main(["perfect", "pavilion-vault", "--size", "49", "--fixed", half, "--supports", half,
+                 "-o", str(tmp_path / "same"), "--no-pictures", "--quiet"]) == 0
 
 
 def test_up_y_solves_a_y_up_file_as_the_z_up_one(tmp_path, capsys):
