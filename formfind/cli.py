@@ -335,6 +335,10 @@ def _keep_command_warnings(result):
     result.warnings[:0] = [shown for shown in _WARNING_LINES.shown if not any(text in shown for text in own)]
 
 
+#: The end of a solve / perfect summary line without -o: a designer who left it out was told nothing of it.
+NOTHING_WRITTEN = "; nothing written (-o OUTDIR writes the result folder)"
+
+
 def _finish(args, result, outdir, input_path):
     from .output import write_result_folder
     # the unit the input was read in (a catalogue structure or spec is generated in metres), CONTRACT.md
@@ -355,7 +359,7 @@ def _finish(args, result, outdir, input_path):
                    f"iterations, {summary['time_s']:.2f} s; residual_max_rel {summary['residual_max_rel']:.2e}, "
                    f"deviation_max {summary['deviation_max']:.3g} of the diagonal"
                    + (f" ({summary['deviation_max'] * summary['bbox_diagonal']:.3g} m)" if "bbox_diagonal" in summary
-                      else "") + (f" -> {outdir}" if outdir else ""))
+                      else "") + (f" -> {outdir}" if outdir else NOTHING_WRITTEN))
         for w in summary.get("warnings", []):
             if _WARNING_LINES is None or not _WARNING_LINES.covers(" ".join(str(w).split())):
                 _say(args, f"warning: {w}")

@@ -180,6 +180,17 @@ def test_summary_line_gives_the_move_in_metres(tmp_path, capsys):
     res = json.loads((out / "result.json").read_text())
     metres = res["deviation_max"] * res["bbox_diagonal"]
     assert f"deviation_max {res['deviation_max']:.3g} of the diagonal ({metres:.3g} m)" in line
+    assert line.endswith(f" -> {out}")
+
+
+def test_summary_line_says_when_nothing_is_written(tmp_path, capsys, monkeypatch):
+    """Without -o, solve and perfect printed the summary and wrote nothing, and said nothing of it."""
+    monkeypatch.chdir(tmp_path)
+    for command in ("solve", "perfect"):
+        assert main([command, "pavilion-vault", "--size", "100", "--no-pictures"]) == 0
+        line = capsys.readouterr().err.strip().splitlines()[-1]
+        assert line.endswith("; nothing written (-o OUTDIR writes the result folder)"), line
+    assert not list(tmp_path.iterdir())
 
 
 def test_size_with_a_mesh_file_is_refused(tmp_path, capsys):
