@@ -258,16 +258,43 @@ def _progress(args, total):
     return cb, bar
 
 
-def _resume_weights(args, mesh):
+def _resume_weights(args, mesh, held=None):
+    """The force densities ``--resume OUTDIR`` saved, (m,) in ``mesh.edges``' order, or None without it.
+
+    Refused (OptionError naming the folder) where they cannot belong to this run: another edge count, other
+    edges (another mesh of the same size), or, given the ``held`` vertices ((s,) indices), no force density on an
+    edge this run solves for: the saved run held other vertices (pavilion-vault's weights resumed on cross-vault,
+    the same 20 x 20 grid, were refused as "must be > 0 on the active edges ... start from an exact state")."""
     if not getattr(args, "resume", None):
         return None
+    import numpy as np
+    from .errors import OptionError
     from .output import read_result_folder
     saved = read_result_folder(args.resume)
     w = saved["weights"]
     if w.shape != (mesh.n_edges,):
-        from .errors import OptionError
         raise OptionError(f"--resume {args.resume}: saved weights have {w.shape[0]} edges, the mesh has "
                           f"{mesh.n_edges}; resume with the same input")
+    if not np.array_equal(saved["mesh"].edges, mesh.edges):
+        raise OptionError(f"--resume {args.resume}: the saved network's edges are not this mesh's (another mesh "
+                          f"with as many edges); resume with the same input")
+    if held is not None:
+        from .errors import FileFormatError
+        from .output import read_state
+        try:
+            held_then = read_state(args.resume, saved["mesh"])["fixed"]
+        except FileFormatError:      # no state.npz to tell (damaged, or an older folder): form_find's own check
+            held_then = np.zeros(mesh.n_vertices, dtype=bool)
+        is_held = np.zeros(mesh.n_vertices, dtype=bool)
+        is_held[np.asarray(held, dtype=np.int64)] = True
+        # edges between vertices held then (no force density saved) that this run solves for
+        lacking = np.flatnonzero(~is_held[mesh.edges].all(axis=1) & held_then[mesh.edges].all(axis=1) & ~(w > 0))
+        if lacking.size:
+            i, j = (int(v) for v in mesh.edges[lacking[0]])
+            raise OptionError(f"--resume {args.resume}: the saved run held other vertices: {lacking.size} edges "
+                              f"this run solves for have no force density there (first: edge {int(lacking[0])} "
+                              f"({i}, {j})); resume with the vertices the saved run held (--supports, --fixed), "
+                              f"or start without --resume")
     return w
 
 
@@ -388,7 +415,7 @@ def cmd_solve(args, default_out=None):
     _refuse_update_options_for_ipopt(args)
     net, input_path = _network_from_args(args)
     outdir = args.out or default_out
-    w0 = _resume_weights(args, net.mesh)
+    w0 = _resume_weights(args, net.mesh, net.supports)
     cb, bar = _progress(args, args.max_iters)
     try:
         result = form_find(net, method=args.method, accel=args.accel or "auto", tol=args.tol,
@@ -439,7 +466,7 @@ def cmd_perfect(args):
                       f"chooses others", FormfindWarning, stacklevel=2)
     elif marked is not None and not args.fixed:
         _warn_marks_not_held(args.input, mesh, marked, fixed)
-    w0 = _resume_weights(args, mesh)
+    w0 = _resume_weights(args, mesh, fixed)
     cb, bar = _progress(args, args.max_iters)
     try:
         result = perfect_laplacian(mesh, fixed=fixed, w0=w0, tol=args.tol, max_iters=args.max_iters,

@@ -339,6 +339,35 @@ def test_resume_with_another_mesh_is_refused(tmp_path, capsys):
     assert code == 2 and "resume with the same input" in err and not (tmp_path / "x").exists()
 
 
+def test_resume_with_other_supports_or_edges_is_refused(tmp_path, capsys):
+    """The pavilion vault's weights resumed on the cross vault (the same 10 x 10 grid, other supports) were refused
+    as damaged ("must be finite and > 0 on the active edges ... start from the weights of an exact state"); the
+    folder and the cause are named now. Another mesh of as many edges is named as such."""
+    out = tmp_path / "pavilion"
+    assert main(["solve", "pavilion-vault", "--size", "100", "-o", str(out), "--quiet", "--no-pictures"]) == 0
+    for argv in (["solve", "cross-vault", "--size", "100"], ["perfect", "pavilion-vault", "--size", "100",
+                                                             "--fixed", "corners"]):
+        capsys.readouterr()
+        assert main([*argv, "--resume", str(out), "-o", str(tmp_path / "x"), "--quiet", "--no-pictures"]) == 2
+        err = capsys.readouterr().err
+        assert (f"--resume {out}: the saved run held other vertices: 36 edges this run solves for have no force "
+                f"density there (first: edge ") in err and "--supports, --fixed" in err, err
+        assert not (tmp_path / "x").exists()
+    # the vertices numbered otherwise: as many edges, other ones
+    from formfind.io import write_obj
+    from formfind.structures import load_structure
+    mesh = load_structure("pavilion-vault", size=100).mesh
+    perm = np.random.default_rng(1).permutation(mesh.n_vertices)
+    faces = [[int(np.flatnonzero(perm == v)[0]) for v in f] for f in mesh.faces]
+    write_obj(tmp_path / "renumbered.obj", type(mesh).from_faces(mesh.vertices[perm], faces))
+    capsys.readouterr()
+    assert main(["solve", str(tmp_path / "renumbered.obj"), "--resume", str(out), "-o", str(tmp_path / "x"),
+                 "--quiet", "--no-pictures"]) == 2
+    assert "the saved network's edges are not this mesh's" in capsys.readouterr().err
+    assert main(["solve", "pavilion-vault", "--size", "100", "--resume", str(out), "-o", str(out), "--quiet",
+                 "--no-pictures"]) == 0
+
+
 def test_resume_from_damaged_weights_names_the_edge(tmp_path, capsys, vault):
     """A forces.csv whose force density is negative or NaN on an active edge was refused with "w0 must be (m,)
     finite and > 0 on the active edges", naming neither the edge nor the file it came from; the first such edge
