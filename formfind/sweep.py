@@ -1149,9 +1149,14 @@ class SweepResult:
     def __repr__(self) -> str:
         """One line (the dataclass default printed every row): what was run and where the table is."""
         converged = sum(1 for r in self.rows if r.get("converged"))
-        return (f"<SweepResult {self.outdir}: {self.n_variants} variants, {self.n_run} run, {self.n_skipped} "
-                f"already done, {converged} converged, {self.n_failed} failed"
+        return (f"<SweepResult {self.outdir}: {self.counts_text(converged)}"
                 + (", interrupted" if self.interrupted else "") + f", {self.time_s:.1f} s>")
+
+    def counts_text(self, converged: int) -> str:
+        """``"4 variants, 4 run, 0 already done, 3 converged, 1 failed"`` ("1 variant" for one), for the repr
+        and ``formfind sweep``'s last line."""
+        return (f"{self.n_variants} variant{'' if self.n_variants == 1 else 's'}, {self.n_run} run, "
+                f"{self.n_skipped} already done, {converged} converged, {self.n_failed} failed")
 
     def column(self, name: str) -> np.ndarray:
         """One column as an array (float with NaN for missing values when numeric, else object)."""
@@ -1655,8 +1660,7 @@ def main(args) -> int:
     if args.json:
         print(json.dumps(info))
     if not quiet:
-        print(f"sweep {res.outdir}: {res.n_variants} variants, {res.n_run} run, {res.n_skipped} already done, "
-              f"{info['n_converged']} converged, {res.n_failed} failed ({res.time_s:.1f} s) -> {res.files['csv']}",
+        print(f"sweep {res.outdir}: {res.counts_text(info['n_converged'])} ({res.time_s:.1f} s) -> {res.files['csv']}",
               file=sys.stderr)
         if getattr(args, "verbose", False):
             for r in res.rows:

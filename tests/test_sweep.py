@@ -528,13 +528,18 @@ def test_local_cluster_gives_the_same_rows_as_serial(serial, tmp_path):
 
 
 # ------------------------------------------------------------------------------------------------ command line
-def test_main_and_module_entry(tmp_path):
+def test_main_and_module_entry(tmp_path, capsys):
     spec_path = tmp_path / "s.toml"
     spec_path.write_text('[base]\nstructure = "cross-vault"\nsize = 60\n[parameters]\nthickness = [0.1]\n'
                          '[output]\nvtp = false\nthumbnail = false\n[plot]\ncontact_sheet_max = 0\n')
     parser = sweep.add_arguments(argparse.ArgumentParser())
-    args = parser.parse_args([str(spec_path), "-o", str(tmp_path / "o"), "--workers", "0", "--quiet", "--no-plots"])
+    args = parser.parse_args([str(spec_path), "-o", str(tmp_path / "o"), "--workers", "0", "--no-plots"])
     assert sweep.main(args) == 0
+    # one variant is "1 variant" (it said "1 variants"), on the last line and in the result's repr
+    last = capsys.readouterr().err
+    assert f"sweep {tmp_path / 'o'}: 1 variant, 1 run, 0 already done, 1 converged, 0 failed (" in last
+    assert repr(run_sweep(spec_path, tmp_path / "o", workers=0, plots=False)).startswith(
+        f"<SweepResult {tmp_path / 'o'}: 1 variant, 0 run, 1 already done, ")
     assert (tmp_path / "o" / "sweep.csv").is_file() and not (tmp_path / "o" / "summary.png").exists()
     bad = tmp_path / "bad.toml"
     bad.write_text('[base]\nstructure = "cross-vault"\n[parameters]\nthickness = ["x"]\n')
