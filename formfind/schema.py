@@ -531,6 +531,12 @@ def result_files_of(path) -> list[Path]:
 
 
 def _read_spec_document(path: Path) -> dict:
+    if path.suffix.lower() not in (".toml", ".json"):
+        # forces.csv, network.obj: it said "cannot parse it (Expecting value: line 1 column 1 (char 0)); fix the
+        # syntax", as if a JSON file were damaged
+        raise SpecError(f"{path}: formfind schema validates specs (.toml, .json) and results (result.json or a "
+                        f"result folder), not {path.suffix or 'suffix-less'} files"
+                        + (f"; give its folder ({path.parent})" if (path.parent / "result.json").is_file() else ""))
     try:
         text = path.read_text(encoding="utf-8")
     except OSError as exc:

@@ -228,3 +228,15 @@ def test_schema_command_validates_the_result_folders_of_assess_and_sweep(tmp_pat
     (compare / "comparison.json").write_text("{}")
     assert main(["schema", str(compare)]) == 2
     assert "the folder of formfind compare holds comparison.json" in capsys.readouterr().err
+
+
+def test_schema_command_names_a_file_it_does_not_validate(tmp_path, capsys, thrust_result):
+    """`formfind schema out/vault/forces.csv` said "cannot parse it (Expecting value: line 1 column 1 (char 0));
+    fix the syntax", as if a JSON file were damaged: a file that is no spec or result is named as such, with the
+    result folder it sits in."""
+    from formfind.cli import main
+    assert main(["schema", str(thrust_result / "forces.csv")]) == 2
+    err = capsys.readouterr().err
+    assert (f"{thrust_result / 'forces.csv'}: formfind schema validates specs (.toml, .json) and results "
+            f"(result.json or a result folder), not .csv files; give its folder ({thrust_result})") in err, err
+    assert main(["schema", str(thrust_result / "result.json")]) == 0
