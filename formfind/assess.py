@@ -1258,7 +1258,8 @@ def load_case_loads(vault: Vault, spec: str, base_loads=None) -> tuple[np.ndarra
     ``self``: the vault's own loads. ``asym:Q``: plus a live load ``Q`` (kN/m² of plan) on the half ``x < x_mid``
     (faces: each face's plan area to its vertices; edge-only: half of each edge's plan length to its ends).
     ``snow:Q``: plus ``Q`` kN/m² of plan over the whole vault. ``point:X,Y:P``: plus ``P`` kN at the free vertex
-    nearest to ``(X, Y)`` in plan.
+    nearest to ``(X, Y)`` in plan; a point more than the longest edge outside the plan's bounding box is an
+    OptionError naming the plan's extent.
     """
     from .loads import plan_area_load
     F = vault.loads.copy() if base_loads is None else np.asarray(base_loads, dtype=np.float64).copy()
@@ -1323,6 +1324,14 @@ def load_case_loads(vault: Vault, spec: str, base_loads=None) -> tuple[np.ndarra
         d = np.linalg.norm(mesh.vertices[:, :2] - [X, Y], axis=1)
         d[vault.held] = np.inf
         k = int(np.argmin(d))
+        # a point off the vault (a typo, or millimetres) went to the nearest free vertex, however far: 100,100 on
+        # the 10 m pavilion vault loaded vertex 88, 130 m away. Refused beyond one edge length outside the plan.
+        lo, hi = mesh.vertices[:, :2].min(axis=0), mesh.vertices[:, :2].max(axis=0)
+        ev = mesh.vertices[mesh.edges[:, 1], :2] - mesh.vertices[mesh.edges[:, 0], :2]
+        margin = float(np.linalg.norm(ev, axis=1).max()) if len(ev) else 0.0
+        if np.any(np.array([X, Y]) < lo - margin) or np.any(np.array([X, Y]) > hi + margin):
+            raise bad(f"the plan point {X:g},{Y:g} lies off the vault, whose plan spans x {lo[0]:.6g}..{hi[0]:.6g}, "
+                      f"y {lo[1]:.6g}..{hi[1]:.6g} m (its nearest free vertex, {k}, is {d[k]:.3g} m away)")
         F[k] += P
         label = f"point load {P:g} kN at vertex {k}"
     else:

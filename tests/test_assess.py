@@ -123,6 +123,9 @@ def test_dome_states_exact():
     ("asym:-1", "Q must be a finite number >= 0, got -1; write it as asym:Q"),
     ("self:3", "self takes no value"),
     ("poitn:0,0:5", r"unknown kind 'poitn' \(did you mean 'point'\?\); use one of self, asym:Q"),
+    # off the vault: it loaded the nearest free vertex, however far (100,100 on the 10 m pavilion vault: 136 m)
+    ("point:100,0:5", r"the plan point 100,0 lies off the vault, whose plan spans x -1\.2\.\.1\.2, y 0\.\.0 m \(its "
+                      r"nearest free vertex, 20, is 99 m away\); write it as point:X,Y:P"),
 ])
 def test_a_bad_load_case_names_the_part_that_is_wrong(spec, message):
     arch = A.semicircular_arch(20, 1.0, 0.2)
