@@ -1014,9 +1014,20 @@ def load_structure(name_or_path, size: int | None = None) -> Structure:
                                 f"at size {size} has vertices 0..{n - 1}; use 'near = [x, y, z]' for a "
                                 f"size-independent load")
         else:
-            d = np.linalg.norm(mesh.vertices - np.asarray(entry["near"], dtype=np.float64), axis=1)
+            near = np.asarray(entry["near"], dtype=np.float64)
+            d = np.linalg.norm(mesh.vertices - near, axis=1)
             d[~ref] = np.inf
             vi = int(np.argmin(d))
+            # a point off the mesh (a typo, or millimetres) loaded the nearest vertex however far away: refused
+            # beyond one edge length outside the bounding box, as assess refuses such a point:X,Y:P
+            lo, hi = mesh.bounding_box
+            margin = float(mesh.edge_lengths().max()) if mesh.n_edges else 0.0
+            if np.any(near < lo - margin) or np.any(near > hi + margin):
+                given = ", ".join(f"{c:g}" for c in near)
+                raise SpecError(f"{where}: field 'loads.point_loads[{k}].near' = [{given}] lies off the mesh, which "
+                                f"spans x {lo[0]:.6g}..{hi[0]:.6g}, y {lo[1]:.6g}..{hi[1]:.6g}, z {lo[2]:.6g}.."
+                                f"{hi[2]:.6g} m (its nearest vertex, {vi}, is {d[vi]:.3g} m away); give a point on "
+                                f"the structure")
         point[vi] += float(entry["fz"])
     # noise: free vertices only, unperturbed geometry for rules and loads above
     v = mesh.vertices.copy()

@@ -358,3 +358,19 @@ def test_openings_too_close_for_the_grid_read_as_a_sentence():
                                         r"openings too close to each other or to the edge for a grid of 5 x 5 "
                                         r"\(size 25\): they would share vertex \d+; use a larger size \(--size\)"):
         load_structure("vault-openings", size=25)
+
+
+def test_a_point_load_off_the_structure_is_refused(tmp_path):
+    """A spec's point load ``near = [0, 0, 2500]`` (millimetres in a metre spec) loaded the vertex nearest that
+    point, 2.5 km away, without a word; a point more than one edge length outside the mesh's box is refused,
+    naming the field, the mesh's extent and the distance."""
+    root = Path(__file__).resolve().parent.parent / "structures"
+    text = (root / "cross-vault.toml").read_text()
+    assert "near = [0.0, 0.0, 2.5]" in text
+    (tmp_path / "mm.toml").write_text(text.replace("near = [0.0, 0.0, 2.5]", "near = [0.0, 0.0, 2500.0]"))
+    with pytest.raises(SpecError, match=r"field 'loads.point_loads\[0\].near' = \[0, 0, 2500\] lies off the mesh, "
+                                        r"which spans x -5..5, y -5..5, z 0..2.47526 m \(its nearest vertex, \d+, is "
+                                        r"2.5e\+03 m away\); give a point on the structure"):
+        load_structure(tmp_path / "mm.toml", size=100)
+    (tmp_path / "near.toml").write_text(text.replace("near = [0.0, 0.0, 2.5]", "near = [0.2, 0.0, 2.7]"))
+    assert load_structure(tmp_path / "near.toml", size=100).point_loads.sum() == pytest.approx(5.0)
