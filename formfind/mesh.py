@@ -192,11 +192,16 @@ class PolygonMesh:
 
     vertices: np.ndarray
     face_offsets: np.ndarray
-    face_indices: np.ndarray
+    face_indices: np.ndarray | None = None       # None only to name from_faces for PolygonMesh(vertices, faces)
     lines: np.ndarray = field(default_factory=lambda: np.zeros((0, 2), dtype=np.int64))
     validation_warnings: tuple = ()
 
     def __post_init__(self):
+        if self.face_indices is None:
+            # PolygonMesh(V, faces), the call a scripter writes first, was Python's "missing 1 required positional
+            # argument: 'face_indices'"
+            raise MeshError("PolygonMesh(vertices, face_offsets, face_indices) takes the packed faces; build a mesh "
+                            "from a list of faces with PolygonMesh.from_faces(vertices, faces)")
         try:
             v = np.asarray(self.vertices)
         except (TypeError, ValueError) as exc:

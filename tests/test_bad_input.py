@@ -289,6 +289,9 @@ def test_a_region_rule_that_holds_every_vertex_names_the_rule(tmp_path, capsys):
      "'thicknes' is not a load field \\(did you mean 'thickness'\\?\\); the fields of a LoadCase are thickness, "),
     # a name cut short got difflib's nearest short name ('live': did you mean 'given'?)
     (lambda: network().replaced(live=1.5), LoadError, "'live' is not a load field \\(did you mean 'live_load'\\?\\)"),
+    # PolygonMesh(V, F), as a scripter writes it first, was "missing 1 required positional argument"
+    (lambda: PolygonMesh(V, F), MeshError, r"PolygonMesh\(vertices, face_offsets, face_indices\) takes the packed "
+                                           r"faces; build a mesh from a list of faces with PolygonMesh.from_faces"),
     (lambda: ThrustNetwork("vault.obj", [0]), MeshError, r"mesh must be a PolygonMesh, not str: read one with "
                                                          r"formfind.read_mesh_file\(path\).mesh .*"
                                                          r"ThrustNetwork.from_file\(path\)"),
