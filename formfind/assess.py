@@ -210,6 +210,16 @@ class Vault:
             object.__setattr__(self, "springing", sp_)
 
     # ------------------------------------------------------------------------------------------------ helpers
+
+    def __repr__(self) -> str:
+        """One line: name, the mesh's sizes, supports, thickness and total load (the dataclass default printed every
+        bound and load, 7 000 characters for a 100-vertex vault, into a notebook cell)."""
+        t = None if self.thickness is None else np.asarray(self.thickness, dtype=float)
+        thick = ("" if t is None or not t.size else f"; thickness {float(t.min()):.4g} m" if np.ptp(t) == 0
+                 else f"; thickness {float(t.min()):.4g}..{float(t.max()):.4g} m")
+        return (f"<Vault {self.name!r}: {self.mesh._size_text()}; {len(self.supports)} supports{thick}; "
+                f"total load {float(self.loads.sum()):.6g} kN; support heights {self.support_heights}>")
+
     @property
     def n(self) -> int:
         return self.mesh.n_vertices
@@ -363,6 +373,17 @@ class AssessState:
         (``info["rounding_limited"]``: the state solved in a frame at the vault's centre met it; the message
         says so)."""
         return bool(self.residual_max_rel <= RESIDUAL_TARGET or self.info.get("rounding_limited"))
+
+    def __repr__(self) -> str:
+        """One line: problem, status, thrust, beta, excursion and residual (the dataclass default printed every
+        vertex and weight, 10 000 characters for a 100-vertex vault)."""
+        figures = [f"thrust {self.thrust:.6g} kN" if np.isfinite(self.thrust) else "no network",
+                   f"beta {self.beta:.6g}"]
+        if self.excursion_max > 0:
+            figures.append(f"leaves the section by {self.excursion_max:.3g} m at vertex {self.worst_vertex}")
+        if np.isfinite(self.residual_max_rel):
+            figures.append(f"residual {self.residual_max_rel:.1e}")
+        return f"<AssessState {self.problem}: {self.status}; {', '.join(figures)}; {self.method}>"
 
     @property
     def has_network(self) -> bool:

@@ -122,6 +122,24 @@ def test_inputs_print_as_one_line_summaries():
                                 "line_load_per='length', point_loads=None, self_weight=True, given=None)")
 
 
+def test_an_assessment_prints_as_one_line():
+    """A Vault and an AssessState printed every bound, load, vertex and weight (7 000 and 10 000 characters for a
+    100-vertex vault) into the cell: one line each now, with the figures a designer reads first."""
+    from formfind.assess import feasibility, thrust_extremes, vault_from_structure
+
+    v = vault_from_structure("pavilion-vault", size=100, thickness=0.3)
+    state = feasibility(v)
+    assert repr(v) == ("<Vault 'pavilion-vault': 100 vertices, 81 quads, 180 edges, 10 x 10 x 2.469 m; 36 supports; "
+                       f"thickness 0.3 m; total load {v.loads.sum():.6g} kN; support heights free>")
+    assert repr(state) == (f"<AssessState feasible: ok; thrust {state.thrust:.6g} kN, beta 1, residual "
+                           f"{state.residual_max_rel:.1e}; {state.method}>")
+    thin = vault_from_structure("pavilion-vault", size=100, thickness=0.01)
+    low, _ = thrust_extremes(thin)
+    assert repr(low).startswith("<AssessState min_thrust: infeasible; no network, beta 1, leaves the section by ")
+    for text in (repr(v), repr(state), repr(low)):
+        assert "\n" not in text and "array(" not in text and len(text) < 300, text
+
+
 def test_results_of_the_other_tools_print_as_one_line(results, tmp_path):
     """A parameterization, its maps, a force diagram, an Airy lift and a sweep print a summary line, not their
     arrays or every row."""
