@@ -138,6 +138,17 @@ class MeshFile:
     force_densities: np.ndarray | None = None
     extra: dict = field(default_factory=dict)
 
+    def __repr__(self) -> str:
+        """One line: the mesh, the reader and unit, and what else the file marks (the dataclass default printed
+        every support index and load)."""
+        marks = [f"{len(self.supports)} supports" if self.supports is not None else None,
+                 f"loads on {int(np.count_nonzero(self.loads))} vertices" if self.loads is not None else None,
+                 (f"force densities on {int(np.isfinite(self.force_densities).sum())} edges"
+                  if self.force_densities is not None else None)]
+        said = "; ".join(m for m in marks if m)
+        declared = f" (declared {self.declared_units})" if self.declared_units else ""
+        return f"<MeshFile {self.format}, {self.units}{declared}: {self.mesh!r}" + (f"; {said}" if said else "") + ">"
+
 
 # ====================================================================================================== helpers
 def _missing(lib: str, path, what: str, reading: bool = True):

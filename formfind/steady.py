@@ -109,6 +109,12 @@ class SteadyState:
     iterations: int
     time_s: float
 
+    def __repr__(self) -> str:
+        """One line: status, iterations, time and the slack links (the dataclass default printed every
+        position and force density)."""
+        return (f"<SteadyState {self.status}: {self.iterations} iterations, {self.time_s:.3g} s; {len(self.x)} "
+                f"vertices, {len(self.w)} links, {int(np.count_nonzero(self.slack))} slack>")
+
 
 class SteadyStateProgram:
     """The steady-state cone program of a thrust network, built once, solved for any thrust scale ``c``.

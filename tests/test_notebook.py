@@ -140,6 +140,28 @@ def test_an_assessment_prints_as_one_line():
         assert "\n" not in text and "array(" not in text and len(text) < 300, text
 
 
+def test_a_mesh_file_and_a_steady_state_print_as_one_line(tmp_path):
+    """read_mesh_file's MeshFile printed every support index and load, and the steady-state program's SteadyState
+    every position and force density."""
+    import formfind as ff
+    from formfind.steady import SteadyStateProgram
+    from formfind.thrust import ThrustNetwork
+
+    net = ThrustNetwork.from_structure(ff.load_structure("cross-vault", size=100))
+    res = ff.form_find(net)
+    res.save(tmp_path / "r", pictures=False)
+    read = ff.read_mesh_file(tmp_path / "r" / "form_diagram.compas.json")
+    assert repr(read) == (f"<MeshFile compas, m: {read.mesh!r}; 4 supports; loads on {read.mesh.n_vertices} "
+                          f"vertices; force densities on {read.mesh.n_edges} edges>")
+    assert repr(ff.read_mesh_file(tmp_path / "r" / "network.obj")) == f"<MeshFile obj, m: {read.mesh!r}>"
+    free = np.flatnonzero(~net.support_mask)
+    links = ~(net.support_mask[net.mesh.edges].all(axis=1))
+    prog = SteadyStateProgram(net.mesh.vertices, net.mesh.edges[links], free, net.mesh.edge_lengths()[links])
+    st = prog.solve(0.99, net.vertex_loads()[free])
+    assert repr(st).startswith(f"<SteadyState {st.status}: {st.iterations} iterations, ")
+    assert repr(st).endswith(f"; 100 vertices, {int(links.sum())} links, {int(st.slack.sum())} slack>")
+
+
 def test_results_of_the_other_tools_print_as_one_line(results, tmp_path):
     """A parameterization, its maps, a force diagram, an Airy lift and a sweep print a summary line, not their
     arrays or every row."""
