@@ -180,6 +180,47 @@ def check_loads(case: LoadCase, n: int | None = None) -> None:
         raise LoadError(f"line_load_per must be 'length' or 'plan', got {case.line_load_per!r}")
 
 
+#: kN/m³ above any building material's unit weight (steel 78.5): a value above it was most likely a density in
+#: kg/m³ (2000 kg/m³ of brick is 19.6 kN/m³).
+LARGEST_LIKELY_UNIT_WEIGHT = 100.0
+#: kN/m² above any floor, roof or snow load: a value above it was most likely given in N/m² (1500 N/m² = 1.5 kN/m²).
+LARGEST_LIKELY_LIVE_LOAD = 100.0
+#: A thickness above this share of the plan's larger extent makes no shell (a 10 m vault 3 m thick): most likely
+#: centimetres or millimetres given as metres, or the default 0.1 m on a small model.
+LARGEST_LIKELY_THICKNESS_SHARE = 0.25
+
+
+def unlikely_load_notes(mesh: PolygonMesh, case: LoadCase) -> list[str]:
+    """Warnings (text) for load values no structure has, most likely given in another unit: a unit weight above
+    :data:`LARGEST_LIKELY_UNIT_WEIGHT` (kg/m³ for kN/m³), a live load above :data:`LARGEST_LIKELY_LIVE_LOAD` (N/m²
+    for kN/m²), a thickness above :data:`LARGEST_LIKELY_THICKNESS_SHARE` of the plan's larger extent. The shape
+    does not depend on the loads' magnitude, but the forces, reactions and thrust scale with it, so such a run
+    solves to a plausible shape with forces 100 or 1000 times off. Self-weight values are not checked where the
+    file's own vertex loads replace them everywhere (``given``)."""
+    notes = []
+    used = mesh.referenced
+    replaced = case.given is not None and bool(np.isfinite(np.asarray(case.given, dtype=float))[used].all())
+    thickness = np.asarray(case.thickness, dtype=float)
+    weighs = bool(case.self_weight and mesh.n_faces and not replaced and thickness.size and thickness.max() > 0)
+    if weighs and case.unit_weight > LARGEST_LIKELY_UNIT_WEIGHT:
+        notes.append(f"the unit weight {case.unit_weight:g} kN/m3 is more than any building material's (steel "
+                     f"78.5 kN/m3): a density of {case.unit_weight:g} kg/m3 is {case.unit_weight * 9.80665e-3:.3g} "
+                     f"kN/m3; the forces, reactions and thrust scale with it (the shape does not)")
+    if case.live_load > LARGEST_LIKELY_LIVE_LOAD and not replaced:
+        notes.append(f"the live load {case.live_load:g} kN/m2 is more than any floor, roof or snow load: "
+                     f"{case.live_load:g} N/m2 is {case.live_load / 1000:g} kN/m2; the forces, reactions and thrust "
+                     f"scale with it")
+    if weighs and used.any():
+        plan = np.ptp(mesh.vertices[used, :2], axis=0)
+        span = float(plan.max())
+        t = float(thickness.max())
+        if span > 0 and t > LARGEST_LIKELY_THICKNESS_SHARE * span:
+            notes.append(f"the thickness {t:g} m is {t / span:.2g} of the plan's extent ({span:.4g} m), too thick "
+                         f"for a shell: check its unit (m), or give the model's own thickness (the default is "
+                         f"0.1 m)")
+    return notes
+
+
 def vertex_loads(mesh: PolygonMesh, case: LoadCase, vertices: np.ndarray | None = None) -> np.ndarray:
     """(n,) downward load per vertex (kN) of a :class:`LoadCase` at the given geometry."""
     check_loads(case, mesh.n_vertices)

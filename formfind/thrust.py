@@ -35,7 +35,7 @@ from .accel import (VANISHING_SHARE, Evaluation, IterationOptions, check_iterati
                     resolve_accel)
 from .errors import LoadError, NumericalBreakdown, OptionError, SupportError
 from .laplacian import LaplacianSystem
-from .loads import LoadCase, vertex_loads
+from .loads import LoadCase, unlikely_load_notes, vertex_loads
 from .mesh import PolygonMesh, check_mesh, local_frame_origin
 from .metrics import RESIDUAL_TARGET
 from .options import callable_or_none, did_you_mean, flag, make_options, positive_number, start_log_weights
@@ -554,7 +554,8 @@ def _form_find(network: ThrustNetwork, opts: ThrustOptions, callback, w0) -> Thr
         return _fixed_plan(network, opts, t0, loads0, flat)
     if flat:                 # warns of supports on one line in plan itself
         return _flat_moving_plan(network, opts, t0, loads0, callback, w0)
-    warnings_ = list(mesh.validation_warnings) + _supports_in_a_line_warnings(mesh, supp)
+    warnings_ = (unlikely_load_notes(mesh, network.loads) + list(mesh.validation_warnings)
+                 + _supports_in_a_line_warnings(mesh, supp))
 
     system = LaplacianSystem(n, mesh.edges, supp, inert=~mesh.referenced, backend=opts.backend)
     active = system.active
@@ -1212,8 +1213,9 @@ def _result_from_state(network, opts, t0, x, w, loads, held, status, message, it
     flips = flipped_faces(network.mesh, x) if network.mesh.n_faces else {"flipped": []}
     extra = dict(extra, flipped_faces=flips["flipped"])
     res = metrics.residual_max_rel(x, w, network.mesh.edges, ~held, target)
-    warnings_ = list(warnings_) + _force_spread_warnings(w, metrics.active_edge_mask(network.mesh.edges, held), x,
-                                                         network.mesh.edges, float(loads[~held].sum()))
+    warnings_ = (unlikely_load_notes(network.mesh, network.loads) + list(warnings_)
+                 + _force_spread_warnings(w, metrics.active_edge_mask(network.mesh.edges, held), x,
+                                          network.mesh.edges, float(loads[~held].sum())))
     stranded = _stranded_vertices(network.mesh.edges, w, held, loads)
     if stranded.size:
         note = (f"{stranded.size} loaded free vertices (first: {int(stranded[0])}) are held only by vanishing "

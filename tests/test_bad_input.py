@@ -718,6 +718,33 @@ def test_mesh_warnings_reach_result_json_and_report(tmp_path, kind):
     assert kind in (out / "report.html").read_text()
 
 
+def test_load_values_no_structure_has_are_warned_of(tmp_path, capsys):
+    """A unit weight of 2000 (kg/m3 given as kN/m3), a live load of 1500 (N/m2 as kN/m2) or a thickness of 3 m on a
+    10 m vault solved to a plausible shape with forces 100 or 1000 times off, without a word (the shape does not
+    depend on the loads' magnitude). Each is a warning now, in result.json; everyday values give none."""
+    from formfind.structures import load_structure
+    mesh = load_structure("pavilion-vault", size=100).mesh
+    cases = [({"unit_weight": 2000.0}, "the unit weight 2000 kN/m3 is more than any building material's (steel "
+                                       "78.5 kN/m3): a density of 2000 kg/m3 is 19.6 kN/m3"),
+             ({"live_load": 1500.0}, "the live load 1500 kN/m2 is more than any floor, roof or snow load: 1500 N/m2 "
+                                     "is 1.5 kN/m2"),
+             ({"thickness": 3.0}, "the thickness 3 m is 0.3 of the plan's extent (10 m), too thick for a shell")]
+    for fields, needle in cases:
+        for kwargs in ({}, {"fixed_plan": True}, {"method": "ipopt"}):
+            r = form_find(ThrustNetwork(mesh, "outer", **fields), **kwargs)
+            assert r.converged and sum(needle in w for w in r.warnings) == 1, (fields, kwargs, r.warnings)
+    plain = form_find(ThrustNetwork(mesh, "outer", thickness=0.3, unit_weight=25.0, live_load=5.0))
+    assert not plain.warnings
+    # the file's own vertex loads replace the self-weight: its unit weight is not checked
+    given = np.full(mesh.n_vertices, 2.0)
+    assert not form_find(ThrustNetwork(mesh, "outer", unit_weight=2000.0, given=given)).warnings
+    out = tmp_path / "heavy"
+    assert main(["solve", "pavilion-vault", "--size", "100", "--unit-weight", "2000", "-o", str(out),
+                 "--no-pictures"]) == 0
+    assert "warning: the unit weight 2000 kN/m3" in capsys.readouterr().err
+    assert any("unit weight 2000" in w for w in json.loads((out / "result.json").read_text())["warnings"])
+
+
 def l_shaped_plan():
     """A planar L-shaped quad mesh (non-convex fixed boundary), interior vertices jittered."""
     n = 5
