@@ -52,6 +52,7 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+import warnings
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -59,7 +60,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 from scipy.optimize import linprog
 
-from .errors import LoadError, NumericalBreakdown, OptionError, SupportError
+from .errors import FormfindWarning, LoadError, NumericalBreakdown, OptionError, SupportError
 from .options import add_mesh_file_arguments, did_you_mean, positive_number, vertex_count, whole_number
 from .mesh import PolygonMesh, local_frame_origin
 from .metrics import RESIDUAL_TARGET, active_edge_mask, residual_max_rel
@@ -1581,6 +1582,12 @@ def main(args) -> int:
         opts = replace(opts, pattern="fixed")
     else:
         vault = _vault_of_input(args)
+        # a thickness or unit weight in another unit (3 m on a 10 m vault, kg/m3) is assessed as given: warned of,
+        # as form finding warns of it
+        from .loads import LoadCase, unlikely_load_notes
+        case = LoadCase(thickness=args.thickness, unit_weight=20.0 if args.unit_weight is None else args.unit_weight)
+        for note in unlikely_load_notes(vault.mesh, case):
+            warnings.warn(note, FormfindWarning, stacklevel=2)
     for spec in args.load_case:
         load_case_loads(vault, spec)  # validate before any work
     states = assess(vault, args.load_case, opts)

@@ -216,7 +216,7 @@ def unlikely_load_notes(mesh: PolygonMesh, case: LoadCase) -> list[str]:
         t = float(thickness.max())
         if span > 0 and t > LARGEST_LIKELY_THICKNESS_SHARE * span:
             notes.append(f"the thickness {t:g} m is {t / span:.2g} of the plan's extent ({span:.4g} m), too thick "
-                         f"for a shell: check its unit (m), or give the model's own thickness (the default is "
+                         f"for a shell: check its unit (m; a small model needs its own, not form finding's default "
                          f"0.1 m)")
     return notes
 

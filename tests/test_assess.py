@@ -345,6 +345,21 @@ def test_a_state_without_a_network_writes_no_result_folder(tmp_path, capsys):
     assert row["message"].startswith("no network within the section was found")
 
 
+def test_unlikely_thickness_and_unit_weight_are_warned_of(tmp_path, capsys):
+    """``formfind assess --thickness 3 --unit-weight 2000`` on a 10 m vault (metres and kN/m3 mixed up with other
+    units) assessed it as given without a word; the two warnings form finding gives are on stderr now."""
+    from formfind.cli import main
+    code = main(["assess", "pavilion-vault", "--size", "100", "--thickness", "3", "--unit-weight", "2000",
+                 "--no-pictures", "-o", str(tmp_path / "a")])
+    err = capsys.readouterr().err
+    assert code == 0
+    assert "warning: the unit weight 2000 kN/m3 is more than any building material's" in err, err
+    assert "warning: the thickness 3 m is 0.3 of the plan's extent (10 m), too thick for a shell" in err, err
+    assert main(["assess", "pavilion-vault", "--size", "100", "--thickness", "0.3", "--no-pictures",
+                 "-o", str(tmp_path / "b")]) == 0
+    assert "warning" not in capsys.readouterr().err
+
+
 def test_json_on_stdout_is_valid_json_too(tmp_path, capsys):
     """``formfind assess ... --json`` printed the same NaN and Infinity as assess.json (and solve, param, compare
     and bench print their summaries the same way now)."""
