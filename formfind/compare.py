@@ -72,6 +72,7 @@ import time
 from pathlib import Path
 
 from .errors import OptionError
+from .metrics import RESIDUAL_TARGET
 from .options import (LENGTH_UNITS, UP_AXES, add_mesh_file_arguments, did_you_mean, parse_sizes, positive_number,
                       whole_number)
 
@@ -500,8 +501,16 @@ def _check_methods(methods) -> list[str]:
     return list(dict.fromkeys(methods))
 
 
+def _is_equilibrium(row) -> bool:
+    """Whether a row's state is an equilibrium (residual within CONTRACT.md's 1e-9), converged or not: only then
+    are its deviations a shape's (IPOPT's last iterate of an infeasible run moved the cross vault 115 diagonals)."""
+    res = row.get("residual_max_rel")
+    return res is not None and math.isfinite(res) and res <= RESIDUAL_TARGET
+
+
 def _add_ratios(rows) -> None:
-    """``rms_ratio_to_update`` and ``time_ratio_to_update`` against the update row of the same case."""
+    """``rms_ratio_to_update`` and ``time_ratio_to_update`` against the update row of the same case; the RMS ratio
+    only where both rows are equilibria (:func:`_is_equilibrium`: it gave 1894.85 for an infeasible IPOPT run)."""
     ref = {}
     for r in rows:
         if r["method"] == "update" and r.get("deviation_rms") is not None:
@@ -512,7 +521,8 @@ def _add_ratios(rows) -> None:
         r.setdefault("time_ratio_to_update", None)
         if u is None or r["method"] == "update":
             continue
-        if r.get("deviation_rms") is not None and u["deviation_rms"] > 0:
+        if (r.get("deviation_rms") is not None and u["deviation_rms"] > 0 and _is_equilibrium(r)
+                and _is_equilibrium(u)):
             r["rms_ratio_to_update"] = r["deviation_rms"] / u["deviation_rms"]
         if r.get("time_s") is not None and u.get("time_s"):
             r["time_ratio_to_update"] = r["time_s"] / u["time_s"]
@@ -730,13 +740,17 @@ def comparison_markdown(result: dict) -> str:
              "tension edges | dev. max | dev. RMS | rms ratio | time ratio |",
              "| --- | ---: | --- | --- | --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |"]
     for r in result["rows"]:
+        shape = _is_equilibrium(r)      # a state without equilibrium has no deviation worth tabling
         lines.append("| " + " | ".join([
             r["structure"], _fmt(r.get("n_vertices", r.get("size_requested"))), r["method"], r["start"],
             _fmt(r.get("status")), _fmt(r.get("converged")), _fmt(r.get("time_s")), _fmt(r.get("iterations")),
             _fmt(r.get("residual_max_rel"), ".1e"), _fmt(r.get("min_force_density"), ".2e"),
-            _fmt(r.get("n_tension_edges")), _fmt(r.get("deviation_max"), ".4g"),
-            _fmt(r.get("deviation_rms"), ".4g"), _fmt(r.get("rms_ratio_to_update"), ".4f"),
+            _fmt(r.get("n_tension_edges")), _fmt(r.get("deviation_max") if shape else None, ".4g"),
+            _fmt(r.get("deviation_rms") if shape else None, ".4g"), _fmt(r.get("rms_ratio_to_update"), ".4f"),
             _fmt(r.get("time_ratio_to_update"), ".3g")]) + " |")
+    if not all(_is_equilibrium(r) for r in result["rows"] if r.get("residual_max_rel") is not None):
+        lines += ["", f"Deviations are not shown for a state without equilibrium (residual above "
+                      f"{RESIDUAL_TARGET:g}: a solver's last iterate, not a shape); comparison.csv has them."]
     bad = [r for r in result["rows"] if not r.get("converged")]
     if bad:
         lines += ["", "Not converged:", ""]

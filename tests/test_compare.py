@@ -62,6 +62,29 @@ def test_warm_ipopt_is_at_least_as_close_as_the_update(small):
         assert warm["time_ratio_to_update"] > 0
 
 
+def test_a_state_without_equilibrium_gets_no_deviation_ratio(small):
+    """IPOPT's last iterate of an infeasible run (the cross vault at 100 from its input: residual 1, moved 115
+    diagonals) was tabled with an RMS ratio of 1894.85 to the update, as if it were a shape. Its ratio is None now
+    and comparison.md shows no deviations for it, saying why; comparison.csv keeps them."""
+    import copy
+    res = copy.deepcopy(small[0])
+    rows = [r for r in res["rows"] if r["structure"] == "pavilion-vault"]
+    bad = next(r for r in rows if r["method"] == "ipopt" and r["start"] == "input")
+    bad.update(residual_max_rel=1.0, deviation_rms=115.3, deviation_max=290.9, converged=False,
+               status="infeasible", rms_ratio_to_update=None, time_ratio_to_update=None)
+    cmp._add_ratios(rows)
+    assert bad["rms_ratio_to_update"] is None and bad["time_ratio_to_update"] > 0
+    good = next(r for r in rows if r["start"] == "warm")
+    assert good["rms_ratio_to_update"] is not None
+    res["rows"] = rows
+    md = cmp.comparison_markdown(res)
+    line = next(x for x in md.splitlines() if "| ipopt | input | infeasible |" in x)
+    assert "290.9" not in line and "115.3" not in line and line.count(" — ") == 3, line
+    assert "Deviations are not shown for a state without equilibrium (residual above 1e-09" in md
+    assert "Deviations are not shown" not in cmp.comparison_markdown(small[0])
+    assert "115.3" in cmp.comparison_csv(res)
+
+
 def test_time_limit_gives_an_honest_row(tmp_path):
     out = tmp_path / "tl"
     res = cmp.compare(["pavilion-vault"], sizes=[400], methods=("ipopt",), warm_start=False, time_limit=0.02,
