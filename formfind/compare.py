@@ -712,7 +712,8 @@ def _fmt(v, spec=".3g"):
 def _progress_line(row) -> str:
     return (f"{row['structure']} n={row.get('n_vertices', row.get('size_requested'))} {row['method']}"
             f"[{row['start']}]: {row.get('status')} in {_fmt(row.get('time_s'))} s, residual "
-            f"{_fmt(row.get('residual_max_rel'), '.2e')}, rms deviation {_fmt(row.get('deviation_rms'))}")
+            f"{_fmt(row.get('residual_max_rel'), '.2e')}, "
+            + (f"rms deviation {_fmt(row.get('deviation_rms'))}" if _is_equilibrium(row) else "no equilibrium"))
 
 
 def comparison_csv(result: dict) -> str:

@@ -83,6 +83,8 @@ def test_a_state_without_equilibrium_gets_no_deviation_ratio(small):
     assert "Deviations are not shown for a state without equilibrium (residual above 1e-09" in md
     assert "Deviations are not shown" not in cmp.comparison_markdown(small[0])
     assert "115.3" in cmp.comparison_csv(res)
+    assert cmp._progress_line(bad).endswith("residual 1.00e+00, no equilibrium")
+    assert cmp._progress_line(good).endswith(f"rms deviation {good['deviation_rms']:.3g}")
 
 
 def test_time_limit_gives_an_honest_row(tmp_path):
