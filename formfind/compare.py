@@ -791,8 +791,8 @@ def _plot_deviation_time(path: Path, result: dict) -> None:
     markers = {"update": "o", "ipopt input": "s", "ipopt warm": "^", "tna input": "D"}
     drawn = 0
     for r in result["rows"]:
-        if r.get("deviation_rms") is None or r.get("time_s") is None:
-            continue
+        if r.get("deviation_rms") is None or r.get("time_s") is None or not _is_equilibrium(r):
+            continue     # a state without equilibrium is no shape to place (it stretched the axis to 115)
         key = f"{r['method']} {r['start']}" if r["method"] != "update" else "update"
         h = r.get("history") or {}
         if r["method"] == "update" and h.get("deviation") and h.get("time"):
@@ -804,7 +804,7 @@ def _plot_deviation_time(path: Path, result: dict) -> None:
     ax.set_yscale("log")
     ax.set_xlabel("wall time (s)")
     ax.set_ylabel("RMS deviation / bbox diagonal (grey: update's max deviation per iteration)")
-    ax.set_title("deviation against time (red edge: not converged)")
+    ax.set_title("deviation against time (red edge: not converged; states without equilibrium left out)")
     ax.grid(True, which="both", alpha=0.3)
     if drawn and drawn <= 24:
         ax.legend(fontsize=6, ncol=2)
