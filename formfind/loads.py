@@ -224,6 +224,11 @@ def unlikely_load_notes(mesh: PolygonMesh, case: LoadCase) -> list[str]:
 def vertex_loads(mesh: PolygonMesh, case: LoadCase, vertices: np.ndarray | None = None) -> np.ndarray:
     """(n,) downward load per vertex (kN) of a :class:`LoadCase` at the given geometry."""
     check_loads(case, mesh.n_vertices)
+    if case.line_load and not np.any(mesh.edge_face_count == 0):
+        # it was ignored without a word: a line load acts on face-less edges only
+        raise LoadError(f"line_load {case.line_load:g} kN/m acts on face-less line edges (arches, cable nets), and "
+                        f"this mesh has none, so it would carry nothing; for a load on the faces give live_load "
+                        f"(kN/m2 of plan)")
     f = np.zeros(mesh.n_vertices)
     if case.self_weight and mesh.n_faces:
         f += self_weight(mesh, vertices, case.thickness, case.unit_weight)

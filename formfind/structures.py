@@ -1057,6 +1057,10 @@ def load_structure(name_or_path, size: int | None = None) -> Structure:
     line_load = loads["line_load"]
     if line_load > 0:
         line_edges = mesh.edges[mesh.edge_face_count == 0]
+        if not line_edges.size:      # it was ignored without a word
+            raise SpecError(f"{where}: field 'loads.line_load' = {line_load:g} kN/m acts on face-less line edges "
+                            f"(arches, cable nets), and this mesh has none; for a load on the faces give "
+                            f"'loads.live_load' (kN/m2 of plan)")
         if line_edges.size:
             d = mesh.vertices[line_edges[:, 1], :2] - mesh.vertices[line_edges[:, 0], :2]
             share = 0.5 * line_load * np.linalg.norm(d, axis=1)

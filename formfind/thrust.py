@@ -136,6 +136,13 @@ class ThrustNetwork:
         if not float(loads.sum()) > 0:
             raise LoadError("the total load is zero: a thrust network needs a load (thickness and unit weight > 0, "
                             "or area / point loads)")
+        free = self.mesh.referenced & ~self.support_mask
+        if free.any() and not float(loads[free].sum()) > 0:
+            # every load on a supported vertex goes straight into its support: no network carries anything (it
+            # was refused as "the best thrust scale is not positive: ... free vertices hang below their supports")
+            raise LoadError(f"every load is on a supported vertex ({float(loads.sum()):.6g} kN in all, carried "
+                            f"straight into the supports): the free vertices carry none, so there is no network to "
+                            f"find; load the free vertices (thickness and unit weight, live_load or point loads)")
         return loads
 
     @classmethod

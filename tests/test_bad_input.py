@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 import re
 import warnings
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -431,6 +432,31 @@ def test_zero_total_load(tmp_path, capsys):
     p = write(tmp_path, "vault.obj", obj_text(V, F))
     cli_refuses(tmp_path, capsys, ["solve", str(p), "--unit-weight", "0"], "the total load is zero",
                 "thickness and unit weight > 0")
+
+
+def test_loads_only_on_supports_or_a_line_load_without_lines(tmp_path, capsys):
+    """Loads only on supported vertices were refused as "the best thrust scale is not positive: ... free vertices
+    hang below their supports", which they do not; and a line load on a mesh without face-less edges was ignored
+    without a word (a solve of the self-weight alone). Both name the cause now, in Python and in a spec."""
+    on_support = np.zeros(16)
+    on_support[BOUNDARY[0]] = 10.0
+    with pytest.raises(LoadError, match=r"every load is on a supported vertex \(10 kN in all, carried straight into "
+                                        r"the supports\): the free vertices carry none"):
+        form_find(network(self_weight=False, point_loads=on_support))
+    for kwargs in ({}, {"method": "ipopt"}, {"fixed_plan": True}):
+        with pytest.raises(LoadError, match=r"line_load 2 kN/m acts on face-less line edges \(arches, cable nets\), "
+                                            r"and this mesh has none, so it would carry nothing; for a load on the "
+                                            r"faces give live_load"):
+            form_find(network(line_load=2.0), **kwargs)
+    from formfind.structures import load_structure
+    root = Path(__file__).resolve().parent.parent / "structures"
+    text = (root / "pavilion-vault.toml").read_text()
+    assert "[loads]" in text
+    (tmp_path / "lined.toml").write_text(text.replace("[loads]", "[loads]\nline_load = 2.0", 1))
+    with pytest.raises(SpecError, match=r"field 'loads.line_load' = 2 kN/m acts on face-less line edges"):
+        load_structure(tmp_path / "lined.toml", size=100)
+    arch = form_find(load_structure("arch"))         # an arch's line load is its own
+    assert arch.converged
 
 
 # ---------------------------------------------------------------------------------------------------- options
