@@ -229,6 +229,9 @@ def vertex_loads(mesh: PolygonMesh, case: LoadCase, vertices: np.ndarray | None 
         raise LoadError(f"line_load {case.line_load:g} kN/m acts on face-less line edges (arches, cable nets), and "
                         f"this mesh has none, so it would carry nothing; for a load on the faces give live_load "
                         f"(kN/m2 of plan)")
+    if case.live_load and not mesh.n_faces:
+        raise LoadError(f"live_load {case.live_load:g} kN/m2 acts on the faces' plan area, and this mesh has no "
+                        f"faces, so it would carry nothing; for a load along its edges give line_load (kN/m)")
     f = np.zeros(mesh.n_vertices)
     if case.self_weight and mesh.n_faces:
         f += self_weight(mesh, vertices, case.thickness, case.unit_weight)

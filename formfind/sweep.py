@@ -1023,6 +1023,12 @@ def _build_network(payload: dict):
         net = _mesh_network(payload["structure"]["mesh"])
     else:
         net = _generated_network(payload)
+    weighing = [name for name in ("thickness", "unit_weight") if name in payload["loads"]]
+    if weighing and not net.mesh.n_faces:
+        # a sweep of an arch's thickness gave the same network for every value, the parameter ignored
+        raise OptionError(f"{' and '.join(weighing)} set{'' if len(weighing) > 1 else 's'} the self-weight of "
+                          f"faces, and this structure has none (a line network: its loads are its line load and "
+                          f"point loads); sweep another parameter")
     return net.replaced(supports=payload["supports"], **payload["loads"])
 
 

@@ -201,10 +201,19 @@ def network_from_source(source, size: int | None = None, supports=None, units: s
     so do ``units`` and ``up`` (the file's up axis) with a catalogue name or spec."""
     from .structures import check_input_options, load_structure
     if check_input_options(source, size, units, up):
-        return ThrustNetwork.from_file(source, supports=supports, loads=LoadCase().replaced(**load_fields),
-                                       units=units, up=up), None
-    st = load_structure(source, size=size)
-    return ThrustNetwork.from_structure(st).replaced(supports=supports, **load_fields), st
+        net, st = ThrustNetwork.from_file(source, supports=supports, loads=LoadCase().replaced(**load_fields),
+                                          units=units, up=up), None
+    else:
+        st = load_structure(source, size=size)
+        net = ThrustNetwork.from_structure(st).replaced(supports=supports, **load_fields)
+    weighing = [name for name in ("thickness", "unit_weight") if name in load_fields]
+    if weighing and not net.mesh.n_faces:
+        # `formfind solve arch --thickness 0.5` solved the arch's own line load, the option ignored without a word
+        flags = " and ".join("--" + name.replace("_", "-") for name in weighing)
+        raise OptionError(f"{flags} set{'' if len(weighing) > 1 else 's'} the self-weight of faces, and {source} has "
+                          f"none (a line network: its loads are its line load and point loads); drop "
+                          f"{'them' if len(weighing) > 1 else 'it'}")
+    return net, st
 
 
 STEADY_AFTER = 30      # "auto": iterations of the update without convergence before the steady-state jump,

@@ -457,6 +457,19 @@ def test_loads_only_on_supports_or_a_line_load_without_lines(tmp_path, capsys):
         load_structure(tmp_path / "lined.toml", size=100)
     arch = form_find(load_structure("arch"))         # an arch's line load is its own
     assert arch.converged
+    # the converse on a line network (the arch): a live load and a thickness were ignored without a word
+    with pytest.raises(LoadError, match=r"live_load 2 kN/m2 acts on the faces' plan area, and this mesh has no "
+                                        r"faces, so it would carry nothing; for a load along its edges give line_load"):
+        form_find(ThrustNetwork.from_structure(load_structure("arch")).replaced(live_load=2.0))
+    out = tmp_path / "arch"
+    cli_refuses(tmp_path, capsys, ["solve", "arch", "--thickness", "0.5", "--unit-weight", "20"],
+                "--thickness and --unit-weight set the self-weight of faces, and arch has none (a line network: "
+                "its loads are its line load and point loads); drop them")
+    cli_refuses(tmp_path, capsys, ["solve", "arch", "--live-load", "2"], "live_load 2 kN/m2 acts on the faces'")
+    from formfind.sweep import run_sweep
+    swept = run_sweep({"base": {"structure": "arch"}, "parameters": {"thickness": [0.1, 0.3]}}, out, workers=0,
+                      plots=False)
+    assert swept.n_failed == 2 and all("thickness sets the self-weight of faces" in r["error"] for r in swept.rows)
 
 
 # ---------------------------------------------------------------------------------------------------- options

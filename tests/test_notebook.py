@@ -174,7 +174,7 @@ def test_results_of_the_other_tools_print_as_one_line(results, tmp_path):
     fd = dual.force_diagram(res.mesh, res.vertices, res.weights, res.fixed)
     lift = dual.airy_lift(res.mesh, res.vertices, res.weights, res.fixed)
     param = parameterize(load_structure("pavilion-vault", size=100).mesh)
-    sweep = run_sweep({"base": {"structure": "arch", "size": 20}, "parameters": {"thickness": [0.1, 0.2]},
+    sweep = run_sweep({"base": {"structure": "arch", "size": 20}, "parameters": {"generator.rise": [2.0, 3.0]},
                        "output": {"vtp": False, "thumbnail": False}}, tmp_path / "sweep", workers=0, plots=False)
     texts = [repr(fd), repr(lift), repr(param), repr(param.maps["uniform"]), repr(sweep)]
     for text in texts:
