@@ -410,9 +410,32 @@ def _refuse_update_options_for_ipopt(args):
                           f"(x, w) pairs): drop {' and '.join(given)}, or use --method update")
 
 
+def _refuse_options_the_run_ignores(args):
+    """Options the chosen run would ignore, refused (they were dropped without a word): the update's acceleration,
+    steady-state jump, recorded iterates and resumed weights with ``--fixed-plan`` (a convex QP for the weights,
+    solved once, ``--method update``); ``--steady start|auto`` with ``--accel none`` (the plain update of eq. 8
+    alone: the jump belongs to the accelerated runs). ``--method ipopt``: :func:`_refuse_update_options_for_ipopt`."""
+    from .errors import OptionError
+    if args.method == "ipopt":
+        return
+    if args.fixed_plan:
+        given = [name for name, value in (("--accel", args.accel), ("--steady", getattr(args, "steady", None)),
+                                          ("--record-iterates", args.record_iterates or None),
+                                          ("--resume", getattr(args, "resume", None))) if value is not None]
+        if given:
+            raise OptionError(f"{', '.join(given)}: {'an option' if len(given) == 1 else 'options'} of the "
+                              f"multiplicative update, which --fixed-plan does not run (it solves a convex QP for "
+                              f"the weights once): drop {' and '.join(given)}, or drop --fixed-plan")
+    if args.accel == "none" and getattr(args, "steady", None) in ("start", "auto"):
+        raise OptionError(f"--steady {args.steady}: the steady-state jump belongs to the accelerated update, and "
+                          f"--accel none runs the plain update (eq. 8) alone: drop --steady, or choose --accel "
+                          f"auto, newton or anderson")
+
+
 def cmd_solve(args, default_out=None):
     from .thrust import form_find
     _refuse_update_options_for_ipopt(args)
+    _refuse_options_the_run_ignores(args)
     net, input_path = _network_from_args(args)
     outdir = args.out or default_out
     w0 = _resume_weights(args, net.mesh, net.supports)

@@ -265,7 +265,9 @@ class ThrustOptions:
     tol, max_iters, memory, weight_floor, time_limit, record_iterates : see :class:`IterationOptions`.
     update_loads : recompute the self-weight from the current geometry before every solve (a fixed point).
     rise : target rise (m) = max free z - min support z; replaces the height fit. Required for flat input.
-    fixed_plan : keep the plan exactly (force densities from a convex QP, heights from the vertical solve).
+    fixed_plan : keep the plan exactly (force densities from a convex QP, heights from the vertical solve). The
+        update does not run, so ``accel``, ``steady``, ``record_iterates`` and ``w0`` are not used (the CLI refuses
+        them with ``--fixed-plan``).
     backend : factorisation backend.
     ridge : relative weight of the ridge term of the fixed-plan QP.
     steady : "auto" (default): a run of the update that has not converged after ``STEADY_AFTER`` iterations

@@ -183,6 +183,29 @@ def test_summary_line_gives_the_move_in_metres(tmp_path, capsys):
     assert line.endswith(f" -> {out}")
 
 
+def test_options_a_run_would_ignore_are_refused(tmp_path, capsys):
+    """``--fixed-plan`` with ``--accel``, ``--steady``, ``--record-iterates`` or ``--resume`` (the QP runs no update),
+    and ``--accel none --steady start`` (the plain update alone), dropped the option without a word."""
+    base = ["solve", "pavilion-vault", "--size", "100", "--no-pictures", "-o", str(tmp_path / "x")]
+    cases = [(["--fixed-plan", "--accel", "newton"], "--accel: an option of the multiplicative update, which "
+                                                     "--fixed-plan does not run (it solves a convex QP for the "
+                                                     "weights once): drop --accel, or drop --fixed-plan"),
+             (["--fixed-plan", "--steady", "start", "--record-iterates"], "--steady, --record-iterates: options "
+                                                                          "of the multiplicative update"),
+             (["--fixed-plan", "--resume", str(tmp_path)], "--resume: an option of the multiplicative update"),
+             (["--accel", "none", "--steady", "start"], "--steady start: the steady-state jump belongs to the "
+                                                        "accelerated update, and --accel none runs the plain update "
+                                                        "(eq. 8) alone")]
+    for extra, needle in cases:
+        capsys.readouterr()
+        assert main([*base, *extra]) == 2
+        err = capsys.readouterr().err
+        assert needle in err and err.count("\n") == 1, err
+        assert not (tmp_path / "x").exists()
+    for extra in (["--fixed-plan"], ["--accel", "none", "--steady", "off"]):
+        assert main([*base, *extra, "--quiet"]) == 0
+
+
 def test_summary_line_says_when_nothing_is_written(tmp_path, capsys, monkeypatch):
     """Without -o, solve and perfect printed the summary and wrote nothing, and said nothing of it."""
     monkeypatch.chdir(tmp_path)
