@@ -479,6 +479,18 @@ def cmd_perfect(args):
     from .supports import resolve_supports
     from .structures import input_mesh_and_marks
     mesh, marked = input_mesh_and_marks(args.input, size=args.size, units=args.units, up=args.up)
+    if args.steady == "start":
+        # the linear-precision jump is tried on planar meshes under the accelerated update only: asked for
+        # elsewhere it was dropped without a word
+        from .errors import OptionError
+        from .perfect import is_planar
+        if args.accel == "none":
+            raise OptionError("--steady start: the linear-precision jump belongs to the accelerated update, and "
+                              "--accel none runs the plain update (eq. 8) alone: drop --steady, or choose --accel "
+                              "auto, newton or anderson")
+        if not is_planar(mesh.vertices[mesh.referenced]):
+            raise OptionError(f"--steady start: the linear-precision jump is for planar meshes (Algorithm 1, zero "
+                              f"right-hand side), and {args.input} is in space (eq. 9-10): drop --steady")
     fixed = resolve_supports(mesh, args.fixed or "boundary-all") if args.fixed or mesh.boundary_loops else None
     if marked is not None and not args.fixed and not mesh.boundary_loops:
         # a closed mesh has no boundary to hold (CONTRACT.md's default): the supports the file marks, which it

@@ -204,6 +204,24 @@ def test_options_a_run_would_ignore_are_refused(tmp_path, capsys):
         assert not (tmp_path / "x").exists()
     for extra in (["--fixed-plan"], ["--accel", "none", "--steady", "off"]):
         assert main([*base, *extra, "--quiet"]) == 0
+    # perfect's --steady start: the linear-precision jump of planar meshes, under the accelerated update only
+    perfect = ["perfect", "pavilion-vault", "--size", "100", "--no-pictures", "-o", str(tmp_path / "p")]
+    for extra, needle in ((["--steady", "start"], "--steady start: the linear-precision jump is for planar meshes "
+                                                  "(Algorithm 1, zero right-hand side), and pavilion-vault is in "
+                                                  "space (eq. 9-10): drop --steady"),
+                          (["--steady", "start", "--accel", "none"], "--steady start: the linear-precision jump "
+                                                                     "belongs to the accelerated update")):
+        capsys.readouterr()
+        assert main([*perfect, *extra]) == 2
+        assert needle in capsys.readouterr().err
+        assert not (tmp_path / "p").exists()
+    from formfind.io import write_obj
+    from formfind.structures import load_structure
+    plan = load_structure("pavilion-vault", size=100).mesh
+    flat = plan.with_vertices(np.column_stack([plan.vertices[:, :2], np.zeros(plan.n_vertices)]))
+    write_obj(tmp_path / "flat.obj", flat)
+    assert main(["perfect", str(tmp_path / "flat.obj"), "--steady", "start", "--no-pictures", "--quiet", "-o",
+                 str(tmp_path / "p")]) == 0
 
 
 def test_summary_line_says_when_nothing_is_written(tmp_path, capsys, monkeypatch):
