@@ -840,10 +840,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
                         help="convex boundary: circle by arc length (default) or the unit square")
     parser.add_argument("--method", choices=METHODS, default="perfect", help="main map written to uv.obj")
     parser.add_argument("--no-compare", action="store_true", help="only the main method (no competitors)")
-    parser.add_argument("--weight-floor", type=float, default=1e-10,
+    parser.add_argument("--weight-floor", type=float, default=None,
                         help="floor of the perfect weights relative to the largest (default 1e-10)")
-    parser.add_argument("--tol", type=float, default=1e-6, help="tolerance of the perfect-Laplacian run")
-    parser.add_argument("--max-iters", type=int, default=2000, help="iteration cap of the perfect-Laplacian run")
+    parser.add_argument("--tol", type=float, default=None,
+                        help="tolerance of the perfect-Laplacian run (default 1e-6)")
+    parser.add_argument("--max-iters", type=int, default=None,
+                        help="iteration cap of the perfect-Laplacian run (default 2000)")
     parser.add_argument("--backend", default="auto", help="sparse factorisation backend")
     add_mesh_file_arguments(parser)
     parser.add_argument("--no-pictures", action="store_true", help="skip uv_layouts.png")
@@ -862,9 +864,17 @@ def main(args) -> int:
     from .io import check_output_dir
     from .structures import input_mesh
     outdir = check_output_dir(args.out or "out/param")
+    perfect_run = {name: value for name, value in (("weight_floor", args.weight_floor), ("tol", args.tol),
+                                                   ("max_iters", args.max_iters)) if value is not None}
+    if perfect_run and args.method != "perfect" and args.no_compare:
+        # no perfect-Laplacian run is made: the options were dropped without a word
+        flags = [f"--{name.replace('_', '-')}" for name in perfect_run]
+        raise OptionError(f"{', '.join(flags)}: {'an option' if len(flags) == 1 else 'options'} of the "
+                          f"perfect-Laplacian run, which --method {args.method} --no-compare does not make: drop "
+                          f"{' and '.join(flags)}, or drop --no-compare (the perfect map is then compared)")
     mesh = input_mesh(args.input, size=args.size, units=args.units, up=args.up)
     res = parameterize(mesh, boundary=args.boundary, method=args.method, compare=not args.no_compare,
-                       weight_floor=args.weight_floor, tol=args.tol, max_iters=args.max_iters, backend=args.backend)
+                       backend=args.backend, **perfect_run)
     argv = getattr(args, "argv", None)
     command = "formfind param " + " ".join(argv[1:] if argv and argv[0] == "param" else (argv or []))
     write_param_folder(res, outdir, pictures=not args.no_pictures, command=command, input_path=args.input)

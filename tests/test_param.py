@@ -392,3 +392,20 @@ def test_cli_line_says_how_the_weights_ended(tmp_path, capsys):
     assert "; perfect weights max_iters in 2 iterations, 0 floored -> " in line
     mean = line.split("conformal mean ")[1].split(";")[0]
     assert len(mean) <= 6 and float(mean) > 1.0
+
+
+def test_cli_refuses_perfect_run_options_where_no_perfect_run_is_made(tmp_path, capsys):
+    """``formfind param ... --method uniform --no-compare --max-iters 3`` makes no perfect-Laplacian run, so
+    --max-iters, --tol and --weight-floor were dropped without a word; refused now. With the comparison (the
+    perfect map is then made) or with --method perfect they apply."""
+    from formfind.cli import main
+    base = ["param", "pavilion-vault", "--size", "100", "--no-pictures", "-o", str(tmp_path / "p")]
+    capsys.readouterr()
+    assert main([*base, "--method", "uniform", "--no-compare", "--max-iters", "3", "--tol", "1e-8"]) == 2
+    err = capsys.readouterr().err
+    assert ("--tol, --max-iters: options of the perfect-Laplacian run, which --method uniform --no-compare does "
+            "not make: drop --tol and --max-iters, or drop --no-compare") in err, err
+    assert not (tmp_path / "p").exists()
+    assert main([*base, "--method", "uniform", "--no-compare", "--quiet"]) == 0
+    assert main([*base, "--method", "uniform", "--weight-floor", "1e-9", "--quiet"]) == 0
+    assert json.loads((tmp_path / "p" / "param.json").read_text())["weight_floor"] == 1e-9
