@@ -1578,7 +1578,22 @@ def main(args) -> int:
         raise OptionError("--time-limit must be positive (s)")
     opts = AssessOptions(pattern=args.pattern, time_limit=args.time_limit)
     if args.structure == "semicircular-arch":
-        vault = semicircular_arch(args.size or 200, 1.0, args.thickness)
+        # the classical set-up has its own supports, radial section and fixed pattern: options that set those
+        # were dropped without a word (and --unit-weight, which it takes, was not passed)
+        ignored = [flag for flag, given in (("--supports", args.supports), ("--time-limit", args.time_limit),
+                                            ("--offset normal", args.offset != "vertical"),
+                                            ("--support-heights fixed", args.support_heights != "free"),
+                                            ("--units", getattr(args, "units", None)),
+                                            ("--up", getattr(args, "up", None))) if given]
+        if ignored:
+            raise OptionError(f"{', '.join(ignored)}: semicircular-arch is the classical set-up (supports at its "
+                              f"springings, radial joints, the LP on its one force pattern), which "
+                              f"{'this option does' if len(ignored) == 1 else 'these options do'} not change: drop "
+                              f"{' and '.join(flag.split()[0] for flag in ignored)}")
+        if args.unit_weight is not None and not (args.unit_weight > 0 and np.isfinite(args.unit_weight)):
+            raise OptionError(f"--unit-weight must be a positive number of kN/m3, got {args.unit_weight}")
+        vault = semicircular_arch(args.size or 200, 1.0, args.thickness,
+                                  unit_weight=20.0 if args.unit_weight is None else args.unit_weight)
         opts = replace(opts, pattern="fixed")
     else:
         vault = _vault_of_input(args)

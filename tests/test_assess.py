@@ -173,6 +173,20 @@ def test_cli_main_writes_states_and_table(tmp_path):
     assert r["residual_max_rel"] <= 1e-9
     with pytest.raises(OptionError, match="thickness"):
         A.main(p.parse_args(["semicircular-arch", "--thickness", "-1"]))
+    # the classical arch's own supports, section and pattern: options that would set them were dropped without a
+    # word, and --unit-weight was not passed (the thrust scales with it; the minimum thickness does not)
+    for extra, named in ((["--supports", "outer"], "--supports"), (["--time-limit", "5"], "--time-limit"),
+                         (["--offset", "normal"], "--offset normal"), (["--support-heights", "fixed"],
+                                                                       "--support-heights fixed")):
+        with pytest.raises(OptionError, match=rf"^{named}: semicircular-arch is the classical set-up .* drop "
+                                              rf"{named.split()[0]}$"):
+            A.main(p.parse_args(["semicircular-arch", "--size", "30", "--thickness", "0.15", *extra]))
+    heavy = tmp_path / "heavy"
+    assert A.main(p.parse_args(["semicircular-arch", "--size", "30", "--thickness", "0.15", "--unit-weight", "25",
+                                "-o", str(heavy), "--quiet", "--no-pictures"])) == 0
+    thrust = {d: {r["key"]: r["thrust"] for r in json.loads((d / "assess.json").read_text())["states"]}
+              for d in (out, heavy)}
+    assert thrust[heavy]["max_thrust"] == pytest.approx(1.25 * thrust[out]["max_thrust"], rel=1e-9)
 
 
 def test_assess_takes_a_mesh_file(tmp_path, capsys):
