@@ -1576,6 +1576,10 @@ def main(args) -> int:
         raise OptionError(f"--thickness must be a positive number of metres, got {args.thickness}")
     if args.time_limit is not None and not args.time_limit > 0:
         raise OptionError("--time-limit must be positive (s)")
+    if args.time_limit is not None and args.pattern == "fixed":
+        # it bounds each IPOPT solve, and the fixed pattern runs the LPs only: dropped without a word
+        raise OptionError("--time-limit bounds each IPOPT solve, and --pattern fixed runs the exact LPs only: drop "
+                          "--time-limit, or use --pattern optimise")
     opts = AssessOptions(pattern=args.pattern, time_limit=args.time_limit)
     if args.structure == "semicircular-arch":
         # the classical set-up has its own supports, radial section and fixed pattern: options that set those

@@ -181,6 +181,10 @@ def test_cli_main_writes_states_and_table(tmp_path):
         with pytest.raises(OptionError, match=rf"^{named}: semicircular-arch is the classical set-up .* drop "
                                               rf"{named.split()[0]}$"):
             A.main(p.parse_args(["semicircular-arch", "--size", "30", "--thickness", "0.15", *extra]))
+    with pytest.raises(OptionError, match=r"^--time-limit bounds each IPOPT solve, and --pattern fixed runs the "
+                                          r"exact LPs only: drop --time-limit, or use --pattern optimise$"):
+        A.main(p.parse_args(["pavilion-vault", "--size", "100", "--thickness", "0.3", "--pattern", "fixed",
+                             "--time-limit", "5"]))
     heavy = tmp_path / "heavy"
     assert A.main(p.parse_args(["semicircular-arch", "--size", "30", "--thickness", "0.15", "--unit-weight", "25",
                                 "-o", str(heavy), "--quiet", "--no-pictures"])) == 0
