@@ -910,6 +910,15 @@ def main(args) -> int:
     if not args.out:
         raise OptionError("give the output folder with -o OUTDIR")
     methods = [m for m in str(args.methods).split(",")]
+    # options of a method the run does not include were dropped without a word
+    unused = [flag for flag, given, method in (("--tna-alpha", args.tna_alpha is not None, "tna"),
+                                               ("--tna-kmax", args.tna_kmax is not None, "tna"),
+                                               ("--no-warm-start", args.no_warm_start, "ipopt"))
+              if given and method not in [m.strip() for m in methods]]
+    if unused:
+        raise OptionError(f"{', '.join(unused)}: {'an option' if len(unused) == 1 else 'options'} of a method this "
+                          f"comparison does not run (--methods {args.methods}): drop "
+                          f"{' and '.join(unused)}, or add the method to --methods")
     tna = {}
     if args.tna_alpha is not None:
         tna["alpha"] = args.tna_alpha

@@ -171,6 +171,22 @@ def test_cli_bad_option_is_refused_before_any_variant(tmp_path):
     assert not out.exists()
 
 
+def test_cli_options_of_a_method_not_run_are_refused(tmp_path, capsys):
+    """``--tna-kmax`` or ``--tna-alpha`` without tna in --methods, and ``--no-warm-start`` without ipopt, were
+    dropped without a word."""
+    from formfind.cli import main
+    out = tmp_path / "x"
+    capsys.readouterr()
+    assert main(["compare", "arch", "--sizes", "25", "--methods", "update", "--tna-kmax", "100", "--no-warm-start",
+                 "-o", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert ("--tna-kmax, --no-warm-start: options of a method this comparison does not run (--methods update): "
+            "drop --tna-kmax and --no-warm-start, or add the method to --methods") in err, err
+    assert not out.exists()
+    assert main(["compare", "arch", "--sizes", "25", "--methods", "update,ipopt", "--no-warm-start", "--quiet",
+                 "-o", str(out)]) == 0
+
+
 def test_a_structure_or_size_given_twice_runs_once():
     res = cmp.compare(["arch", "arch"], sizes=[25, 25], methods=("update",), warm_up=False)
     assert [(r["structure"], r["size_requested"], r["method"]) for r in res["rows"]] == [("arch", 25, "update")]
