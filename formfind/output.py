@@ -22,7 +22,7 @@ import numpy as np
 
 from .errors import FileFormatError, OptionError
 from .io import OTHER_FOLDERS, _rows, atomic_output_dir, atomic_write_text, read_obj, write_obj
-from .options import did_you_mean
+from .options import did_you_mean, flag
 from .results import FormFindingResult, ThrustResult, check_result
 
 __all__ = ["write_result_folder", "read_result_folder", "versions", "file_sha256", "forces_csv"]
@@ -246,6 +246,11 @@ def write_result_folder(result: FormFindingResult, outdir, command: str | None =
     diagrams = _diagrams_mode(diagrams)
     if not isinstance(outdir, (str, PathLike)):
         raise OptionError(f"outdir must be a folder path, not {type(outdir).__name__}")
+    # pictures="no" was truthy (pictures drawn) and command=5 wrote a result.json its own schema refuses
+    flag("pictures", pictures)
+    flag("vtp", vtp)
+    if command is not None and not isinstance(command, str):
+        raise OptionError(f"command must be the command line as text (or None), not {type(command).__name__}")
     summary = result.summary()
     if extra_summary:
         summary.update(extra_summary)

@@ -793,6 +793,9 @@ def write_param_folder(result: ParamResult, outdir, pictures: bool = True, comma
 
     from .io import atomic_output_dir, atomic_write_text, write_obj
     from .output import json_text
+    flag("pictures", pictures)          # "no" is truthy: it drew the pictures
+    if command is not None and not isinstance(command, str):
+        raise OptionError(f"command must be the command line as text (or None), not {type(command).__name__}")
     outdir = Path(outdir)
     summary = result.summary()
     summary["command"] = command

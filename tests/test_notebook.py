@@ -206,3 +206,10 @@ def test_a_result_saves_its_own_folder(results, tmp_path):
     with pytest.raises(OptionError, match=r"unknown option 'picture' of save \(did you mean 'pictures'\?\)"):
         res.save(tmp_path / "c", picture=False)
     assert not (tmp_path / "c").exists()
+    # pictures="no" was truthy (the pictures drawn), and command=5 wrote a result.json its own schema refuses
+    for kwargs, match in (({"pictures": "no"}, r"pictures must be True or False, got 'no'"),
+                          ({"vtp": 0}, r"vtp must be True or False, got 0"),
+                          ({"command": 5}, r"command must be the command line as text \(or None\), not int")):
+        with pytest.raises(OptionError, match=match):
+            res.save(tmp_path / "c", **kwargs)
+        assert not (tmp_path / "c").exists()

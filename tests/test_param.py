@@ -361,6 +361,12 @@ def test_write_param_folder_without_pictures(tmp_path):
     s = json.loads((out / "param.json").read_text())
     assert s["boundary"] == "square" and len(s["corners"]) == 4 and s["flip_free"] is True
     assert {m["method"] for m in s["maps"]} == {"perfect", "igl-polygon", "cotan", "uniform"}
+    # pictures="no" drew the pictures (a truthy string), and command=5 was written as the command
+    with pytest.raises(OptionError, match=r"pictures must be True or False, got 'no'"):
+        r.save(tmp_path / "r", pictures="no")
+    with pytest.raises(OptionError, match=r"command must be the command line as text \(or None\), not int"):
+        write_param_folder(r, tmp_path / "r", pictures=False, command=5)
+    assert not (tmp_path / "r").exists()
 
 
 def test_a_mesh_in_site_coordinates_maps_as_at_the_origin():
