@@ -73,8 +73,8 @@ from pathlib import Path
 
 from .errors import OptionError
 from .metrics import RESIDUAL_TARGET
-from .options import (LENGTH_UNITS, UP_AXES, add_mesh_file_arguments, did_you_mean, parse_sizes, positive_number,
-                      whole_number)
+from .options import (LENGTH_UNITS, UP_AXES, add_mesh_file_arguments, did_you_mean, flag, parse_sizes,
+                      positive_number, whole_number)
 
 __all__ = ["compare", "add_arguments", "main", "run_variant", "METHODS", "CSV_FIELDS", "variants"]
 
@@ -620,6 +620,8 @@ def compare(structures, sizes=None, methods=("update", "ipopt"), time_limit=None
         for size in sizes:
             check_size_fits(size, "--sizes")
     positive_number("time limit", time_limit, allow_none=True, unit="seconds")
+    flag("warm_start", warm_start)       # "no" is truthy: it ran the warm start
+    flag("warm_up", warm_up)
     tna_options = dict(tna_options or {})
     if tna_options:
         import inspect

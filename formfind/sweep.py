@@ -111,7 +111,7 @@ from . import __version__
 from .errors import FormfindInputError, LoadError, NumericalBreakdown, OptionError, SpecError
 from .io import atomic_write_bytes, atomic_write_text, check_output_dir
 from .loads import LoadCase
-from .options import LENGTH_UNITS, UP_AXES, did_you_mean
+from .options import LENGTH_UNITS, UP_AXES, did_you_mean, flag
 from .supports import _split_rule, check_rule
 
 __all__ = [
@@ -1419,6 +1419,8 @@ def run_sweep(spec, outdir, client=None, workers: int | None = None, scheduler: 
         After the table of the variants done so far has been written (rerun to resume).
     """
     t0 = time.perf_counter()
+    flag("plots", plots)                 # "no" is truthy: it drew the plots
+    flag("retry_failed", retry_failed)
     spec = read_sweep_spec(spec)
     variants = expand_variants(spec)
     outdir = check_output_dir(outdir, replaces=False)   # a sweep adds to its own folder (resumes), replaces nothing

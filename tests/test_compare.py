@@ -187,6 +187,14 @@ def test_cli_options_of_a_method_not_run_are_refused(tmp_path, capsys):
                  "-o", str(out)]) == 0
 
 
+def test_yes_no_options_take_true_or_false_only():
+    """``compare(..., warm_start="no")`` ran the warm start (a truthy string); so did ``warm_up="no"``."""
+    from formfind.errors import OptionError
+    for kwargs in ({"warm_start": "no"}, {"warm_up": "no"}, {"warm_start": 0}):
+        with pytest.raises(OptionError, match=rf"{next(iter(kwargs))} must be True or False, got "):
+            cmp.compare(["arch"], sizes=[25], methods=("update",), **kwargs)
+
+
 def test_a_structure_or_size_given_twice_runs_once():
     res = cmp.compare(["arch", "arch"], sizes=[25, 25], methods=("update",), warm_up=False)
     assert [(r["structure"], r["size_requested"], r["method"]) for r in res["rows"]] == [("arch", 25, "update")]

@@ -396,6 +396,15 @@ def test_a_mesh_file_swept_with_generated_structures(tmp_path):
         read_sweep_spec({"parameters": {"structure": [str(path)], "size": [49, 100]}})
 
 
+def test_yes_no_options_take_true_or_false_only(tmp_path):
+    """``run_sweep(..., plots="no")`` drew the plots (a truthy string), and ``retry_failed=1`` passed as a flag;
+    refused before anything is written."""
+    for kwargs in ({"plots": "no"}, {"retry_failed": 1}):
+        with pytest.raises(OptionError, match=rf"{next(iter(kwargs))} must be True or False, got "):
+            run_sweep(SPEC, tmp_path / "s", workers=0, **kwargs)
+        assert not (tmp_path / "s").exists()
+
+
 def test_a_spec_dict_from_a_script_takes_numpy_values():
     """From Python, `"thickness": np.linspace(0.05, 0.2, 4)` was refused ("must be a number, got ndarray"), and so
     was a numpy float32: a spec dict's numpy arrays and scalars are read as the lists and numbers the same spec
