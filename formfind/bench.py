@@ -54,7 +54,7 @@ from pathlib import Path
 
 from .errors import OptionError
 from .io import check_output_dir
-from .options import did_you_mean
+from .options import did_you_mean, flag, positive_number, whole_number
 from .options import parse_sizes as _parse_sizes
 
 __all__ = ["add_arguments", "main", "run_bench", "run_case", "parse_sizes", "STRUCTURES"]
@@ -550,8 +550,22 @@ def run_bench(sizes=(1000, 10000, 100000, 1000000), structures=("vault", "dome",
     time (the peers and the plain update run once). ``progress(text)``, if given, is called after each case with
     its one-line summary; with ``verbose`` the text also holds the plain run, each peer and a failed case's
     traceback tail, one indented line each."""
-    if int(repeats) < 1:
-        raise ValueError(f"repeats must be >= 1, got {repeats}")
+    # the command line checks its own options; from Python, repeats=0 was a raw ValueError and an unknown
+    # structure, tol=0, sizes=(5,) or peers="no" ran (each case failing in its subprocess, or a truthy string)
+    sizes, structures = list(sizes), list(structures)
+    for size in sizes:
+        whole_number("sizes", size, minimum=10)
+    unknown = [s for s in structures if s not in STRUCTURES]
+    if unknown:
+        raise OptionError(f"structures: unknown {', '.join(map(repr, unknown))}"
+                          f"{did_you_mean(str(unknown[0]), STRUCTURES)}; choose from {', '.join(STRUCTURES)}")
+    positive_number("tol", tol)
+    positive_number("time_limit", time_limit, unit="seconds")
+    for name, value in (("max_iters", max_iters), ("plain_max_iters", plain_max_iters), ("repeats", repeats)):
+        whole_number(name, value)
+    whole_number("plain_max_size", plain_max_size, minimum=0)
+    for name, value in (("peers", peers), ("keep_openblas_env", keep_openblas_env), ("verbose", verbose)):
+        flag(name, value)
     _check_sizes_fit(sizes)
     env, note = _case_env(keep_openblas_env)
     info = machine_info(note)

@@ -70,6 +70,21 @@ def test_sizes_parsing_and_bad_usage(tmp_path, capsys):
         assert not out.exists()
 
 
+@pytest.mark.parametrize("kwargs, message", [
+    ({"repeats": 0}, r"repeats must be a whole number >= 1, got 0"),          # a raw ValueError before
+    ({"repeats": "x"}, r"repeats must be a whole number >= 1, got 'x'"),      # int('x')'s ValueError
+    ({"structures": ("vaul",)}, r"structures: unknown 'vaul' \(did you mean 'vault'\?\)"),   # ran, case by case
+    ({"tol": 0}, r"tol must be a positive number, got 0"),
+    ({"sizes": (5,)}, r"sizes must be a whole number >= 10, got 5"),
+    ({"time_limit": -1}, r"time_limit must be a positive number of seconds, got -1"),
+    ({"peers": "no"}, r"peers must be True or False, got 'no'"),               # truthy: ran the peers
+])
+def test_run_bench_checks_its_options_from_python(kwargs, message):
+    from formfind.errors import OptionError
+    with pytest.raises(OptionError, match=message):
+        bench.run_bench(**{"sizes": (1000,), **kwargs})
+
+
 def test_markdown_table_has_a_row_for_a_failed_case():
     fake = {"date": "d", "machine": {"cpu": "c", "nproc": 1, "platform": "p", "versions": {}, "openblas_note": "n"},
             "rows": [{"structure": "vault", "size_requested": 1000, "ok": False, "error": "boom | bang"}]}
