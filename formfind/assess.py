@@ -1367,16 +1367,20 @@ def assess(vault: Vault, load_cases=(), options: AssessOptions | None = None) ->
     """All states of an assessment: ``{"feasible", "min_thrust", "max_thrust", "min_thickness"}`` under the
     vault's loads, plus ``"case-<k>"`` feasibility states for every extra load case (:func:`load_case_loads`).
 
-    Returns ``{key: (label, AssessState, Vault)}`` in a fixed order.
+    Returns ``{key: (label, AssessState, Vault)}`` in a fixed order. ``load_cases``: strings (one string is one
+    case), each refused (OptionError) before any state is solved.
     """
     opts = options or AssessOptions()
+    # one string is one case ("asym:2" was read character by character: "unknown kind 'a'"), and a bad case is
+    # refused before the four states' solves, not after them
+    cases = [load_cases] if isinstance(load_cases, str) else list(load_cases)
+    extra = [load_case_loads(vault, spec) for spec in cases]
     out = {"feasible": ("self-weight: feasibility", feasibility(vault, opts), vault)}
     mn, mx = thrust_extremes(vault, opts)
     out["min_thrust"] = ("self-weight: minimum thrust", mn, vault)
     out["max_thrust"] = ("self-weight: maximum thrust", mx, vault)
     out["min_thickness"] = ("self-weight: minimum thickness", min_thickness(vault, opts), vault)
-    for k, spec in enumerate(load_cases):
-        F, label = load_case_loads(vault, spec)
+    for k, (F, label) in enumerate(extra):
         v = vault.with_loads(F)
         out[f"case-{k + 1}"] = (label + ": feasibility", feasibility(v, opts), v)
     return out

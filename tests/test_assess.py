@@ -135,6 +135,20 @@ def test_a_bad_load_case_names_the_part_that_is_wrong(spec, message):
     assert label.startswith("point load 50 kN at vertex") and F.sum() == pytest.approx(arch.loads.sum() + 50)
 
 
+def test_one_load_case_string_is_one_case_and_bad_cases_come_first(monkeypatch):
+    """``assess(v, "asym:2")`` read the string character by character ("unknown kind 'a'"), and a bad case in a
+    list was refused only after the four self-weight states had been solved."""
+    v = A.vault_from_structure("pavilion-vault", size=25, thickness=0.3)
+    out = A.assess(v, "asym:2")
+    assert list(out) == ["feasible", "min_thrust", "max_thrust", "min_thickness", "case-1"]
+    assert out["case-1"][0].startswith("asymmetric live load 2 kN/m2")
+    solved = []
+    monkeypatch.setattr(A, "feasibility", lambda *a, **k: solved.append(1))
+    with pytest.raises(OptionError, match=r"bad load case 'wind:2': unknown kind 'wind'"):
+        A.assess(v, ["asym:2", "wind:2"])
+    assert not solved
+
+
 def test_errors():
     arch = A.semicircular_arch(20, 1.0, 0.2)
     with pytest.raises(OptionError, match="load case"):
