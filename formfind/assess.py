@@ -1219,6 +1219,16 @@ def arch_min_thickness(n_voussoirs: int = 200, radius: float = 1.0, t_start: flo
 
 
 # ================================================================================================ catalogue, loads
+def _positive_thickness(value) -> float:
+    """``value`` as a thickness (m), or a LoadError: text ("0.3", which was read as a number, and "abc", a raw
+    ValueError), booleans, an infinity (accepted by the catalogue path) and values <= 0 are refused."""
+    import numbers
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real) or not (
+            np.isfinite(value) and value > 0):
+        raise LoadError(f"thickness must be a positive number of metres, got {value!r}")
+    return float(value)
+
+
 def vault_from_structure(name_or_structure, size: int | None = None, thickness: float | None = None,
                          offset: str = "vertical", support_heights: str = "free", loads=None) -> Vault:
     """A :class:`Vault` from a catalogue structure: its mesh as the middle surface, its supports and self-weight.
@@ -1229,9 +1239,7 @@ def vault_from_structure(name_or_structure, size: int | None = None, thickness: 
     from .structures import load_structure
     from .thrust import ThrustNetwork
     st = load_structure(name_or_structure, size=size) if isinstance(name_or_structure, str) else name_or_structure
-    t = float(st.thickness if thickness is None else thickness)
-    if not t > 0:
-        raise LoadError(f"thickness must be > 0 (m), got {t}")
+    t = _positive_thickness(st.thickness if thickness is None else thickness)
     if loads is None:
         net = ThrustNetwork.from_structure(replace(st, thickness=t))
         loads = net.vertex_loads()
@@ -1262,9 +1270,7 @@ def vault_from_mesh(mesh, supports="outer", thickness: float = 0.1, unit_weight:
     """
     from .loads import LoadCase
     from .thrust import ThrustNetwork
-    t = float(thickness)
-    if not (t > 0 and np.isfinite(t)):
-        raise LoadError(f"thickness must be > 0 (m), got {thickness}")
+    t = _positive_thickness(thickness)
     net = ThrustNetwork(mesh, supports, LoadCase(thickness=t, unit_weight=unit_weight), name=name)
     return Vault.from_middle(mesh, net.supports, net.vertex_loads() if loads is None else loads, t,
                              offset=offset if mesh.n_faces else "vertical", support_heights=support_heights,

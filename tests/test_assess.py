@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from formfind import assess as A
-from formfind.errors import OptionError, SupportError
+from formfind.errors import LoadError, OptionError, SupportError
 from formfind.metrics import residual_max_rel
 
 
@@ -147,6 +147,17 @@ def test_one_load_case_string_is_one_case_and_bad_cases_come_first(monkeypatch):
     with pytest.raises(OptionError, match=r"bad load case 'wind:2': unknown kind 'wind'"):
         A.assess(v, ["asym:2", "wind:2"])
     assert not solved
+
+
+@pytest.mark.parametrize("thickness", ["0.3", "abc", float("inf"), True, -1.0, 0])
+def test_a_vault_refuses_a_thickness_that_is_no_positive_number(thickness):
+    """``vault_from_structure(..., thickness="0.3")`` read the text as a number and "abc" was float()'s raw
+    ValueError, from both builders; the catalogue path took an infinite thickness. Each is a LoadError now."""
+    with pytest.raises(LoadError, match=r"thickness must be a positive number of metres, got "):
+        A.vault_from_structure("pavilion-vault", size=25, thickness=thickness)
+    mesh = A.vault_from_structure("pavilion-vault", size=25, thickness=0.3).mesh
+    with pytest.raises(LoadError, match=r"thickness must be a positive number of metres, got "):
+        A.vault_from_mesh(mesh, "outer", thickness)
 
 
 def test_errors():
