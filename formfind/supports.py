@@ -326,9 +326,16 @@ def vertex_selection(value, n: int, what: str = "supports", mask: str = "support
     """Vertices given as an ``(n,)`` boolean mask or as 0-based indices (integers or whole floats, any shape):
     ``(k,)`` int64 indices as given (not sorted, not range-checked: each caller names its own range error).
 
-    Raises :class:`SupportError` naming ``what`` (or the ``mask``) for a mask of another shape, a ragged list,
+    A set of indices is taken sorted. Raises :class:`SupportError` naming ``what`` (or the ``mask``) for a list of
+    rule strings (one string is the rule), a mask of another shape, a ragged list,
     fractions, booleans that are no mask, text (a cast would read True as the vertex 1 and 2.7 as 2), or ``n``
     numbers that are all 0 or 1 (a mask of numbers, which as indices would hold the vertices 0 and 1 only)."""
+    if isinstance(value, (set, frozenset)):       # a set of indices: numpy made one object of it ("got set {0, 4}")
+        value = sorted(value)
+    if isinstance(value, (list, tuple)) and value and all(isinstance(v, str) for v in value):
+        rules = "+".join(v.strip() for v in value)
+        raise SupportError(f"{what} must be integer vertex indices, got text {list(value)!r}; a support rule is one "
+                           f"string, rules combined with + ({rules!r})")
     try:
         arr = np.asarray(value)
     except (TypeError, ValueError) as exc:

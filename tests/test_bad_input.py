@@ -273,6 +273,10 @@ def test_a_region_rule_that_holds_every_vertex_names_the_rule(tmp_path, capsys):
      r"supports must be integer vertex indices, got 0\.5"),
     (lambda: ThrustNetwork(PolygonMesh.from_faces(V, F), ["a"]), SupportError,
      "supports must be integer vertex indices, got text"),
+    # a list of rules: one string is a rule (it said only "got text such as 'corners'")
+    (lambda: ThrustNetwork(PolygonMesh.from_faces(V, F), ["corners", "below:0"]), SupportError,
+     r"supports must be integer vertex indices, got text \['corners', 'below:0'\]; a support rule is one string, "
+     r"rules combined with \+ \('corners\+below:0'\)"),
     (lambda: ThrustNetwork(PolygonMesh.from_faces(V, F), np.ones(5, dtype=bool)), SupportError,
      r"a boolean support mask must have shape \(16,\)"),
     # n numbers, each 0 or 1 (a mask of numbers, e.g. (z < 0.1).astype(int)) held the vertices 0 and 1 only: a
@@ -355,8 +359,8 @@ def test_supports_as_a_mask_or_a_rule():
     it is now the mask, and a rule string is the rule, as ``--supports`` reads it."""
     mesh = PolygonMesh.from_faces(V, F)
     mask = mesh.boundary_vertex_mask
-    for given in (mask, "outer", BOUNDARY.astype(float), list(BOUNDARY)):
-        np.testing.assert_array_equal(ThrustNetwork(mesh, given).supports, BOUNDARY)
+    for given in (mask, "outer", BOUNDARY.astype(float), list(BOUNDARY), set(BOUNDARY.tolist())):
+        np.testing.assert_array_equal(ThrustNetwork(mesh, given).supports, BOUNDARY)   # a set: "got set {...}"
     ra, rb = form_find(ThrustNetwork(mesh, mask)), form_find(ThrustNetwork(mesh, BOUNDARY))
     assert ra.converged and np.array_equal(ra.vertices, rb.vertices)
 
