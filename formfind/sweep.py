@@ -864,6 +864,25 @@ def read_sweep_spec(source, base_dir=None) -> SweepSpec:
                                                               f"{label}){did_you_mean(key, accepted)}; it accepts "
                                                               f"{', '.join(accepted)}")
             _check_generator_values(where, label, used[label]["spec"], gen_params)
+    face_loads = [d.name for d in domains if d.name in ("thickness", "unit_weight")]
+    if face_loads and generated and not meshes:
+        # a line network (the arch) has no faces to weigh: every variant would be an error row
+        from .structures import MIN_SIZE, generate
+        lines_only = []
+        for label in generated:
+            spec_ = used[label]["spec"]
+            try:
+                _, faces, _ = generate(spec_["generator"], MIN_SIZE, **spec_.get("parameters", {}))
+            except Exception:       # the structure's own refusal is its variants' to report
+                break
+            if len(faces):
+                break
+            lines_only.append(label)
+        else:
+            what = "is a line network" if len(lines_only) == 1 else "are line networks"
+            raise _err(where, f"parameters.{face_loads[0]}",
+                       f"sets the self-weight of faces, and {', '.join(lines_only)} {what} (its loads are its line "
+                       f"load and point loads): every variant would refuse it; sweep another parameter")
     if not generated and (base_size is not None or any(d.name == "size" for d in domains)):
         raise _err(where, "base.size" if base_size is not None else "parameters.size",
                    f"sets the vertex count of generated structures; {meshes[0]} is a mesh file, used as it is: "

@@ -471,9 +471,17 @@ def test_loads_only_on_supports_or_a_line_load_without_lines(tmp_path, capsys):
                 "its loads are its line load and point loads); drop them")
     cli_refuses(tmp_path, capsys, ["solve", "arch", "--live-load", "2"], "live_load 2 kN/m2 acts on the faces'")
     from formfind.sweep import run_sweep
-    swept = run_sweep({"base": {"structure": "arch"}, "parameters": {"thickness": [0.1, 0.3]}}, out, workers=0,
-                      plots=False)
-    assert swept.n_failed == 2 and all("thickness sets the self-weight of faces" in r["error"] for r in swept.rows)
+    # a sweep of the arch's thickness, every variant of which would refuse it, is refused when the spec is read;
+    # with a structure that has faces beside it, the arch's variants are error rows
+    with pytest.raises(SpecError, match=r"field 'parameters.thickness' sets the self-weight of faces, and arch is "
+                                        r"a line network .*every variant would refuse it"):
+        run_sweep({"base": {"structure": "arch"}, "parameters": {"thickness": [0.1, 0.3]}}, out, workers=0)
+    assert not out.exists()
+    swept = run_sweep({"base": {"structure": "arch", "size": 25},
+                       "parameters": {"structure": ["arch", "pavilion-vault"], "thickness": [0.1]}}, out,
+                      workers=0, plots=False)
+    rows = {r["structure"]: r for r in swept.rows}
+    assert "thickness sets the self-weight of faces" in rows["arch"]["error"] and rows["pavilion-vault"]["converged"]
 
 
 # ---------------------------------------------------------------------------------------------------- options
