@@ -1559,8 +1559,6 @@ def _vault_of_input(args) -> Vault:
     name / spec (--supports and --unit-weight replace its own)."""
     from .structures import check_input_options, load_structure
     from .supports import resolve_supports
-    if args.unit_weight is not None and not (args.unit_weight > 0 and np.isfinite(args.unit_weight)):
-        raise OptionError(f"--unit-weight must be a positive number of kN/m3, got {args.unit_weight}")
     if check_input_options(args.structure, args.size, args.units, args.up):   # as solve reads it (.sss: pins)
         from .loads import LoadCase
         from .thrust import ThrustNetwork
@@ -1590,11 +1588,14 @@ def main(args) -> int:
         # it bounds each IPOPT solve, and the fixed pattern runs the LPs only: dropped without a word
         raise OptionError("--time-limit bounds each IPOPT solve, and --pattern fixed runs the exact LPs only: drop "
                           "--time-limit, or use --pattern optimise")
+    if args.unit_weight is not None and not (args.unit_weight > 0 and np.isfinite(args.unit_weight)):
+        raise OptionError(f"--unit-weight must be a positive number of kN/m3, got {args.unit_weight}")
+    unit_weight = 20.0 if args.unit_weight is None else args.unit_weight
     opts = AssessOptions(pattern=args.pattern, time_limit=args.time_limit)
     if args.structure == "semicircular-arch":
         # the classical set-up has its own supports, radial section and fixed pattern: options that set those
         # were dropped without a word (and --unit-weight, which it takes, was not passed)
-        ignored = [flag for flag, given in (("--supports", args.supports), ("--time-limit", args.time_limit),
+        ignored = [option for option, given in (("--supports", args.supports), ("--time-limit", args.time_limit),
                                             ("--offset normal", args.offset != "vertical"),
                                             ("--support-heights fixed", args.support_heights != "free"),
                                             ("--units", getattr(args, "units", None)),
@@ -1603,23 +1604,17 @@ def main(args) -> int:
             raise OptionError(f"{', '.join(ignored)}: semicircular-arch is the classical set-up (supports at its "
                               f"springings, radial joints, the LP on its one force pattern), which "
                               f"{'this option does' if len(ignored) == 1 else 'these options do'} not change: drop "
-                              f"{' and '.join(flag.split()[0] for flag in ignored)}")
-        if args.unit_weight is not None and not (args.unit_weight > 0 and np.isfinite(args.unit_weight)):
-            raise OptionError(f"--unit-weight must be a positive number of kN/m3, got {args.unit_weight}")
-        vault = semicircular_arch(args.size or 200, 1.0, args.thickness,
-                                  unit_weight=20.0 if args.unit_weight is None else args.unit_weight)
+                              f"{' and '.join(option.split()[0] for option in ignored)}")
+        vault = semicircular_arch(args.size or 200, 1.0, args.thickness, unit_weight=unit_weight)
         opts = replace(opts, pattern="fixed")
     else:
         vault = _vault_of_input(args)
         # a thickness or unit weight in another unit (3 m on a 10 m vault, kg/m3) is assessed as given: warned of,
         # as form finding warns of it
         from .loads import LoadCase, unlikely_load_notes
-        case = LoadCase(thickness=args.thickness, unit_weight=20.0 if args.unit_weight is None else args.unit_weight)
-        for note in unlikely_load_notes(vault.mesh, case):
+        for note in unlikely_load_notes(vault.mesh, LoadCase(thickness=args.thickness, unit_weight=unit_weight)):
             warnings.warn(note, FormfindWarning, stacklevel=2)
-    for spec in args.load_case:
-        load_case_loads(vault, spec)  # validate before any work
-    states = assess(vault, args.load_case, opts)
+    states = assess(vault, args.load_case, opts)     # every load case checked before any work
     argv = getattr(args, "argv", None)     # ["assess", ...] from formfind.cli.main and _module_main
     command = "formfind " + " ".join(shlex.quote(a) for a in argv) if argv else None
     rows = []

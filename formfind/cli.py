@@ -395,37 +395,26 @@ def _finish(args, result, outdir, input_path):
     return 0 if result.converged else 1
 
 
-def _refuse_update_options_for_ipopt(args):
-    """``--method ipopt`` with an option of the update only: refused, not ignored (the baseline is its own solver:
-    it has no acceleration or steady-state jump, and its iterates are not exact pairs to record)."""
-    if args.method != "ipopt":
-        return
-    given = [name for name, value in (("--accel", args.accel), ("--steady", getattr(args, "steady", None)),
-                                      ("--record-iterates", args.record_iterates or None)) if value is not None]
-    if given:
-        from .errors import OptionError
-        what = "an option" if len(given) == 1 else "options"
-        raise OptionError(f"{', '.join(given)}: {what} of the multiplicative update, not of --method ipopt (the "
-                          f"IPOPT baseline has no acceleration or steady-state jump, and its iterates are not exact "
-                          f"(x, w) pairs): drop {' and '.join(given)}, or use --method update")
-
-
 def _refuse_options_the_run_ignores(args):
-    """Options the chosen run would ignore, refused (they were dropped without a word): the update's acceleration,
-    steady-state jump, recorded iterates and resumed weights with ``--fixed-plan`` (a convex QP for the weights,
-    solved once, ``--method update``); ``--steady start|auto`` with ``--accel none`` (the plain update of eq. 8
-    alone: the jump belongs to the accelerated runs). ``--method ipopt``: :func:`_refuse_update_options_for_ipopt`."""
+    """Options of ``solve`` the chosen run would ignore, refused (not dropped without a word): the update's
+    acceleration, steady-state jump and recorded iterates with ``--method ipopt`` (the baseline is its own solver,
+    and its iterates are not exact pairs to record) and, with the resumed weights, with ``--fixed-plan`` (a convex
+    QP for the weights, solved once); ``--steady start|auto`` with ``--accel none`` (the plain update of eq. 8
+    alone: the jump belongs to the accelerated runs)."""
     from .errors import OptionError
+    from .options import unused_options_error
+    update_only = [name for name, value in (("--accel", args.accel), ("--steady", getattr(args, "steady", None)),
+                                            ("--record-iterates", args.record_iterates or None)) if value is not None]
     if args.method == "ipopt":
+        if update_only:
+            raise unused_options_error(update_only, "of the multiplicative update, not of --method ipopt (the IPOPT "
+                                                    "baseline has no acceleration or steady-state jump, and its "
+                                                    "iterates are not exact (x, w) pairs)", "use --method update")
         return
-    if args.fixed_plan:
-        given = [name for name, value in (("--accel", args.accel), ("--steady", getattr(args, "steady", None)),
-                                          ("--record-iterates", args.record_iterates or None),
-                                          ("--resume", getattr(args, "resume", None))) if value is not None]
-        if given:
-            raise OptionError(f"{', '.join(given)}: {'an option' if len(given) == 1 else 'options'} of the "
-                              f"multiplicative update, which --fixed-plan does not run (it solves a convex QP for "
-                              f"the weights once): drop {' and '.join(given)}, or drop --fixed-plan")
+    given = update_only + (["--resume"] if getattr(args, "resume", None) is not None else [])
+    if args.fixed_plan and given:
+        raise unused_options_error(given, "of the multiplicative update, which --fixed-plan does not run (it solves "
+                                          "a convex QP for the weights once)", "drop --fixed-plan")
     if args.accel == "none" and getattr(args, "steady", None) in ("start", "auto"):
         raise OptionError(f"--steady {args.steady}: the steady-state jump belongs to the accelerated update, and "
                           f"--accel none runs the plain update (eq. 8) alone: drop --steady, or choose --accel "
@@ -434,7 +423,6 @@ def _refuse_options_the_run_ignores(args):
 
 def cmd_solve(args, default_out=None):
     from .thrust import form_find
-    _refuse_update_options_for_ipopt(args)
     _refuse_options_the_run_ignores(args)
     net, input_path = _network_from_args(args)
     outdir = args.out or default_out

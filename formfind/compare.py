@@ -74,7 +74,7 @@ from pathlib import Path
 from .errors import OptionError
 from .metrics import RESIDUAL_TARGET
 from .options import (LENGTH_UNITS, UP_AXES, add_mesh_file_arguments, did_you_mean, flag, parse_sizes,
-                      positive_number, whole_number)
+                      positive_number, unused_options_error, whole_number)
 
 __all__ = ["compare", "add_arguments", "main", "run_variant", "METHODS", "CSV_FIELDS", "variants"]
 
@@ -913,14 +913,13 @@ def main(args) -> int:
         raise OptionError("give the output folder with -o OUTDIR")
     methods = [m for m in str(args.methods).split(",")]
     # options of a method the run does not include were dropped without a word
-    unused = [flag for flag, given, method in (("--tna-alpha", args.tna_alpha is not None, "tna"),
-                                               ("--tna-kmax", args.tna_kmax is not None, "tna"),
-                                               ("--no-warm-start", args.no_warm_start, "ipopt"))
+    unused = [option for option, given, method in (("--tna-alpha", args.tna_alpha is not None, "tna"),
+                                                   ("--tna-kmax", args.tna_kmax is not None, "tna"),
+                                                   ("--no-warm-start", args.no_warm_start, "ipopt"))
               if given and method not in [m.strip() for m in methods]]
     if unused:
-        raise OptionError(f"{', '.join(unused)}: {'an option' if len(unused) == 1 else 'options'} of a method this "
-                          f"comparison does not run (--methods {args.methods}): drop "
-                          f"{' and '.join(unused)}, or add the method to --methods")
+        raise unused_options_error(unused, f"of a method this comparison does not run (--methods {args.methods})",
+                                   "add the method to --methods")
     tna = {}
     if args.tna_alpha is not None:
         tna["alpha"] = args.tna_alpha

@@ -66,6 +66,20 @@ def callable_or_none(name: str, value) -> None:
         raise OptionError(f"{name} must be a function (or None), got {type(value).__name__} {value!r}")
 
 
+def text_or_none(name: str, value) -> None:
+    """OptionError unless ``value`` is None or a string (``command=5`` wrote a result.json its own schema refuses)."""
+    if value is not None and not isinstance(value, str):
+        raise OptionError(f"{name} must be the command line as text (or None), not {type(value).__name__}")
+
+
+def unused_options_error(flags, of: str, instead: str) -> OptionError:
+    """The error for command-line ``flags`` (``["--tol", "--max-iters"]``) a run would drop without a word:
+    ``"--tol, --max-iters: options {of}: drop --tol and --max-iters, or {instead}"`` ("an option" for one)."""
+    flags = list(flags)
+    return OptionError(f"{', '.join(flags)}: {'an option' if len(flags) == 1 else 'options'} {of}: drop "
+                       f"{' and '.join(flags)}, or {instead}")
+
+
 def did_you_mean(name, valid) -> str:
     """`` (did you mean 'x'?)`` for the valid name closest to a mistyped ``name`` (the one valid name it starts,
     else difflib, ratio >= 0.6), or ``""``: the hint the errors for unknown options, fields, parameters and

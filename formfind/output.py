@@ -22,7 +22,7 @@ import numpy as np
 
 from .errors import FileFormatError, OptionError
 from .io import OTHER_FOLDERS, _rows, atomic_output_dir, atomic_write_text, read_obj, write_obj
-from .options import did_you_mean, flag
+from .options import did_you_mean, flag, text_or_none
 from .results import FormFindingResult, ThrustResult, check_result
 
 __all__ = ["write_result_folder", "read_result_folder", "versions", "file_sha256", "forces_csv"]
@@ -249,8 +249,7 @@ def write_result_folder(result: FormFindingResult, outdir, command: str | None =
     # pictures="no" was truthy (pictures drawn) and command=5 wrote a result.json its own schema refuses
     flag("pictures", pictures)
     flag("vtp", vtp)
-    if command is not None and not isinstance(command, str):
-        raise OptionError(f"command must be the command line as text (or None), not {type(command).__name__}")
+    text_or_none("command", command)
     summary = result.summary()
     if extra_summary:
         summary.update(extra_summary)

@@ -44,7 +44,8 @@ import numpy as np
 import scipy.sparse as sp
 
 from .errors import MeshError, NumericalBreakdown, OptionError
-from .options import add_mesh_file_arguments, did_you_mean, flag, positive_number, vertex_count, whole_number
+from .options import (add_mesh_file_arguments, did_you_mean, flag, positive_number, text_or_none,
+                      unused_options_error, vertex_count, whole_number)
 from .mesh import PolygonMesh, check_mesh, local_frame_origin
 
 __all__ = ["ParamOptions", "ParamMap", "ParamResult", "parameterize", "boundary_positions", "harmonic_map",
@@ -794,8 +795,7 @@ def write_param_folder(result: ParamResult, outdir, pictures: bool = True, comma
     from .io import atomic_output_dir, atomic_write_text, write_obj
     from .output import json_text
     flag("pictures", pictures)          # "no" is truthy: it drew the pictures
-    if command is not None and not isinstance(command, str):
-        raise OptionError(f"command must be the command line as text (or None), not {type(command).__name__}")
+    text_or_none("command", command)
     outdir = Path(outdir)
     summary = result.summary()
     summary["command"] = command
@@ -871,10 +871,9 @@ def main(args) -> int:
                                                    ("max_iters", args.max_iters)) if value is not None}
     if perfect_run and args.method != "perfect" and args.no_compare:
         # no perfect-Laplacian run is made: the options were dropped without a word
-        flags = [f"--{name.replace('_', '-')}" for name in perfect_run]
-        raise OptionError(f"{', '.join(flags)}: {'an option' if len(flags) == 1 else 'options'} of the "
-                          f"perfect-Laplacian run, which --method {args.method} --no-compare does not make: drop "
-                          f"{' and '.join(flags)}, or drop --no-compare (the perfect map is then compared)")
+        raise unused_options_error([f"--{name.replace('_', '-')}" for name in perfect_run],
+                                   f"of the perfect-Laplacian run, which --method {args.method} --no-compare does "
+                                   f"not make", "drop --no-compare (the perfect map is then compared)")
     mesh = input_mesh(args.input, size=args.size, units=args.units, up=args.up)
     res = parameterize(mesh, boundary=args.boundary, method=args.method, compare=not args.no_compare,
                        backend=args.backend, **perfect_run)

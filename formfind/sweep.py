@@ -1173,15 +1173,19 @@ class SweepResult:
 
     def __repr__(self) -> str:
         """One line (the dataclass default printed every row): what was run and where the table is."""
-        converged = sum(1 for r in self.rows if r.get("converged"))
-        return (f"<SweepResult {self.outdir}: {self.counts_text(converged)}"
+        return (f"<SweepResult {self.outdir}: {self.counts_text()}"
                 + (", interrupted" if self.interrupted else "") + f", {self.time_s:.1f} s>")
 
-    def counts_text(self, converged: int) -> str:
+    @property
+    def n_converged(self) -> int:
+        """The rows that converged."""
+        return sum(1 for r in self.rows if r.get("converged"))
+
+    def counts_text(self) -> str:
         """``"4 variants, 4 run, 0 already done, 3 converged, 1 failed"`` ("1 variant" for one), for the repr
         and ``formfind sweep``'s last line."""
         return (f"{self.n_variants} variant{'' if self.n_variants == 1 else 's'}, {self.n_run} run, "
-                f"{self.n_skipped} already done, {converged} converged, {self.n_failed} failed")
+                f"{self.n_skipped} already done, {self.n_converged} converged, {self.n_failed} failed")
 
     def column(self, name: str) -> np.ndarray:
         """One column as an array (float with NaN for missing values when numeric, else object)."""
@@ -1682,12 +1686,12 @@ def main(args) -> int:
         return 130
     info = {"outdir": str(res.outdir), "n_variants": res.n_variants, "n_run": res.n_run,
             "n_skipped": res.n_skipped, "n_failed": res.n_failed,
-            "n_converged": sum(1 for r in res.rows if r["converged"]), "time_s": res.time_s,
+            "n_converged": res.n_converged, "time_s": res.time_s,
             "files": {k: None if v is None else str(v) for k, v in res.files.items()}}
     if args.json:
         print(json.dumps(info))
     if not quiet:
-        print(f"sweep {res.outdir}: {res.counts_text(info['n_converged'])} ({res.time_s:.1f} s) -> {res.files['csv']}",
+        print(f"sweep {res.outdir}: {res.counts_text()} ({res.time_s:.1f} s) -> {res.files['csv']}",
               file=sys.stderr)
         if getattr(args, "verbose", False):
             for r in res.rows:
