@@ -101,12 +101,13 @@ def resolve_supports(mesh: PolygonMesh, rule=None, *, default: str = "outer", ba
         return resolve_supports(mesh, default, default=None, base_dir=base_dir)
     if isinstance(rule, str):
         chosen = np.zeros(n, dtype=bool)
-        for part, parsed in _parse_rule(rule):
+        parts = _parse_rule(rule)
+        for part, parsed in parts:
             sel = _resolve_one(mesh, part, parsed, base_dir)
             if sel.size == 0:
                 raise SupportError(f"support rule '{part}' selects no vertex{_hint(mesh, part)}")
             chosen[sel] = True
-        _refuse_all_by_region(mesh, rule, chosen)
+        _refuse_all_by_region(mesh, rule, {parsed[0] for _, parsed in parts}, chosen)
         return np.flatnonzero(chosen).astype(np.int64)
     idx = _as_indices(vertex_selection(rule, n, "the support list"), n, "the support list")
     if idx.size == 0:
@@ -427,7 +428,7 @@ def _corners(mesh: PolygonMesh, angle_deg: float) -> np.ndarray:
     return np.unique(np.concatenate(out)).astype(np.int64) if out else np.zeros(0, dtype=np.int64)
 
 
-def _refuse_all_by_region(mesh: PolygonMesh, rule: str, chosen: np.ndarray) -> None:
+def _refuse_all_by_region(mesh: PolygonMesh, rule: str, kinds: set, chosen: np.ndarray) -> None:
     """A rule with a region part (``below``, ``box``, ``near``) that selects every vertex an edge uses leaves nothing
     to find (solve) or to solve for (perfect): refused here, with the mesh's extent to narrow the region by. A
     region in the mesh's own units was the usual cause: ``near:0,0,0:2`` on a shell 1.2 m across said only "every
@@ -437,21 +438,22 @@ def _refuse_all_by_region(mesh: PolygonMesh, rule: str, chosen: np.ndarray) -> N
     k = int(used.sum())
     if k < 2 or not chosen[used].all():
         return
-    names = {(_NAME_RE.match(part).group(1).lower() if _NAME_RE.match(part) else "") for part, _ in _parse_rule(rule)}
-    if not names & {"below", "box", "near"}:
+    if not kinds & {"below", "box", "near"}:
         return
+    raise SupportError(f"support rule '{rule}' selects every vertex ({k} of {k}): free some vertices; "
+                       f"{_extent_text(mesh)}: narrow the rule")
+
+
+def _extent_text(mesh: PolygonMesh) -> str:
+    """``"the mesh spans x 0..1, y 0..1, z 0..0.2 m"``, for a region rule to be widened or narrowed by."""
     lo, hi = mesh.bounding_box
-    raise SupportError(f"support rule '{rule}' selects every vertex ({k} of {k}): free some vertices; the mesh spans "
-                       f"x {lo[0]:.6g}..{hi[0]:.6g}, y {lo[1]:.6g}..{hi[1]:.6g}, z {lo[2]:.6g}..{hi[2]:.6g} m: "
-                       f"narrow the rule")
+    return f"the mesh spans x {lo[0]:.6g}..{hi[0]:.6g}, y {lo[1]:.6g}..{hi[1]:.6g}, z {lo[2]:.6g}..{hi[2]:.6g} m"
 
 
 def _hint(mesh: PolygonMesh, part: str) -> str:
     name = (_NAME_RE.match(part).group(1).lower() if _NAME_RE.match(part) else "")
-    lo, hi = mesh.bounding_box
-    ext = (f"the mesh spans x {lo[0]:.6g}..{hi[0]:.6g}, y {lo[1]:.6g}..{hi[1]:.6g}, z {lo[2]:.6g}..{hi[2]:.6g} m")
     if name == "corners":
         return "; lower the angle (corners:ANGLE in degrees) or use another rule"
     if name in ("below", "box", "near"):
-        return f"; {ext}: widen the rule"
+        return f"; {_extent_text(mesh)}: widen the rule"
     return "; give a rule that reaches at least one vertex"
